@@ -1,0 +1,393 @@
+"""Sensor configurations: channels, the paper's A-configurations, subsets, masks, files.
+
+A *configuration* is an ordered list of named *channels*; a channel reads 1 exactly when
+at least one of its raw sensors is active (logical OR). Built-in configurations follow the
+paper's coarse-pruning rules (Section IV-A), applied in sequence to the discovered sensors:
+
+========  =====================================================================  ========
+name      rule                                                                   channels
+========  =====================================================================  ========
+``A92``   every sensor its own channel                                           92
+``A62``   dorsal (``_back_``) sensors removed                                    62
+``A39``   the front sensors of each phalanx merged into one channel              39
+``A29``   joint spheres removed except the fingertip ones                        29
+``A21``   palm and metacarpal sensors merged into one ``Palm`` channel           21
+``A0``    no touch (proprioception only)                                         0
+========  =====================================================================  ========
+
+The 21 channels of A21 are ``Thumb1..4, Fore1..4, Mid1..4, Ring1..4, Little1..4, Palm``
+with 1 = proximal front, 2 = middle front, 3 = distal front, 4 = fingertip sphere.
+
+A subset of a built-in is written ``A21[Thumb2,Ring2]`` (canonical form: channels in the
+base's order, no spaces); a subset of A21 is also a 21-character 0/1 *mask* in that order.
+The empty subset of A21 is ``A0`` and the full one ``A21``.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tactopt.sensors import Face, Finger, Segment, SensorSet, shadow_hand_sensors
+
+
+class ConfigError(ValueError):
+    """A configuration, channel, mask or config file is invalid; the message says why."""
+
+
+FINGER_LABELS = {
+    Finger.THUMB: "Thumb",
+    Finger.FORE: "Fore",
+    Finger.MIDDLE: "Mid",
+    Finger.RING: "Ring",
+    Finger.LITTLE: "Little",
+}
+FINGERS = (Finger.THUMB, Finger.FORE, Finger.MIDDLE, Finger.RING, Finger.LITTLE)
+_POSITION_OF_SEGMENT = {Segment.PROXIMAL: 1, Segment.MIDDLE: 2, Segment.DISTAL: 3}
+
+#: Channel names of A21, in order.
+A21_CHANNELS: tuple[str, ...] = tuple(
+    f"{FINGER_LABELS[f]}{k}" for f in FINGERS for k in (1, 2, 3, 4)
+) + ("Palm",)
+N_A21 = len(A21_CHANNELS)
+BUILTIN_NAMES = ("A92", "A62", "A39", "A29", "A21", "A0")
+
+
+@dataclass(frozen=True)
+class Channel:
+    """A named channel: the logical OR of its raw sensors (full MuJoCo names)."""
+
+    name: str
+    sensors: tuple[str, ...]
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "sensors": list(self.sensors)}
+
+
+@dataclass(frozen=True)
+class Config:
+    """An ordered tuple of channels with a name.
+
+    ``base`` and ``subset`` are set for subsets of a built-in (``A21[...]``).
+    """
+
+    name: str
+    channels: tuple[Channel, ...]
+
+    def __post_init__(self):
+        validate_channels(self.channels, config_name=self.name)
+
+    @property
+    def n_channels(self) -> int:
+        return len(self.channels)
+
+    @property
+    def channel_names(self) -> list[str]:
+        return [c.name for c in self.channels]
+
+    @property
+    def sensor_names(self) -> list[str]:
+        return [s for c in self.channels for s in c.sensors]
+
+    def channel(self, name: str) -> Channel:
+        for c in self.channels:
+            if c.name == name:
+                return c
+        raise ConfigError(
+            f"configuration {self.name!r} has no channel {name!r}; "
+            f"its channels are {self.channel_names}"
+        )
+
+    def touch_index_groups(self, sensors: SensorSet | None = None) -> list[np.ndarray]:
+        """For each channel, the indices (0..91) of its sensors among the touch values."""
+        sensors = sensors or shadow_hand_sensors()
+        return [np.array([sensors.get(s).touch_index for s in c.sensors]) for c in self.channels]
+
+    def touch_matrix(self, sensors: SensorSet | None = None) -> np.ndarray:
+        """Boolean matrix ``M`` (channels x 92): channel i = OR_j (M[i, j] & touch[j])."""
+        sensors = sensors or shadow_hand_sensors()
+        m = np.zeros((self.n_channels, len(sensors)), dtype=bool)
+        for i, idx in enumerate(self.touch_index_groups(sensors)):
+            m[i, idx] = True
+        return m
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "channels": [c.to_dict() for c in self.channels]}
+
+
+def validate_channels(channels, config_name: str = "?", sensors: SensorSet | None = None) -> None:
+    """Raise :class:`ConfigError` on an unknown sensor, an empty/duplicated channel, or a
+    sensor in two channels."""
+    sensors = sensors or shadow_hand_sensors()
+    seen_names: set[str] = set()
+    owner: dict[str, str] = {}
+    for ch in channels:
+        if not ch.name:
+            raise ConfigError(f"configuration {config_name!r}: a channel has an empty name")
+        if ch.name in seen_names:
+            raise ConfigError(f"configuration {config_name!r}: duplicated channel {ch.name!r}")
+        seen_names.add(ch.name)
+        if not ch.sensors:
+            raise ConfigError(f"configuration {config_name!r}: channel {ch.name!r} has no sensors")
+        for s in ch.sensors:
+            if sensors.resolve_name(s) != s:
+                full = sensors.resolve_name(s)
+                why = f" (write it in full: {full!r})" if full else " (see `tactopt sensors`)"
+                raise ConfigError(
+                    f"configuration {config_name!r}: channel {ch.name!r} has unknown sensor {s!r}{why}"
+                )
+            if s in owner:
+                raise ConfigError(
+                    f"configuration {config_name!r}: sensor {s!r} is in two channels, "
+                    f"{owner[s]!r} and {ch.name!r}"
+                )
+            owner[s] = ch.name
+
+
+# ---------------------------------------------------------------------------------------
+# The paper's A-configurations, derived by rules (Section IV-A)
+# ---------------------------------------------------------------------------------------
+
+
+def _single(sensor) -> Channel:
+    return Channel(sensor.short, (sensor.name,))
+
+
+@functools.lru_cache(maxsize=None)
+def builtin(name: str) -> Config:
+    """One of the paper's configurations ``A92, A62, A39, A29, A21, A0``."""
+    if name not in BUILTIN_NAMES:
+        raise ConfigError(f"unknown built-in configuration {name!r}; choose one of {list(BUILTIN_NAMES)}")
+    s = shadow_hand_sensors()
+    if name == "A0":
+        return Config("A0", ())
+    if name == "A92":
+        return Config("A92", tuple(_single(x) for x in s))
+    if name == "A62":  # dorsal sensors removed (-30)
+        return Config("A62", tuple(_single(x) for x in s if x.face is not Face.BACK))
+
+    # A39: front sensors of each phalanx merged (-23); joint spheres and palm kept single.
+    def phalanx_front(f, seg) -> Channel:
+        members = tuple(x.name for x in s.select(finger=f, segment=seg, face=Face.FRONT))
+        return Channel(f"{FINGER_LABELS[f]}{_POSITION_OF_SEGMENT[seg]}", members)
+
+    def joint(f, seg) -> Channel:
+        (x,) = s.select(finger=f, segment=seg, face=Face.JOINT)
+        label = "4" if x.is_fingertip else f"J{_POSITION_OF_SEGMENT[seg]}"
+        return Channel(f"{FINGER_LABELS[f]}{label}", (x.name,))
+
+    segs = (Segment.PROXIMAL, Segment.MIDDLE, Segment.DISTAL)
+    palm = [x for x in s if x.face is Face.PALM]
+    if name == "A39":
+        chans = []
+        for f in FINGERS:
+            chans += [phalanx_front(f, g) for g in segs]
+            chans += [joint(f, g) for g in segs]
+        chans += [_single(x) for x in palm]
+        return Config("A39", tuple(chans))
+    # A29: joint spheres removed except fingertips (-10)
+    fingers = [
+        ch
+        for f in FINGERS
+        for ch in [phalanx_front(f, g) for g in segs] + [joint(f, Segment.DISTAL)]
+    ]
+    if name == "A29":
+        return Config("A29", tuple(fingers + [_single(x) for x in palm]))
+    # A21: palm and metacarpal sensors consolidated into one channel (-8)
+    return Config("A21", tuple(fingers + [Channel("Palm", tuple(x.name for x in palm))]))
+
+
+# ---------------------------------------------------------------------------------------
+# Subsets and masks
+# ---------------------------------------------------------------------------------------
+
+_SUBSET_RE = re.compile(r"^\s*(A\d+)\s*\[(.*)\]\s*$", re.S)
+_MASK_RE = re.compile(r"^[01]+$")
+
+
+def subset(base: str, channel_names) -> Config:
+    """The subset of built-in ``base`` keeping ``channel_names``, in canonical form."""
+    b = builtin(base)
+    wanted = list(channel_names)
+    known = set(b.channel_names)
+    for n in wanted:
+        if n not in known:
+            raise ConfigError(
+                f"unknown channel {n!r} in {base}[...]; {base}'s channels are {b.channel_names}"
+            )
+    dup = {n for n in wanted if wanted.count(n) > 1}
+    if dup:
+        raise ConfigError(f"channel(s) {sorted(dup)} listed twice in {base}[...]")
+    keep = set(wanted)
+    chans = tuple(c for c in b.channels if c.name in keep)
+    return Config(canonical_subset_name(base, [c.name for c in chans]), chans)
+
+
+def canonical_subset_name(base: str, ordered_names) -> str:
+    n = len(builtin(base).channels)
+    if base == "A21" and len(ordered_names) == 0:
+        return "A0"
+    if len(ordered_names) == n:
+        return base
+    return f"{base}[{','.join(ordered_names)}]"
+
+
+def mask_to_config(mask) -> Config:
+    """A21 subset from a 21-element boolean sequence or a 21-character 0/1 string."""
+    m = parse_mask(mask)
+    return subset("A21", [n for n, bit in zip(A21_CHANNELS, m) if bit])
+
+
+def parse_mask(mask) -> np.ndarray:
+    """A 21-bool array from a 0/1 string, an int bit field (bit i = channel i) or a sequence."""
+    if isinstance(mask, (int, np.integer)) and not isinstance(mask, bool):
+        if not 0 <= int(mask) < 2**N_A21:
+            raise ConfigError(f"integer mask {mask} is out of range [0, 2^{N_A21})")
+        return ((int(mask) >> np.arange(N_A21)) & 1).astype(bool)
+    if isinstance(mask, str):
+        t = mask.strip()
+        if not _MASK_RE.match(t) or len(t) != N_A21:
+            raise ConfigError(
+                f"mask {mask!r} is not a {N_A21}-character string of 0s and 1s "
+                f"(one per A21 channel: {','.join(A21_CHANNELS)})"
+            )
+        return np.array([c == "1" for c in t], dtype=bool)
+    arr = np.asarray(mask)
+    if arr.shape != (N_A21,):
+        raise ConfigError(f"mask has shape {arr.shape}, expected ({N_A21},)")
+    if not np.isin(arr, (0, 1)).all():
+        raise ConfigError("mask entries must be 0/1 or booleans")
+    return arr.astype(bool)
+
+
+def mask_to_string(mask) -> str:
+    return "".join("1" if b else "0" for b in parse_mask(mask))
+
+
+def mask_to_int(mask) -> int:
+    return int(np.dot(parse_mask(mask).astype(np.int64), 1 << np.arange(N_A21, dtype=np.int64)))
+
+
+def config_to_mask(config: Config) -> np.ndarray:
+    """The A21 mask of a configuration whose channels are A21 channels (A21, A0, A21[...])."""
+    a21 = {c.name: c for c in builtin("A21").channels}
+    for c in config.channels:
+        if c.name not in a21 or a21[c.name] != c:
+            raise ConfigError(
+                f"configuration {config.name!r} is not a subset of A21 (channel {c.name!r})"
+            )
+    names = set(config.channel_names)
+    return np.array([n in names for n in A21_CHANNELS], dtype=bool)
+
+
+# ---------------------------------------------------------------------------------------
+# Config files and the one entry point, resolve()
+# ---------------------------------------------------------------------------------------
+
+
+def load_config_file(path: str | Path) -> Config:
+    """Load a user configuration from TOML or JSON.
+
+    Two forms are accepted::
+
+        # explicit channels (raw sensor names, with or without the robot0:TS_ prefix)
+        name = "fingertips"
+        [[channels]]
+        name = "ThumbTip"
+        sensors = ["thtip_tip"]
+
+        # or a subset of a built-in
+        name = "my-subset"
+        base = "A21"
+        channels = ["Thumb2", "Ring2"]
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"config file {str(p)!r} does not exist")
+    text = p.read_text()
+    try:
+        if p.suffix.lower() == ".toml":
+            import tomllib
+
+            raw = tomllib.loads(text)
+        elif p.suffix.lower() == ".json":
+            raw = json.loads(text)
+        else:
+            raise ConfigError(f"config file {str(p)!r}: use a .toml or .json extension")
+    except (json.JSONDecodeError, ValueError) as e:
+        if isinstance(e, ConfigError):
+            raise
+        raise ConfigError(f"config file {str(p)!r} is malformed: {e}") from e
+    return config_from_dict(raw, source=str(p))
+
+
+def config_from_dict(raw: dict, source: str = "<dict>") -> Config:
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{source}: expected a table/object at top level")
+    unknown = set(raw) - {"name", "base", "channels", "description"}
+    if unknown:
+        raise ConfigError(f"{source}: unknown key(s) {sorted(unknown)}; allowed: name, base, channels, description")
+    name = raw.get("name") or Path(source).stem
+    channels = raw.get("channels")
+    if channels is None or not isinstance(channels, list):
+        raise ConfigError(f"{source}: 'channels' must be a list")
+    if "base" in raw:
+        base = raw["base"]
+        if not all(isinstance(c, str) for c in channels):
+            raise ConfigError(f"{source}: with 'base', 'channels' is a list of {base}'s channel names")
+        sub = subset(str(base), channels)
+        return Config(str(name), sub.channels)
+    s = shadow_hand_sensors()
+    chans = []
+    for i, ch in enumerate(channels):
+        if not isinstance(ch, dict) or "name" not in ch or "sensors" not in ch:
+            raise ConfigError(f"{source}: channel #{i + 1} needs 'name' and 'sensors'")
+        if not isinstance(ch["sensors"], list):
+            raise ConfigError(f"{source}: channel {ch['name']!r}: 'sensors' must be a list")
+        full = []
+        for sname in ch["sensors"]:
+            r = s.resolve_name(str(sname))
+            if r is None:
+                raise ConfigError(
+                    f"{source}: channel {ch['name']!r} has unknown sensor {sname!r} (see `tactopt sensors`)"
+                )
+            full.append(r)
+        chans.append(Channel(str(ch["name"]), tuple(full)))
+    try:
+        return Config(str(name), tuple(chans))
+    except ConfigError as e:
+        raise ConfigError(f"{source}: {e}") from None
+
+
+def resolve(spec: str | Config) -> Config:
+    """A configuration from a built-in name, ``BASE[ch,...]``, a 21-char A21 mask, or a file."""
+    if isinstance(spec, Config):
+        return spec
+    t = str(spec).strip()
+    if t in BUILTIN_NAMES:
+        return builtin(t)
+    m = _SUBSET_RE.match(t)
+    if m:
+        base, body = m.group(1), m.group(2)
+        if base not in BUILTIN_NAMES:
+            raise ConfigError(f"unknown base configuration {base!r}; choose one of {list(BUILTIN_NAMES)}")
+        names = [x.strip() for x in body.split(",") if x.strip()]
+        return subset(base, names)
+    if _MASK_RE.match(t) and len(t) == N_A21:
+        return mask_to_config(t)
+    p = Path(t)
+    if p.suffix.lower() in (".toml", ".json"):
+        return load_config_file(p)
+    raise ConfigError(
+        f"cannot read configuration {spec!r}: give a built-in ({', '.join(BUILTIN_NAMES)}), "
+        f"a subset like 'A21[Thumb2,Ring2]', a {N_A21}-character 0/1 mask, or a .toml/.json file"
+    )
+
+
+def canonical_name(spec: str | Config) -> str:
+    return resolve(spec).name

@@ -1,0 +1,197 @@
+"""Data model of the results store (Optuna-style: spec, record, state enum)."""
+
+from __future__ import annotations
+
+import abc
+import enum
+import hashlib
+import json
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+
+class StoreError(RuntimeError):
+    """A store operation was refused (e.g. writing to a complete run)."""
+
+
+class RunState(str, enum.Enum):
+    PENDING = "pending"
+    RUNNING = "running"
+    COMPLETE = "complete"
+    FAILED = "failed"
+
+
+def canonical_json(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=_default)
+
+
+def _default(o):
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    if isinstance(o, enum.Enum):
+        return o.value
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What identifies a run. Its :attr:`key` is a hash of the canonical JSON of all fields.
+
+    Parameters
+    ----------
+    task : short task name (``block``, ``egg``, ...).
+    config : canonical configuration name (``A21``, ``A21[Thumb2,Ring2]``, a file's name).
+    seed : random seed.
+    budget : budget preset name (``smoke``, ``quick``, ``paper``, ...).
+    evaluator : ``rl`` for real training, ``synthetic`` for the known-answer landscape.
+    params : everything else that changes the result (algorithm hyperparameters, budget
+        numbers, the configuration's channels, the landscape's parameters ...).
+    version : tactopt version that produced it.
+    """
+
+    task: str
+    config: str
+    seed: int
+    budget: str
+    evaluator: str = "rl"
+    params: Mapping[str, Any] = field(default_factory=dict)
+    version: str = ""
+
+    def __post_init__(self):
+        if not self.version:
+            from tactopt import __version__
+
+            object.__setattr__(self, "version", __version__)
+        # freeze params into a plain, JSON-round-tripped dict so the key is stable
+        object.__setattr__(self, "params", json.loads(canonical_json(dict(self.params))))
+
+    def to_dict(self) -> dict:
+        return {
+            "task": self.task,
+            "config": self.config,
+            "seed": int(self.seed),
+            "budget": self.budget,
+            "evaluator": self.evaluator,
+            "params": self.params,
+            "version": self.version,
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "RunSpec":
+        return cls(**{k: d[k] for k in ("task", "config", "seed", "budget", "evaluator", "params", "version")})
+
+    @property
+    def key(self) -> str:
+        return hashlib.sha256(canonical_json(self.to_dict()).encode()).hexdigest()[:20]
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """A snapshot of one run as stored."""
+
+    key: str
+    spec: RunSpec
+    state: RunState
+    result: dict | None = None
+    artifacts: dict = field(default_factory=dict)
+    error: str | None = None
+    worker: str | None = None
+    attempts: int = 0
+    created_at: float | None = None
+    started_at: float | None = None
+    finished_at: float | None = None
+
+
+class Store(abc.ABC):
+    """Where runs, their per-epoch metrics, results and pipeline state live.
+
+    Concurrency contract (every backend keeps it; ``tests/store`` checks it):
+
+    * Any number of processes may open the same store and write at once; each method is
+      atomic.
+    * :meth:`submit` is idempotent: submitting a spec that exists returns the existing run.
+    * :meth:`claim` atomically moves a run that is not complete to ``running`` and returns
+      True to exactly one caller among concurrent ones (unless ``steal`` is given).
+    * A ``complete`` run is immutable: :meth:`log_epoch`, :meth:`complete`, :meth:`fail`
+      and :meth:`set_artifacts` on it raise :class:`StoreError`, and nothing changes.
+    * Per-epoch metrics are keyed by (run, epoch): logging an epoch again (after a resume)
+      replaces it, so a resumed run never holds duplicate epochs.
+    """
+
+    @abc.abstractmethod
+    def submit(self, spec: RunSpec) -> RunRecord: ...
+
+    @abc.abstractmethod
+    def get(self, key: str) -> RunRecord | None: ...
+
+    @abc.abstractmethod
+    def claim(self, key: str, worker: str, steal: bool = False) -> bool: ...
+
+    @abc.abstractmethod
+    def log_epoch(self, key: str, epoch: int, metrics: Mapping[str, Any]) -> None: ...
+
+    @abc.abstractmethod
+    def epochs(self, key: str) -> list[dict]: ...
+
+    @abc.abstractmethod
+    def complete(self, key: str, result: Mapping[str, Any], artifacts: Mapping[str, str] | None = None) -> None: ...
+
+    @abc.abstractmethod
+    def fail(self, key: str, error: str) -> None: ...
+
+    @abc.abstractmethod
+    def set_artifacts(self, key: str, artifacts: Mapping[str, str]) -> None: ...
+
+    @abc.abstractmethod
+    def runs(self, state: RunState | str | None = None, **spec_filters) -> list[RunRecord]: ...
+
+    @abc.abstractmethod
+    def put_meta(self, namespace: str, key: str, value: Any) -> None: ...
+
+    @abc.abstractmethod
+    def get_meta(self, namespace: str, key: str, default: Any = None) -> Any: ...
+
+    # -- conveniences shared by all backends -------------------------------------------
+
+    def dataframe(self, **filters):
+        """One row per run: spec fields, state, the result's scalar fields, timings."""
+        import pandas as pd
+
+        rows = []
+        for r in self.runs(**filters):
+            row = {"key": r.key, **{k: v for k, v in r.spec.to_dict().items() if k != "params"}}
+            row["params"] = canonical_json(r.spec.params)
+            row["state"] = r.state.value
+            for k, v in (r.result or {}).items():
+                row[k] = canonical_json(v) if isinstance(v, (list, dict)) else v
+            row.update(
+                error=r.error, attempts=r.attempts, created_at=r.created_at,
+                started_at=r.started_at, finished_at=r.finished_at,
+            )
+            rows.append(row)
+        return pd.DataFrame(rows)
+
+    def epochs_dataframe(self, **filters):
+        """One row per (run, epoch) with the run's task/config/seed/budget/evaluator."""
+        import pandas as pd
+
+        rows = []
+        for r in self.runs(**filters):
+            for e in self.epochs(r.key):
+                rows.append({"key": r.key, "task": r.spec.task, "config": r.spec.config,
+                             "seed": r.spec.seed, "budget": r.spec.budget,
+                             "evaluator": r.spec.evaluator, **e})
+        return pd.DataFrame(rows)
+
+    def export(self, path, **filters) -> None:
+        """Write the runs table to ``.csv`` or ``.parquet`` (chosen by extension)."""
+        from pathlib import Path
+
+        p = Path(path)
+        df = self.dataframe(**filters)
+        if p.suffix == ".csv":
+            df.to_csv(p, index=False)
+        elif p.suffix == ".parquet":
+            df.to_parquet(p, index=False)
+        else:
+            raise ValueError(f"export path {str(p)!r}: use a .csv or .parquet extension")
