@@ -1,0 +1,49 @@
+"""Short task names -> Gymnasium-Robotics env ids."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+
+class TouchMode(str, enum.Enum):
+    BOOLEAN = "boolean"  # the paper's setting (Section III-B): 1 on contact, else 0
+    CONTINUOUS = "continuous"
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str
+    env_stem: str  # e.g. "HandManipulateBlock"
+    description: str
+
+    def env_id(self, touch: TouchMode = TouchMode.BOOLEAN, dense: bool = False) -> str:
+        kind = "BooleanTouchSensors" if TouchMode(touch) is TouchMode.BOOLEAN else "ContinuousTouchSensors"
+        return f"{self.env_stem}_{kind}{'Dense' if dense else ''}-v1"
+
+
+TASKS: dict[str, Task] = {
+    t.name: t
+    for t in [
+        Task("block", "HandManipulateBlock", "block: full position + rotation goal (paper's main task)"),
+        Task("block-rotate-z", "HandManipulateBlockRotateZ", "block: rotate about z"),
+        Task("block-rotate-parallel", "HandManipulateBlockRotateParallel", "block: z + parallel rotation"),
+        Task("block-rotate-xyz", "HandManipulateBlockRotateXYZ", "block: full rotation"),
+        Task("egg", "HandManipulateEgg", "egg: full position + rotation goal"),
+        Task("egg-rotate", "HandManipulateEggRotate", "egg: rotation only"),
+        Task("pen", "HandManipulatePen", "pen: full position + rotation goal"),
+        Task("pen-rotate", "HandManipulatePenRotate", "pen: rotation only"),
+    ]
+}
+
+
+def resolve_task(name: str) -> Task:
+    """The :class:`Task` for a short name; an unknown name is an error listing the known ones."""
+    try:
+        return TASKS[name]
+    except KeyError:
+        raise ValueError(f"unknown task {name!r}; choose one of {sorted(TASKS)}") from None
+
+
+def env_id(task: str, touch: TouchMode | str = TouchMode.BOOLEAN, dense: bool = False) -> str:
+    return resolve_task(task).env_id(TouchMode(touch), dense)
