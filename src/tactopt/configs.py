@@ -51,9 +51,9 @@ FINGERS = (Finger.THUMB, Finger.FORE, Finger.MIDDLE, Finger.RING, Finger.LITTLE)
 _POSITION_OF_SEGMENT = {Segment.PROXIMAL: 1, Segment.MIDDLE: 2, Segment.DISTAL: 3}
 
 #: Channel names of A21, in order.
-A21_CHANNELS: tuple[str, ...] = tuple(
-    f"{FINGER_LABELS[f]}{k}" for f in FINGERS for k in (1, 2, 3, 4)
-) + ("Palm",)
+A21_CHANNELS: tuple[str, ...] = tuple(f"{FINGER_LABELS[f]}{k}" for f in FINGERS for k in (1, 2, 3, 4)) + (
+    "Palm",
+)
 N_A21 = len(A21_CHANNELS)
 BUILTIN_NAMES = ("A92", "A62", "A39", "A29", "A21", "A0")
 
@@ -99,8 +99,7 @@ class Config:
             if c.name == name:
                 return c
         raise ConfigError(
-            f"configuration {self.name!r} has no channel {name!r}; "
-            f"its channels are {self.channel_names}"
+            f"configuration {self.name!r} has no channel {name!r}; its channels are {self.channel_names}"
         )
 
     def touch_index_groups(self, sensors: SensorSet | None = None) -> list[np.ndarray]:
@@ -158,7 +157,7 @@ def _single(sensor) -> Channel:
     return Channel(sensor.short, (sensor.name,))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def builtin(name: str) -> Config:
     """One of the paper's configurations ``A92, A62, A39, A29, A21, A0``."""
     if name not in BUILTIN_NAMES:
@@ -191,11 +190,7 @@ def builtin(name: str) -> Config:
         chans += [_single(x) for x in palm]
         return Config("A39", tuple(chans))
     # A29: joint spheres removed except fingertips (-10)
-    fingers = [
-        ch
-        for f in FINGERS
-        for ch in [phalanx_front(f, g) for g in segs] + [joint(f, Segment.DISTAL)]
-    ]
+    fingers = [ch for f in FINGERS for ch in [phalanx_front(f, g) for g in segs] + [joint(f, Segment.DISTAL)]]
     if name == "A29":
         return Config("A29", tuple(fingers + [_single(x) for x in palm]))
     # A21: palm and metacarpal sensors consolidated into one channel (-8)
@@ -278,9 +273,7 @@ def config_to_mask(config: Config) -> np.ndarray:
     a21 = {c.name: c for c in builtin("A21").channels}
     for c in config.channels:
         if c.name not in a21 or a21[c.name] != c:
-            raise ConfigError(
-                f"configuration {config.name!r} is not a subset of A21 (channel {c.name!r})"
-            )
+            raise ConfigError(f"configuration {config.name!r} is not a subset of A21 (channel {c.name!r})")
     names = set(config.channel_names)
     return np.array([n in names for n in A21_CHANNELS], dtype=bool)
 
@@ -331,7 +324,9 @@ def config_from_dict(raw: dict, source: str = "<dict>") -> Config:
         raise ConfigError(f"{source}: expected a table/object at top level")
     unknown = set(raw) - {"name", "base", "channels", "description"}
     if unknown:
-        raise ConfigError(f"{source}: unknown key(s) {sorted(unknown)}; allowed: name, base, channels, description")
+        raise ConfigError(
+            f"{source}: unknown key(s) {sorted(unknown)}; allowed: name, base, channels, description"
+        )
     name = raw.get("name") or Path(source).stem
     channels = raw.get("channels")
     if channels is None or not isinstance(channels, list):

@@ -16,8 +16,9 @@ _registered = False
 def _register():
     global _registered
     if not _registered:
-        import gymnasium_robotics
+        from tactopt._compat import import_gymnasium_robotics
 
+        gymnasium_robotics = import_gymnasium_robotics()
         gym.register_envs(gymnasium_robotics)
         _registered = True
 
@@ -53,7 +54,9 @@ class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstru
         self.observation_space = spaces.Dict(
             {
                 **{k: v for k, v in env.observation_space.spaces.items() if k != "observation"},
-                "observation": spaces.Box(-np.inf, np.inf, shape=(NON_TOUCH_OBS_DIM + self._n,), dtype="float64"),
+                "observation": spaces.Box(
+                    -np.inf, np.inf, shape=(NON_TOUCH_OBS_DIM + self._n,), dtype="float64"
+                ),
             }
         )
 

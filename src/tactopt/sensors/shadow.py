@@ -20,8 +20,6 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 SENSOR_PREFIX = "robot0:TS_"
 SITE_PREFIX = "robot0:T_"
 #: Observation layout of ``HandManipulate*_TouchSensors-v1``: 24 qpos + 24 qvel + 6 object
@@ -193,8 +191,9 @@ class SensorSet:
 
 def model_path() -> Path:
     """Path of the Gymnasium-Robotics Shadow Hand model with the 92 touch sensors."""
-    import gymnasium_robotics
+    from tactopt._compat import import_gymnasium_robotics
 
+    gymnasium_robotics = import_gymnasium_robotics()
     return (
         Path(gymnasium_robotics.__file__).parent
         / "envs"

@@ -6,8 +6,9 @@ import abc
 import enum
 import hashlib
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 
 class StoreError(RuntimeError):
@@ -77,8 +78,10 @@ class RunSpec:
         }
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "RunSpec":
-        return cls(**{k: d[k] for k in ("task", "config", "seed", "budget", "evaluator", "params", "version")})
+    def from_dict(cls, d: Mapping[str, Any]) -> RunSpec:
+        return cls(
+            **{k: d[k] for k in ("task", "config", "seed", "budget", "evaluator", "params", "version")}
+        )
 
     @property
     def key(self) -> str:
@@ -134,7 +137,9 @@ class Store(abc.ABC):
     def epochs(self, key: str) -> list[dict]: ...
 
     @abc.abstractmethod
-    def complete(self, key: str, result: Mapping[str, Any], artifacts: Mapping[str, str] | None = None) -> None: ...
+    def complete(
+        self, key: str, result: Mapping[str, Any], artifacts: Mapping[str, str] | None = None
+    ) -> None: ...
 
     @abc.abstractmethod
     def fail(self, key: str, error: str) -> None: ...
@@ -165,8 +170,11 @@ class Store(abc.ABC):
             for k, v in (r.result or {}).items():
                 row[k] = canonical_json(v) if isinstance(v, (list, dict)) else v
             row.update(
-                error=r.error, attempts=r.attempts, created_at=r.created_at,
-                started_at=r.started_at, finished_at=r.finished_at,
+                error=r.error,
+                attempts=r.attempts,
+                created_at=r.created_at,
+                started_at=r.started_at,
+                finished_at=r.finished_at,
             )
             rows.append(row)
         return pd.DataFrame(rows)
@@ -178,9 +186,17 @@ class Store(abc.ABC):
         rows = []
         for r in self.runs(**filters):
             for e in self.epochs(r.key):
-                rows.append({"key": r.key, "task": r.spec.task, "config": r.spec.config,
-                             "seed": r.spec.seed, "budget": r.spec.budget,
-                             "evaluator": r.spec.evaluator, **e})
+                rows.append(
+                    {
+                        "key": r.key,
+                        "task": r.spec.task,
+                        "config": r.spec.config,
+                        "seed": r.spec.seed,
+                        "budget": r.spec.budget,
+                        "evaluator": r.spec.evaluator,
+                        **e,
+                    }
+                )
         return pd.DataFrame(rows)
 
     def export(self, path, **filters) -> None:

@@ -7,8 +7,9 @@ import os
 import socket
 import sqlite3
 import time
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from tactopt.store.base import RunRecord, RunSpec, RunState, Store, StoreError, canonical_json
 
@@ -62,8 +63,8 @@ class SQLiteStore(Store):
         Path(self.path).parent.mkdir(parents=True, exist_ok=True)
         self._conn = None
         self._pid = None
-        with self._tx() as c:
-            c.executescript(_SCHEMA)
+        # executescript manages its own transaction; the schema is idempotent
+        self._connect().executescript(_SCHEMA)
 
     def __getstate__(self):
         return {"path": self.path}
@@ -139,8 +140,17 @@ class SQLiteStore(Store):
             c.execute(
                 "INSERT OR IGNORE INTO runs (key, spec, task, config, seed, budget, evaluator, state, created_at)"
                 " VALUES (?,?,?,?,?,?,?,?,?)",
-                (key, canonical_json(spec.to_dict()), spec.task, spec.config, int(spec.seed),
-                 spec.budget, spec.evaluator, RunState.PENDING.value, time.time()),
+                (
+                    key,
+                    canonical_json(spec.to_dict()),
+                    spec.task,
+                    spec.config,
+                    int(spec.seed),
+                    spec.budget,
+                    spec.evaluator,
+                    RunState.PENDING.value,
+                    time.time(),
+                ),
             )
         return self.get(key)
 
@@ -168,9 +178,11 @@ class SQLiteStore(Store):
             )
 
     def epochs(self, key: str) -> list[dict]:
-        rows = self._connect().execute(
-            "SELECT epoch, metrics FROM epochs WHERE key=? ORDER BY epoch", (key,)
-        ).fetchall()
+        rows = (
+            self._connect()
+            .execute("SELECT epoch, metrics FROM epochs WHERE key=? ORDER BY epoch", (key,))
+            .fetchall()
+        )
         return [{"epoch": r["epoch"], **json.loads(r["metrics"])} for r in rows]
 
     def truncate_epochs(self, key: str, after: int) -> None:
@@ -218,7 +230,11 @@ class SQLiteStore(Store):
                 continue
             where.append(f"{k}=?")
             args.append(v)
-        sql = "SELECT * FROM runs" + (" WHERE " + " AND ".join(where) if where else "") + " ORDER BY created_at, key"
+        sql = (
+            "SELECT * FROM runs"
+            + (" WHERE " + " AND ".join(where) if where else "")
+            + " ORDER BY created_at, key"
+        )
         return [self._record(r) for r in self._connect().execute(sql, args).fetchall()]
 
     def put_meta(self, namespace, key, value) -> None:
@@ -229,9 +245,11 @@ class SQLiteStore(Store):
             )
 
     def get_meta(self, namespace, key, default=None):
-        row = self._connect().execute(
-            "SELECT value FROM meta WHERE namespace=? AND key=?", (namespace, key)
-        ).fetchone()
+        row = (
+            self._connect()
+            .execute("SELECT value FROM meta WHERE namespace=? AND key=?", (namespace, key))
+            .fetchone()
+        )
         return json.loads(row["value"]) if row else default
 
 
