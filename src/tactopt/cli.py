@@ -11,6 +11,7 @@ import enum
 import json
 import logging
 import sys
+from pathlib import Path
 
 import typer
 from rich.console import Console
@@ -125,6 +126,49 @@ def configs_show(
     for ch in c.channels:
         t.add_row(ch.name, ", ".join(s.removeprefix("robot0:TS_") for s in ch.sensors))
     out.print(t)
+
+
+# ---------------------------------------------------------------------------------------
+# store
+# ---------------------------------------------------------------------------------------
+
+
+def _open_existing_store(path: str):
+    from tactopt.store import open_store
+
+    if not Path(path).exists():
+        raise UsageError(
+            f"store {path!r} does not exist; run `tactopt train`, `tactopt run` or `tactopt pipeline` first, or pass --store"
+        )
+    return open_store(path)
+
+
+@app.command()
+def export(
+    out_path: Path = typer.Argument(..., help="Output file: .csv or .parquet."),
+    store: str = StoreOpt,
+    epochs: bool = typer.Option(
+        False, "--epochs", help="Export per-epoch metrics instead of one row per run."
+    ),
+):
+    """Export the store's runs (or per-epoch metrics) to CSV or Parquet."""
+    import os
+    import tempfile
+
+    if out_path.suffix not in (".csv", ".parquet"):
+        raise UsageError(f"export path {str(out_path)!r}: use a .csv or .parquet extension")
+    st = _open_existing_store(store)
+    df = st.epochs_dataframe() if epochs else st.dataframe()
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out_path.parent, suffix=out_path.suffix)
+    os.close(fd)
+    try:  # write then rename: never a half-written file at out_path
+        df.to_csv(tmp, index=False) if out_path.suffix == ".csv" else df.to_parquet(tmp, index=False)
+        os.replace(tmp, out_path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    out.print(f"wrote {len(df)} rows to {out_path}")
 
 
 # ---------------------------------------------------------------------------------------
