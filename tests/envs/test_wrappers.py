@@ -77,3 +77,23 @@ def test_env_pickles_and_a0_has_no_touch():
 def test_unknown_task():
     with pytest.raises(ValueError, match="unknown task 'cube'; choose one of"):
         resolve_task("cube")
+
+
+@pytest.mark.parametrize(
+    "task, geom_type", [("pentagonal-prism", 7), ("capsule", 3)]
+)  # mjGEOM_MESH, mjGEOM_CAPSULE
+def test_new_objects_are_real_scenes(task, geom_type, tmp_path, monkeypatch):
+    monkeypatch.setenv("TACTOPT_CACHE", str(tmp_path))
+    env = make_env(task, "A21")
+    u = env.unwrapped
+    assert int(u.model.geom("object").type[0]) == geom_type
+    assert u.model.body("object").mass[0] > 0.01
+    obs, _ = env.reset(seed=0)
+    # the object starts in the hand and falls under gravity without actions: the scene is live
+    z0 = obs["achieved_goal"][2]
+    for _ in range(20):
+        obs, *_ = env.step(np.zeros(env.action_space.shape))
+    assert obs["achieved_goal"][2] != z0
+    assert pickle.loads(pickle.dumps(env)).observation_space == env.observation_space
+    with pytest.raises(ValueError, match="no dense-reward variant"):
+        env_id(task, dense=True)

@@ -18,6 +18,8 @@ class Task:
     description: str
 
     def env_id(self, touch: TouchMode = TouchMode.BOOLEAN, dense: bool = False) -> str:
+        if dense and self.env_stem.startswith("Tactopt"):
+            raise ValueError(f"task {self.name!r} has no dense-reward variant")
         kind = "BooleanTouchSensors" if TouchMode(touch) is TouchMode.BOOLEAN else "ContinuousTouchSensors"
         return f"{self.env_stem}_{kind}{'Dense' if dense else ''}-v1"
 
@@ -33,6 +35,13 @@ TASKS: dict[str, Task] = {
         Task("egg-rotate", "HandManipulateEggRotate", "egg: rotation only"),
         Task("pen", "HandManipulatePen", "pen: full position + rotation goal"),
         Task("pen-rotate", "HandManipulatePenRotate", "pen: rotation only"),
+        # new objects for zero-shot transfer (tactopt.envs.objects)
+        Task(
+            "pentagonal-prism",
+            "TactoptHandManipulatePentagonalPrism",
+            "pentagonal prism (transfer from block)",
+        ),
+        Task("capsule", "TactoptHandManipulateCapsule", "capsule (transfer from egg)"),
     ]
 }
 

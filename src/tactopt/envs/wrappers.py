@@ -20,6 +20,9 @@ def _register():
 
         gymnasium_robotics = import_gymnasium_robotics()
         gym.register_envs(gymnasium_robotics)
+        from tactopt.envs.objects import register_object_envs
+
+        register_object_envs()
         _registered = True
 
 
