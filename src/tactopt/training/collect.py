@@ -1,0 +1,183 @@
+"""Batched episode collection: several envs stepped together, over one or more processes.
+
+:class:`EnvPool` holds ``n_envs`` copies of one configured env. Their steps are batched: the
+policy acts once for all envs, then each process steps its slice of envs and sends back one
+message for the whole slice. The calling process steps a slice itself while the others step
+theirs, so ``procs=2`` uses one helper process and 2 cores.
+
+Why not ``SubprocVecEnv``: one message per env per step costs ~0.9 ms of IPC against ~1.4 ms
+of simulation, so two subprocess envs were no faster than one in-process env. A slice of
+several envs per message amortises that cost. Why not threads: MuJoCo releases the GIL in
+``mj_step``, but only ~60% of a Shadow Hand step is ``mj_step`` (the rest is Python in
+Gymnasium-Robotics' observation code), which caps two threads at ~1.4x.
+
+Every episode starts with ``reset(seed=...)`` from seeds the caller draws, so the pool holds
+no random state of its own and results do not depend on how many processes step it.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+Policy = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def _make_envs(task: str, config: str, touch: str, max_episode_steps: int | None, n: int) -> list:
+    from tactopt.envs import make_env
+
+    return [make_env(task, config, touch=touch, max_episode_steps=max_episode_steps) for _ in range(n)]
+
+
+def _stack(obs: list[dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return (
+        np.stack([d["observation"] for d in obs]).astype(np.float32),
+        np.stack([d["achieved_goal"] for d in obs]).astype(np.float32),
+        np.stack([d["desired_goal"] for d in obs]).astype(np.float32),
+    )
+
+
+def _reset(envs, seeds):
+    return _stack([env.reset(seed=int(s))[0] for env, s in zip(envs, seeds)])
+
+
+def _step(envs, actions):
+    obs, success = [], []
+    for env, a in zip(envs, actions):
+        o, _, _, _, info = env.step(a)
+        obs.append(o)
+        success.append(float(info.get("is_success", 0.0)))
+    return (*_stack(obs), np.asarray(success, np.float32))
+
+
+def _worker(conn, task, config, touch, max_episode_steps, n):
+    envs = _make_envs(task, config, touch, max_episode_steps, n)
+    conn.send("ready")
+    try:
+        while True:
+            cmd, arg = conn.recv()
+            if cmd == "reset":
+                conn.send(_reset(envs[: len(arg)], arg))
+            elif cmd == "step":
+                conn.send(_step(envs[: len(arg)], arg))
+            elif cmd == "close":
+                break
+    except (EOFError, KeyboardInterrupt):
+        pass
+    finally:
+        for env in envs:
+            env.close()
+
+
+@dataclass(frozen=True)
+class Episodes:
+    """A batch of episodes: ``o, ag`` (n, T+1, .), ``g, u`` (n, T, .), final-step ``success`` (n,)."""
+
+    o: np.ndarray
+    ag: np.ndarray
+    g: np.ndarray
+    u: np.ndarray
+    success: np.ndarray
+
+
+class EnvPool:
+    """``n_envs`` envs of one task and configuration, stepped in ``procs`` processes.
+
+    Parameters
+    ----------
+    task, config, touch, max_episode_steps : as for :func:`tactopt.envs.make_env`.
+    n_envs : envs stepped together (one episode each per rollout).
+    procs : processes that step them, the calling one included (capped at ``n_envs``).
+    start_method : multiprocessing start method of the helpers (default ``fork`` where
+        available).
+    """
+
+    def __init__(
+        self, task: str, config: str, n_envs: int, procs: int = 1, touch: str = "boolean",
+        max_episode_steps: int | None = None, start_method: str | None = None,
+    ):
+        if n_envs < 1 or procs < 1:
+            raise ValueError(f"n_envs and procs must be >= 1; got {n_envs}, {procs}")
+        self.n_envs, self.procs = n_envs, min(procs, n_envs)
+        bounds = np.linspace(0, n_envs, self.procs + 1).round().astype(int)
+        self._slices = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        self._local = _make_envs(task, config, touch, max_episode_steps, self._slices[0][1])
+        self._remotes, self._procs = [], []
+        # fork: spawn would re-import the caller's __main__ (scripts without a main guard,
+        # Ray's worker script). The child touches only MuJoCo and numpy, never torch/OpenMP.
+        ctx = mp.get_context(start_method or ("fork" if "fork" in mp.get_all_start_methods() else "spawn"))
+        for lo, hi in self._slices[1:]:
+            parent, child = ctx.Pipe()
+            p = ctx.Process(target=_worker, args=(child, task, config, touch, max_episode_steps, hi - lo), daemon=True)
+            p.start()
+            child.close()
+            self._remotes.append(parent)
+            self._procs.append(p)
+        for r in self._remotes:
+            r.recv()
+        env = self._local[0]
+        self.horizon = int(env.spec.max_episode_steps)
+        self.obs_dim = env.observation_space["observation"].shape[0]
+        self.goal_dim = env.observation_space["desired_goal"].shape[0]
+        self.act_dim = env.action_space.shape[0]
+        self.max_u = float(env.action_space.high[0])
+        self.compute_reward = env.unwrapped.compute_reward
+
+    def _call(self, cmd: str, args: np.ndarray):
+        """Run ``cmd`` on the first ``len(args)`` envs: remotes first, then the local slice."""
+        k = len(args)
+        busy = []
+        for (lo, hi), r in zip(self._slices[1:], self._remotes):
+            if lo < k:
+                r.send((cmd, args[lo : min(hi, k)]))
+                busy.append(r)
+        lo, hi = self._slices[0]
+        fn = _reset if cmd == "reset" else _step
+        parts = [fn(self._local[: min(hi, k)], args[: min(hi, k)])]
+        parts += [r.recv() for r in busy]
+        return [np.concatenate(x) for x in zip(*parts)]
+
+    def rollout(self, policy: Policy, seeds: np.ndarray) -> Episodes:
+        """One episode of T steps in each of the first ``len(seeds)`` envs."""
+        n = len(seeds)
+        if not 1 <= n <= self.n_envs:
+            raise ValueError(f"rollout of {n} episodes on a pool of {self.n_envs} envs")
+        T = self.horizon
+        o = np.empty((n, T + 1, self.obs_dim), np.float32)
+        ag = np.empty((n, T + 1, self.goal_dim), np.float32)
+        g = np.empty((n, T, self.goal_dim), np.float32)
+        u = np.empty((n, T, self.act_dim), np.float32)
+        o[:, 0], ag[:, 0], g0 = self._call("reset", np.asarray(seeds))
+        success = np.zeros(n, np.float32)
+        for t in range(T):
+            u[:, t] = policy(o[:, t], g0)
+            o[:, t + 1], ag[:, t + 1], g[:, t], success = self._call("step", u[:, t])
+        return Episodes(o, ag, g, u, success)
+
+    def episodes(self, policy: Policy, seeds: np.ndarray) -> np.ndarray:
+        """Final-step success of ``len(seeds)`` episodes, in rounds of at most ``n_envs``."""
+        out = [self.rollout(policy, seeds[i : i + self.n_envs]).success for i in range(0, len(seeds), self.n_envs)]
+        return np.concatenate(out)
+
+    def close(self) -> None:
+        for r in self._remotes:
+            try:
+                r.send(("close", None))
+            except (BrokenPipeError, OSError):
+                pass
+        for p in self._procs:
+            p.join(timeout=5)
+            if p.is_alive():
+                p.terminate()
+        for env in self._local:
+            env.close()
+        self._remotes, self._procs, self._local = [], [], []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -1,0 +1,350 @@
+"""DDPG + HER with the OpenAI Baselines HER settings, in one readable file (CleanRL style).
+
+Everything an epoch needs is here: the hyperparameters (:class:`DDPGHerArgs`), the running
+observation normaliser, actor and critic, the episode replay buffer with vectorised HER
+'future' relabelling, and the learner (:class:`DDPGHer`). Collection lives in
+:mod:`tactopt.training.collect`, the epoch loop, checkpoints and evaluation in
+:mod:`tactopt.training.run`.
+
+Fidelity to ``baselines/her`` (Plappert et al. 2018, "Multi-Goal Reinforcement Learning"):
+
+* actor and critic 3x256 ReLU; actor output ``tanh * max_u``; critic input ``[o, g, u/max_u]``
+* Adam 1e-3 for both; polyak 0.95, target nets updated once per *cycle* (after the batches)
+* critic target ``r + gamma Q'(o2, g, pi'(o2, g))`` clipped to ``[-1/(1-gamma), 0]``; no
+  terminal flags (the hand tasks have no terminal states)
+* actor loss ``-Q(o, g, pi) + action_l2 * mean((pi/max_u)^2)`` with ``action_l2 = 1``
+* o and g normalised by running mean/std (``eps = 0.01``), raw values clipped to +-200,
+  normalised ones to +-5; the stats are updated with HER-relabelled transitions of each new
+  batch of episodes, as Baselines' ``_update_normalizer`` does
+* exploration: Gaussian noise 0.2 * max_u, then a uniformly random action w.p. 0.3
+* HER 'future' with k = 4, i.e. a relabelling probability 1 - 1/(1+k) = 0.8
+
+One deliberate difference: Baselines averages gradients over MPI workers (each sampling its
+own batch of 256 from its own buffer). Averaged gradients over W batches of 256 are the
+gradient of one batch of ``W*256``, so here one learner takes batches of
+``batch_size * workers`` from one shared buffer. On CPUs with AMX, those large batches run in
+bfloat16 autocast about 2.7x faster than float32 (see ``docs/training.md``); the master weights,
+the Adam state, the losses and the targets stay float32.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import asdict, dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+from torch import nn
+
+RewardFn = Callable[[np.ndarray, np.ndarray, object], np.ndarray]
+
+
+@dataclass(frozen=True)
+class DDPGHerArgs:
+    """Algorithm hyperparameters (defaults: Baselines HER). All of them enter the run key."""
+
+    hidden: int = 256
+    """width of each of the 3 hidden layers of actor and critic"""
+    layers: int = 3
+    """hidden layers per network"""
+    lr_actor: float = 1e-3
+    lr_critic: float = 1e-3
+    batch_size: int = 256
+    """per Baselines worker; the learner's batch is ``batch_size * workers``"""
+    polyak: float = 0.95
+    action_l2: float = 1.0
+    gamma: float | None = None
+    """discount; None means Baselines' ``1 - 1/T`` (0.99 for 100-step episodes)"""
+    norm_eps: float = 0.01
+    norm_clip: float = 5.0
+    clip_obs: float = 200.0
+    noise_eps: float = 0.2
+    random_eps: float = 0.3
+    replay_k: int = 4
+    """HER 'future' ratio: relabel with probability ``1 - 1/(1+k)``"""
+    bf16: bool = True
+    """bfloat16 autocast for the forward/backward passes (float32 master weights)"""
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def discount(self, horizon: int) -> float:
+        return float(self.gamma) if self.gamma is not None else 1.0 - 1.0 / horizon
+
+
+# ------------------------------------------------------------------------------------------
+# Running mean/std normaliser (baselines/her/normalizer.py)
+# ------------------------------------------------------------------------------------------
+
+
+class Normalizer:
+    """``clip((clip(x, +-clip_obs) - mean) / std, +-clip)``, std floored at ``eps``."""
+
+    def __init__(self, size: int, eps: float = 0.01, clip: float = 5.0):
+        self.eps, self.clip = eps, clip
+        self.sum = np.zeros(size, np.float64)
+        self.sumsq = np.zeros(size, np.float64)
+        self.count = 0
+        self.mean = np.zeros(size, np.float32)
+        self.std = np.ones(size, np.float32)
+
+    def update(self, x: np.ndarray) -> None:
+        x = x.reshape(-1, self.sum.shape[0]).astype(np.float64)
+        self.sum += x.sum(0)
+        self.sumsq += np.square(x).sum(0)
+        self.count += x.shape[0]
+        mean = self.sum / self.count
+        self.mean = mean.astype(np.float32)
+        self.std = np.sqrt(np.maximum(self.eps**2, self.sumsq / self.count - np.square(mean))).astype(np.float32)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return np.clip((x - self.mean) / self.std, -self.clip, self.clip)
+
+    def state_dict(self) -> dict:
+        return {"sum": self.sum, "sumsq": self.sumsq, "count": self.count, "mean": self.mean, "std": self.std}
+
+    def load_state_dict(self, d: dict) -> None:
+        self.sum, self.sumsq, self.count = d["sum"].copy(), d["sumsq"].copy(), int(d["count"])
+        self.mean, self.std = d["mean"].copy(), d["std"].copy()
+
+
+# ------------------------------------------------------------------------------------------
+# Networks
+# ------------------------------------------------------------------------------------------
+
+
+def mlp(n_in: int, n_out: int, hidden: int, layers: int) -> nn.Sequential:
+    mods: list[nn.Module] = []
+    for i in range(layers):
+        mods += [nn.Linear(n_in if i == 0 else hidden, hidden), nn.ReLU()]
+    mods.append(nn.Linear(hidden, n_out))
+    return nn.Sequential(*mods)
+
+
+class Actor(nn.Module):
+    def __init__(self, n_in: int, n_act: int, hidden: int, layers: int, max_u: float = 1.0):
+        super().__init__()
+        self.net, self.max_u = mlp(n_in, n_act, hidden, layers), max_u
+
+    def forward(self, og: torch.Tensor) -> torch.Tensor:
+        return self.max_u * torch.tanh(self.net(og))
+
+
+class Critic(nn.Module):
+    def __init__(self, n_in: int, n_act: int, hidden: int, layers: int, max_u: float = 1.0):
+        super().__init__()
+        self.net, self.max_u = mlp(n_in + n_act, 1, hidden, layers), max_u
+
+    def forward(self, og: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([og, u / self.max_u], dim=-1))
+
+
+# ------------------------------------------------------------------------------------------
+# Episode replay buffer with HER 'future' relabelling (baselines/her/her_sampler.py)
+# ------------------------------------------------------------------------------------------
+
+
+class EpisodeReplay:
+    """Whole episodes in float32 ring arrays: ``o, ag`` have T+1 steps, ``g, u`` have T.
+
+    ``capacity`` counts transitions (Baselines' ``buffer_size``); it holds
+    ``capacity // T`` episodes, the oldest overwritten first.
+    """
+
+    def __init__(self, capacity: int, horizon: int, obs_dim: int, goal_dim: int, act_dim: int):
+        self.T = horizon
+        self.max_episodes = max(1, capacity // horizon)
+        n = self.max_episodes
+        self.o = np.zeros((n, horizon + 1, obs_dim), np.float32)
+        self.ag = np.zeros((n, horizon + 1, goal_dim), np.float32)
+        self.g = np.zeros((n, horizon, goal_dim), np.float32)
+        self.u = np.zeros((n, horizon, act_dim), np.float32)
+        self.n_stored = 0  # episodes currently held
+        self.next = 0  # ring position of the next episode
+        self.n_transitions = 0  # ever stored
+
+    def store(self, o: np.ndarray, ag: np.ndarray, g: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Store a batch of episodes (leading axis); returns their slots."""
+        b = o.shape[0]
+        idx = (self.next + np.arange(b)) % self.max_episodes
+        self.o[idx], self.ag[idx], self.g[idx], self.u[idx] = o, ag, g, u
+        self.next = int((self.next + b) % self.max_episodes)
+        self.n_stored = min(self.max_episodes, self.n_stored + b)
+        self.n_transitions += b * self.T
+        return idx
+
+    def sample(
+        self, batch: int, rng: np.random.Generator, future_p: float, reward_fn: RewardFn,
+        episodes: np.ndarray | None = None,
+    ) -> dict[str, np.ndarray]:
+        """A batch of transitions, a fraction ``future_p`` relabelled with a future achieved goal.
+
+        Baselines' ``_sample_her_transitions``: t ~ U{0..T-1}; for relabelled ones the new goal
+        is ``ag[t + 1 + floor(U * (T - t))]``, a goal achieved later in the same episode;
+        rewards are recomputed through the env's vectorised ``compute_reward``.
+        """
+        pool = np.arange(self.n_stored) if episodes is None else episodes
+        ep = pool[rng.integers(0, len(pool), size=batch)]
+        t = rng.integers(0, self.T, size=batch)
+        g = self.g[ep, t].copy()
+        her = rng.uniform(size=batch) < future_p
+        future_t = t + 1 + (rng.uniform(size=batch) * (self.T - t)).astype(np.int64)
+        g[her] = self.ag[ep[her], future_t[her]]
+        ag2 = self.ag[ep, t + 1]
+        r = np.asarray(reward_fn(ag2, g, None), np.float32)
+        return {"o": self.o[ep, t], "o2": self.o[ep, t + 1], "g": g, "u": self.u[ep, t], "r": r}
+
+    def state_dict(self) -> dict:
+        """The filled part only (the ring order is kept through ``next``)."""
+        n = self.n_stored
+        return {"o": self.o[:n], "ag": self.ag[:n], "g": self.g[:n], "u": self.u[:n],
+                "n_stored": n, "next": self.next, "n_transitions": self.n_transitions}
+
+    def load_state_dict(self, d: dict) -> None:
+        n = int(d["n_stored"])
+        if n > self.max_episodes:
+            raise ValueError(f"checkpointed buffer holds {n} episodes; this one {self.max_episodes}")
+        self.o[:n], self.ag[:n], self.g[:n], self.u[:n] = d["o"], d["ag"], d["g"], d["u"]
+        self.n_stored, self.next, self.n_transitions = n, int(d["next"]), int(d["n_transitions"])
+
+
+# ------------------------------------------------------------------------------------------
+# The learner
+# ------------------------------------------------------------------------------------------
+
+
+class DDPGHer:
+    """Actor, critic, their targets, optimisers and normalisers; no envs, no loop.
+
+    Parameters
+    ----------
+    obs_dim, goal_dim, act_dim : sizes of ``observation``, ``desired_goal`` and the action.
+    horizon : episode length T (sets the default discount and the buffer layout).
+    args : hyperparameters.
+    batch_size : the learner's batch (``args.batch_size * workers``).
+    buffer_size : replay capacity in transitions.
+    reward_fn : the env's vectorised ``compute_reward(achieved, desired, info)``.
+    seed : seeds the network initialisation (through a forked torch RNG, so the global
+        torch RNG is left as it was) and :attr:`rng`, the generator of all sampling here.
+    """
+
+    def __init__(
+        self, obs_dim: int, goal_dim: int, act_dim: int, horizon: int, args: DDPGHerArgs,
+        batch_size: int, buffer_size: int, reward_fn: RewardFn, seed: int, max_u: float = 1.0,
+    ):
+        self.args, self.T, self.batch_size, self.max_u = args, horizon, batch_size, max_u
+        self.gamma = args.discount(horizon)
+        self.clip_return = 1.0 / (1.0 - self.gamma)
+        self.future_p = 1.0 - 1.0 / (1.0 + args.replay_k)
+        self.reward_fn = reward_fn
+        self.rng = np.random.default_rng(seed)
+        n_in = obs_dim + goal_dim
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            self.actor = Actor(n_in, act_dim, args.hidden, args.layers, max_u)
+            self.critic = Critic(n_in, act_dim, args.hidden, args.layers, max_u)
+            self.actor_target = Actor(n_in, act_dim, args.hidden, args.layers, max_u)
+            self.critic_target = Critic(n_in, act_dim, args.hidden, args.layers, max_u)
+        self.actor_target.load_state_dict(self.actor.state_dict())
+        self.critic_target.load_state_dict(self.critic.state_dict())
+        for p in [*self.actor_target.parameters(), *self.critic_target.parameters()]:
+            p.requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=args.lr_actor)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=args.lr_critic)
+        self.o_norm = Normalizer(obs_dim, args.norm_eps, args.norm_clip)
+        self.g_norm = Normalizer(goal_dim, args.norm_eps, args.norm_clip)
+        self.buffer = EpisodeReplay(buffer_size, horizon, obs_dim, goal_dim, act_dim)
+        self.act_dim = act_dim
+
+    # -- acting ----------------------------------------------------------------------------
+
+    def _inputs(self, o: np.ndarray, g: np.ndarray) -> torch.Tensor:
+        c = self.args.clip_obs
+        og = np.concatenate([self.o_norm(np.clip(o, -c, c)), self.g_norm(np.clip(g, -c, c))], axis=-1)
+        return torch.as_tensor(og, dtype=torch.float32)
+
+    @torch.no_grad()
+    def act(self, o: np.ndarray, g: np.ndarray, explore: bool) -> np.ndarray:
+        """Actions for a batch of (o, g); with ``explore``, Baselines' noise + random actions."""
+        u = self.actor(self._inputs(o, g)).numpy()
+        if explore:
+            n = u.shape[0]
+            u = np.clip(u + self.args.noise_eps * self.max_u * self.rng.standard_normal(u.shape), -self.max_u, self.max_u)
+            random_u = self.rng.uniform(-self.max_u, self.max_u, size=u.shape)
+            pick = self.rng.binomial(1, self.args.random_eps, size=(n, 1))
+            u = u + pick * (random_u - u)
+        return u.astype(np.float32)
+
+    # -- storing ---------------------------------------------------------------------------
+
+    def store_episodes(self, o: np.ndarray, ag: np.ndarray, g: np.ndarray, u: np.ndarray) -> None:
+        """Store episodes and update the normalisers with HER-relabelled samples of them."""
+        slots = self.buffer.store(o, ag, g, u)
+        n = o.shape[0] * self.T  # Baselines: num_normalizing_transitions = episodes * T
+        tr = self.buffer.sample(n, self.rng, self.future_p, self.reward_fn, episodes=slots)
+        c = self.args.clip_obs
+        self.o_norm.update(np.clip(tr["o"], -c, c))
+        self.g_norm.update(np.clip(tr["g"], -c, c))
+
+    # -- learning --------------------------------------------------------------------------
+
+    def train_batch(self) -> dict[str, float]:
+        """One optimisation step of critic then actor on a HER batch."""
+        b = self.buffer.sample(self.batch_size, self.rng, self.future_p, self.reward_fn)
+        og, og2 = self._inputs(b["o"], b["g"]), self._inputs(b["o2"], b["g"])
+        u = torch.as_tensor(b["u"])
+        r = torch.as_tensor(b["r"]).unsqueeze(-1)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.args.bf16):
+            with torch.no_grad():
+                q2 = self.critic_target(og2, self.actor_target(og2)).float()
+                y = torch.clamp(r + self.gamma * q2, -self.clip_return, 0.0)
+            q = self.critic(og, u).float()
+        critic_loss = torch.mean((y - q) ** 2)
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+
+        self.critic.requires_grad_(False)  # the actor step needs dQ/du, not dQ/dw
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.args.bf16):
+            pi = self.actor(og)
+            q_pi = self.critic(og, pi).float()
+        actor_loss = -q_pi.mean() + self.args.action_l2 * torch.mean(torch.square(pi.float() / self.max_u))
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_opt.step()
+        self.critic.requires_grad_(True)
+        return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q": q.detach().mean().item()}
+
+    @torch.no_grad()
+    def update_targets(self) -> None:
+        """Polyak averaging, once per cycle as in Baselines: target <- p*target + (1-p)*main."""
+        p = self.args.polyak
+        for net, tgt in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
+            for w, wt in zip(net.parameters(), tgt.parameters()):
+                wt.mul_(p).add_(w, alpha=1.0 - p)
+
+    # -- state -----------------------------------------------------------------------------
+
+    def state_dict(self, with_buffer: bool = True) -> dict:
+        d = {
+            "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+            "o_norm": self.o_norm.state_dict(), "g_norm": self.g_norm.state_dict(),
+            "rng": self.rng.bit_generator.state,
+        }
+        if with_buffer:
+            d["buffer"] = self.buffer.state_dict()
+        return d
+
+    def load_state_dict(self, d: dict) -> None:
+        for name in ("actor", "critic", "actor_target", "critic_target"):
+            getattr(self, name).load_state_dict(d[name])
+        for name in ("actor_opt", "critic_opt"):  # Optimizer.load_state_dict may alias the tensors
+            getattr(self, name).load_state_dict(copy.deepcopy(d[name]))
+        self.o_norm.load_state_dict(d["o_norm"])
+        self.g_norm.load_state_dict(d["g_norm"])
+        self.rng.bit_generator.state = copy.deepcopy(d["rng"])
+        if "buffer" in d:
+            self.buffer.load_state_dict(d["buffer"])

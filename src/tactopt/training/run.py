@@ -1,0 +1,293 @@
+"""One training run: (task, configuration, seed, budget) -> per-epoch metrics, checkpoints, result.
+
+:func:`train_spec` is the whole life of a run in the store:
+
+1. claim the run (a complete run is returned as it is);
+2. resume from ``<artifacts>/checkpoint.pt`` if there is one, dropping the store's epochs after
+   it, so a resumed run holds every epoch exactly once;
+3. the Baselines HER epoch loop (cycles of collection + ``batches`` optimisation steps + one
+   target update; then deterministic test episodes), logging each epoch to the store and to
+   TensorBoard and writing an atomic checkpoint (temp file + rename);
+4. the paper's evaluation (Section IV-D): ``eval_epochs`` (50) evaluation epochs of
+   ``eval_episodes`` deterministic episodes with the final policy;
+5. ``store.complete(key, result)`` with ``final_success``, ``eval_successes``, ``env_steps``,
+   ``wall_time_s`` and more; or ``store.fail(key, traceback)`` if anything raised.
+
+Randomness: one :class:`numpy.random.SeedSequence` from the run's seed feeds four independent
+streams (network init + exploration + HER sampling; training env resets; test env resets;
+evaluation env resets). Their states are in the checkpoint, so a resumed run continues exactly
+as an uninterrupted one would (on the same machine and thread count).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import torch
+
+from tactopt.store import RunRecord, RunSpec, RunState, Store, StoreError
+from tactopt.training.budget import Budget
+from tactopt.training.callbacks import CallbackList, TrainingCallback
+from tactopt.training.collect import EnvPool
+from tactopt.training.ddpg_her import DDPGHer, DDPGHerArgs
+
+log = logging.getLogger(__name__)
+
+ALGO = "ddpg_her"
+CHECKPOINT = "checkpoint.pt"
+
+
+class RunBusy(StoreError):
+    """The run is claimed by a live worker elsewhere."""
+
+
+def run_params(budget: Budget, args: DDPGHerArgs, n_channels: int, touch: str = "boolean") -> dict:
+    """The ``RunSpec.params`` of a training run: everything that changes its result."""
+    return {"algo": ALGO, "args": args.to_dict(), "budget": budget.to_dict(), "touch": touch,
+            "n_channels": int(n_channels)}
+
+
+def worker_id() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _worker_is_dead(worker: str | None) -> bool:
+    """True for a ``host:pid`` worker on this host whose process is gone."""
+    if not worker or ":" not in worker:
+        return False
+    host, _, pid = worker.rpartition(":")
+    if host != socket.gethostname() or not pid.isdigit():
+        return False
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        return False
+    return False
+
+
+def _atomic_save(obj: Any, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+@dataclass(frozen=True)
+class _Streams:
+    agent: int
+    train: np.random.Generator
+    test: np.random.Generator
+    eval: np.random.Generator
+
+    @classmethod
+    def from_seed(cls, seed: int) -> "_Streams":
+        a, tr, te, ev = np.random.SeedSequence(seed).spawn(4)
+        return cls(int(a.generate_state(1)[0]), np.random.default_rng(tr), np.random.default_rng(te),
+                   np.random.default_rng(ev))
+
+
+def _seeds(rng: np.random.Generator, n: int) -> np.ndarray:
+    return rng.integers(0, 2**31 - 1, size=n)
+
+
+def train_spec(
+    spec: RunSpec,
+    store: Store,
+    artifacts_dir: str | Path,
+    env_procs: int = 1,
+    torch_threads: int | None = None,
+    callbacks: Sequence[TrainingCallback] = (),
+    tensorboard: bool = True,
+    steal: bool = False,
+) -> RunRecord:
+    """Train (or resume) the run ``spec`` and return its final record.
+
+    Parameters
+    ----------
+    spec : a spec from :func:`tactopt.runner.make_spec` (its ``params`` hold the budget and
+        hyperparameters).
+    store : where the run, its epochs and its result go.
+    artifacts_dir : folder of this run's checkpoint and TensorBoard logs.
+    env_procs : processes stepping the envs (the calling one included); does not change
+        results.
+    torch_threads : if given, ``torch.set_num_threads`` for this process (executors set it in
+        their workers).
+    callbacks : :class:`TrainingCallback` hooks; one that raises aborts the run (recorded as
+        failed, resumable).
+    tensorboard : write TensorBoard scalars under ``artifacts_dir/tb``.
+    steal : claim the run even if another live worker holds it.
+
+    Returns
+    -------
+    The run's :class:`RunRecord` (``complete``). A complete run is returned untouched.
+
+    Raises
+    ------
+    RunBusy if a live worker holds the run; whatever the training raised (after recording
+    the run as failed).
+    """
+    rec = store.submit(spec)
+    if rec.state is RunState.COMPLETE:
+        return rec
+    me = worker_id()
+    if not store.claim(spec.key, me, steal=False):
+        rec = store.get(spec.key)
+        if rec.state is RunState.COMPLETE:
+            return rec
+        if not (steal or _worker_is_dead(rec.worker)) or not store.claim(spec.key, me, steal=True):
+            raise RunBusy(f"run {spec.key} is {rec.state.value} on worker {rec.worker}")
+    try:
+        result, artifacts = _train(spec, store, Path(artifacts_dir), env_procs, torch_threads,
+                                   CallbackList(callbacks), tensorboard)
+    except BaseException:
+        try:
+            store.fail(spec.key, traceback.format_exc())
+        except StoreError:  # pragma: no cover - completed concurrently
+            pass
+        raise
+    store.complete(spec.key, result, artifacts)
+    rec = store.get(spec.key)
+    CallbackList(callbacks).on_run_end(spec.key, result)
+    return rec
+
+
+def _train(spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, tensorboard: bool):
+    params = spec.params
+    if params.get("algo") != ALGO:
+        raise ValueError(f"run {spec.key}: params['algo'] is {params.get('algo')!r}, expected {ALGO!r}")
+    budget = Budget.from_dict(params["budget"])
+    args = DDPGHerArgs(**params["args"])
+    if torch_threads:
+        torch.set_num_threads(int(torch_threads))
+    out.mkdir(parents=True, exist_ok=True)
+    ckpt_path = out / CHECKPOINT
+    streams = _Streams.from_seed(int(spec.seed))
+
+    pool = EnvPool(spec.task, spec.config, n_envs=budget.episodes_per_cycle, procs=env_procs,
+                   touch=params.get("touch", "boolean"), max_episode_steps=budget.max_episode_steps)
+    try:
+        T = pool.horizon
+        steps_per_cycle = budget.episodes_per_cycle * T
+        buffer_size = min(budget.buffer_size, budget.epochs * budget.cycles * steps_per_cycle)
+        agent = DDPGHer(pool.obs_dim, pool.goal_dim, pool.act_dim, T, args,
+                        batch_size=args.batch_size * budget.workers, buffer_size=buffer_size,
+                        reward_fn=pool.compute_reward, seed=streams.agent, max_u=pool.max_u)
+
+        start_epoch, env_steps, grad_steps, wall_before = 0, 0, 0, 0.0
+        if ckpt_path.exists():
+            ck = torch.load(ckpt_path, weights_only=False)
+            agent.load_state_dict(ck["agent"])
+            for name in ("train", "test"):
+                getattr(streams, name).bit_generator.state = ck["streams"][name]
+            start_epoch = ck["epoch"] + 1
+            env_steps, grad_steps, wall_before = ck["env_steps"], ck["grad_steps"], ck["wall_time"]
+            log.info("run %s: resuming after epoch %d from %s", spec.key, ck["epoch"], ckpt_path)
+        store.truncate_epochs(spec.key, after=start_epoch - 1)
+        cb.on_run_start(spec.key, start_epoch, budget.epochs)
+
+        writer = None
+        if tensorboard:
+            from torch.utils.tensorboard import SummaryWriter
+
+            # purge_step drops events a killed run wrote after its checkpoint
+            writer = SummaryWriter(str(out / "tb"), purge_step=start_epoch)
+
+        t0 = time.perf_counter()
+        explore = lambda o, g: agent.act(o, g, explore=True)  # noqa: E731
+        greedy = lambda o, g: agent.act(o, g, explore=False)  # noqa: E731
+        try:
+            for epoch in range(start_epoch, budget.epochs):
+                losses, train_success = [], []
+                t_epoch = time.perf_counter()
+                for _ in range(budget.cycles):
+                    eps = pool.rollout(explore, _seeds(streams.train, budget.episodes_per_cycle))
+                    agent.store_episodes(eps.o, eps.ag, eps.g, eps.u)
+                    env_steps += steps_per_cycle
+                    train_success.append(float(eps.success.mean()))
+                    for _ in range(budget.batches):
+                        losses.append(agent.train_batch())
+                    grad_steps += budget.batches
+                    agent.update_targets()
+                test = pool.episodes(greedy, _seeds(streams.test, budget.test_episodes))
+                wall = wall_before + time.perf_counter() - t0
+                metrics = {
+                    "test_success": float(test.mean()),
+                    "train_success": float(np.mean(train_success)),
+                    "env_steps": int(env_steps),
+                    "grad_steps": int(grad_steps),
+                    "samples": int(grad_steps * agent.batch_size),
+                    "wall_time": float(wall),
+                    "epoch_time": float(time.perf_counter() - t_epoch),
+                    **{k: float(np.mean([d[k] for d in losses])) for k in losses[0]},
+                }
+                store.log_epoch(spec.key, epoch, metrics)
+                if writer is not None:
+                    for k, v in metrics.items():
+                        writer.add_scalar(k, v, epoch)
+                    writer.flush()
+                _atomic_save({"epoch": epoch, "agent": agent.state_dict(), "env_steps": env_steps,
+                              "grad_steps": grad_steps, "wall_time": wall,
+                              "streams": {"train": streams.train.bit_generator.state,
+                                          "test": streams.test.bit_generator.state},
+                              "spec": spec.to_dict()}, ckpt_path)
+                log.info("run %s epoch %d: test_success %.3f", spec.key, epoch, metrics["test_success"])
+                cb.on_epoch_end(spec.key, epoch, metrics)
+
+            # Section IV-D: success rates of 50 evaluation epochs after convergence
+            eval_successes = [
+                float(pool.episodes(greedy, _seeds(streams.eval, budget.eval_episodes)).mean())
+                for _ in range(budget.eval_epochs)
+            ]
+        finally:
+            if writer is not None:
+                writer.close()
+        cb.on_eval_end(spec.key, eval_successes)
+        wall = wall_before + time.perf_counter() - t0
+        last = store.epochs(spec.key)
+        result = {
+            "final_success": float(np.mean(eval_successes)),
+            "eval_successes": eval_successes,
+            "eval_episodes": int(budget.eval_episodes),
+            "env_steps": int(env_steps),
+            "grad_steps": int(grad_steps),
+            "wall_time_s": float(wall),
+            "epochs": int(budget.epochs),
+            "last_test_success": float(last[-1]["test_success"]) if last else None,
+            "horizon": int(T),
+        }
+        artifacts = {"checkpoint": str(ckpt_path), **({"tensorboard": str(out / "tb")} if tensorboard else {})}
+        return result, artifacts
+    finally:
+        pool.close()
+
+
+def load_policy(checkpoint: str | Path):
+    """The (actor, normalisers) of a checkpoint as ``act(o, g) -> u`` for inspection or rollouts."""
+    ck = torch.load(checkpoint, weights_only=False)
+    spec = RunSpec.from_dict(ck["spec"])
+    budget = Budget.from_dict(spec.params["budget"])
+    args = DDPGHerArgs(**spec.params["args"])
+    a = ck["agent"]
+    obs_dim = a["o_norm"]["mean"].shape[0]
+    goal_dim = a["g_norm"]["mean"].shape[0]
+    act_dim = a["actor"][f"net.{2 * args.layers}.bias"].shape[0]
+    T = budget.horizon()
+    agent = DDPGHer(obs_dim, goal_dim, act_dim, T, args, args.batch_size, T, lambda *x: None, seed=0)
+    agent.actor.load_state_dict(a["actor"])
+    agent.o_norm.load_state_dict(a["o_norm"])
+    agent.g_norm.load_state_dict(a["g_norm"])
+    return lambda o, g: agent.act(o, g, explore=False)
+
+
+def summarize(metrics: Mapping[str, Any]) -> str:
+    """A one-line summary of an epoch's metrics (for progress displays)."""
+    return f"success {metrics.get('test_success', float('nan')):.2f}  steps {metrics.get('env_steps', 0):,}"

@@ -1,0 +1,72 @@
+"""A run on the real env at the smoke budget: store contents, kill + resume, evaluation keys."""
+
+import numpy as np
+import pytest
+
+from tactopt.configs import resolve
+from tactopt.store import RunSpec, RunState, open_store
+from tactopt.training import DDPGHerArgs, RunInterrupted, StopAfterEpoch, get_budget, run_params, train_spec
+
+TIMING = {"wall_time", "epoch_time"}
+
+
+def _spec(epochs=3, seed=0, config="A21[Thumb2,Ring2]"):
+    b = get_budget("smoke").with_(epochs=epochs)
+    c = resolve(config)
+    return RunSpec("block-rotate-z", c.name, seed, b.name, params=run_params(b, DDPGHerArgs(), c.n_channels))
+
+
+def test_smoke_run_writes_a_complete_run(tmp_path):
+    store = open_store(tmp_path / "r.db")
+    spec = _spec(epochs=2)
+    rec = train_spec(spec, store, tmp_path / "art")
+    assert rec.state is RunState.COMPLETE
+    r = rec.result
+    assert len(r["eval_successes"]) == 50
+    assert all(0.0 <= s <= 1.0 for s in r["eval_successes"])
+    assert r["final_success"] == pytest.approx(np.mean(r["eval_successes"]))
+    assert r["env_steps"] == 2 * 2 * 2 * 10  # epochs x cycles x episodes x T
+    assert r["wall_time_s"] > 0
+    eps = store.epochs(spec.key)
+    assert [e["epoch"] for e in eps] == [0, 1]
+    for e in eps:
+        assert {"test_success", "env_steps", "wall_time", "critic_loss", "actor_loss"} <= set(e)
+        assert 0.0 <= e["test_success"] <= 1.0 and np.isfinite(e["critic_loss"])
+    assert eps[1]["env_steps"] == 2 * eps[0]["env_steps"]
+    assert (tmp_path / "art" / "checkpoint.pt").exists()
+    assert list((tmp_path / "art" / "tb").glob("events.out.tfevents.*"))
+    # a complete run is returned as is, not retrained
+    again = train_spec(spec, store, tmp_path / "art")
+    assert again.finished_at == rec.finished_at
+
+
+def test_killed_run_resumes_from_its_checkpoint_exactly(tmp_path):
+    spec = _spec(epochs=3)
+    ref_store = open_store(tmp_path / "ref.db")
+    ref = train_spec(spec, ref_store, tmp_path / "ref", tensorboard=False)
+
+    store = open_store(tmp_path / "r.db")
+    with pytest.raises(RunInterrupted):
+        train_spec(spec, store, tmp_path / "art", callbacks=[StopAfterEpoch(1)], tensorboard=False)
+    rec = store.get(spec.key)
+    assert rec.state is RunState.FAILED and "RunInterrupted" in rec.error
+    assert [e["epoch"] for e in store.epochs(spec.key)] == [0, 1]
+    # a stray epoch logged after the checkpoint (a kill between log and checkpoint) is dropped
+    store.log_epoch(spec.key, 2, {"test_success": 0.5})
+
+    seen = []
+
+    class Record(StopAfterEpoch):
+        def on_run_start(self, key, start_epoch, total_epochs):
+            seen.append(start_epoch)
+
+    done = train_spec(spec, store, tmp_path / "art", callbacks=[Record(99)], tensorboard=False)
+    assert seen == [2]
+    assert done.state is RunState.COMPLETE and done.attempts == 2
+    got, want = store.epochs(spec.key), ref_store.epochs(spec.key)
+    assert [e["epoch"] for e in got] == [0, 1, 2]
+    # the resumed run continues exactly as the uninterrupted one
+    for g, w in zip(got, want):
+        assert {k: v for k, v in g.items() if k not in TIMING} == {k: v for k, v in w.items() if k not in TIMING}
+    assert done.result["eval_successes"] == ref.result["eval_successes"]
+    assert done.result["env_steps"] == ref.result["env_steps"]
