@@ -1,0 +1,36 @@
+"""Stage-2 analysis: designs, GP surrogate + acquisition, Lasso importance, statistics, cost gap.
+
+Layers (each imports only the ones before it): :mod:`~tactopt.analysis.landscape` (the
+synthetic known-answer family) -> :mod:`~tactopt.analysis.evaluators` ->
+:mod:`~tactopt.analysis.designs`, :mod:`~tactopt.analysis.surrogate` ->
+:mod:`~tactopt.analysis.strategies` -> :mod:`~tactopt.analysis.importance`,
+:mod:`~tactopt.analysis.stats`, :mod:`~tactopt.analysis.costgap` ->
+:mod:`~tactopt.analysis.pipeline`.
+"""
+
+from tactopt.analysis.costgap import BudgetError, CostGap, CostModel, cost_gap
+from tactopt.analysis.csvio import RunsCSVError, read_runs_csv
+from tactopt.analysis.evaluators import (
+    EVALUATORS,
+    ConfigResult,
+    EvalRequest,
+    EvaluationError,
+    RLEvaluator,
+    SeedResult,
+    SyntheticEvaluator,
+    make_evaluator,
+)
+from tactopt.analysis.importance import LassoImportance, verification_groups
+from tactopt.analysis.landscape import SyntheticLandscape
+from tactopt.analysis.pipeline import PipelineResult, importance_from_csv, run_pipeline, suggest_from_csv
+from tactopt.analysis.stats import paired_ttest, significance_table, stars
+from tactopt.analysis.strategies import DEFAULT_STRATEGY, STRATEGIES, Strategy, make_strategy
+from tactopt.analysis.surrogate import GPSurrogate
+
+__all__ = [
+    "BudgetError", "CostGap", "CostModel", "cost_gap", "RunsCSVError", "read_runs_csv", "EVALUATORS",
+    "ConfigResult", "EvalRequest", "EvaluationError", "RLEvaluator", "SeedResult", "SyntheticEvaluator",
+    "make_evaluator", "LassoImportance", "verification_groups", "SyntheticLandscape", "PipelineResult",
+    "importance_from_csv", "run_pipeline", "suggest_from_csv", "paired_ttest", "significance_table", "stars",
+    "DEFAULT_STRATEGY", "STRATEGIES", "Strategy", "make_strategy", "GPSurrogate",
+]

@@ -1,0 +1,219 @@
+"""Deployment guide (Sec. VI-G): the performance-cost gap for every sensor budget 0..21.
+
+For budget ``k`` the configuration is the ``k`` top-ranked channels of the importance
+ranking (the paper removes sensors "following the importance ranking"). Its performance
+is the measured mean success when that exact configuration was evaluated, else the
+prediction of a model (the Lasso fit by default). Then, per budget::
+
+    P(k)   = (S(k) - S(0)) / (max_k S(k) - S(0))        normalization="minmax" (default)
+    P(k)   = S(k) / max_k S(k)                           normalization="max" (Eq. 1)
+    C(k)   = (sum_{j in top k} c_j / sum_j c_j) ** gamma  (linear: c_j = 1, gamma = 1)
+    gap(k) = P(k) - C(k)
+
+and the recommended budget maximizes ``gap``. ``minmax`` is the default because with
+Eq. (1)'s ratio the sensor-free configuration already scores ``S(A0)/S_max`` (about 0.67
+on Block) at zero cost, so the gap would always recommend no sensors; measuring the
+performance *gained over A0* is what makes the paper's D3 the optimum.
+
+Cost models
+-----------
+A :class:`CostModel` has per-channel costs (default 1 each) and an exponent ``gamma``
+(``> 1``: super-linear, e.g. wiring and synchronization overhead). From a file
+(:meth:`CostModel.from_file`), TOML or JSON::
+
+    exponent = 1.5
+    [costs]          # channels not listed cost `default`
+    Palm = 3.0
+    Thumb4 = 2.0
+    default = 1.0
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from tactopt.configs import A21_CHANNELS, N_A21, mask_to_config, mask_to_string
+from tactopt.analysis.surrogate import masks_to_ints
+
+NORMALIZATIONS = ("minmax", "max")
+
+
+class BudgetError(ValueError):
+    """A sensor budget outside 0..21 (or not an integer)."""
+
+
+def check_budget(budget) -> int:
+    """Validate a sensor budget: an integer in ``[0, 21]``."""
+    if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)):
+        raise BudgetError(f"sensor budget must be an integer in [0, {N_A21}], got {budget!r}")
+    if not 0 <= int(budget) <= N_A21:
+        raise BudgetError(f"sensor budget {budget} is impossible: A21 has {N_A21} channels, choose 0..{N_A21}")
+    return int(budget)
+
+
+@dataclass(frozen=True)
+class CostModel:
+    """Normalized cost ``(sum of selected channel costs / total) ** exponent``.
+
+    Parameters
+    ----------
+    costs : dict, optional
+        Channel name -> cost (> 0); missing channels cost ``default``.
+    exponent : float
+        ``gamma`` (1 linear, > 1 super-linear).
+    default : float
+    """
+
+    costs: dict = field(default_factory=dict)
+    exponent: float = 1.0
+    default: float = 1.0
+
+    def __post_init__(self):
+        unknown = sorted(set(self.costs) - set(A21_CHANNELS))
+        if unknown:
+            raise ValueError(f"cost model: unknown channel(s) {unknown}; channels are {list(A21_CHANNELS)}")
+        bad = {k: v for k, v in self.costs.items() if not (isinstance(v, (int, float)) and v > 0)}
+        if bad or self.default <= 0:
+            raise ValueError(f"cost model: costs must be positive numbers, got {bad or {'default': self.default}}")
+        if not self.exponent > 0:
+            raise ValueError(f"cost model: exponent must be > 0, got {self.exponent}")
+
+    @property
+    def channel_costs(self) -> np.ndarray:
+        return np.array([float(self.costs.get(n, self.default)) for n in A21_CHANNELS])
+
+    def cost(self, mask) -> float:
+        """Normalized cost of one mask, in [0, 1]."""
+        c = self.channel_costs
+        return float((c[np.asarray(mask, bool)].sum() / c.sum()) ** self.exponent)
+
+    def to_dict(self) -> dict:
+        return {"costs": dict(self.costs), "exponent": self.exponent, "default": self.default}
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> "CostModel":
+        """Read a TOML or JSON cost model (see the module docstring)."""
+        p = Path(path)
+        if not p.is_file():
+            raise ValueError(f"cost model file {str(p)!r} does not exist")
+        try:
+            if p.suffix.lower() == ".toml":
+                import tomllib
+
+                raw = tomllib.loads(p.read_text())
+            elif p.suffix.lower() == ".json":
+                raw = json.loads(p.read_text())
+            else:
+                raise ValueError(f"cost model file {str(p)!r}: use a .toml or .json extension")
+        except (json.JSONDecodeError, __import__("tomllib").TOMLDecodeError) as e:
+            raise ValueError(f"cost model file {str(p)!r} is malformed: {e}") from e
+        unknown = set(raw) - {"costs", "exponent"}
+        if unknown:
+            raise ValueError(f"cost model file {str(p)!r}: unknown key(s) {sorted(unknown)}; allowed: costs, exponent")
+        costs = dict(raw.get("costs", {}))
+        default = float(costs.pop("default", 1.0))
+        return cls(costs=costs, exponent=float(raw.get("exponent", 1.0)), default=default)
+
+
+@dataclass(frozen=True)
+class CostGap:
+    """Performance-cost gap per budget ``k = 0..21`` (arrays of length 22)."""
+
+    budgets: np.ndarray
+    masks: np.ndarray
+    success: np.ndarray
+    performance: np.ndarray
+    cost: np.ndarray
+    gap: np.ndarray
+    source: tuple[str, ...]
+    normalization: str
+    cost_model: CostModel
+
+    @property
+    def recommended_budget(self) -> int:
+        """The budget with the largest gap (smallest on ties)."""
+        return int(self.budgets[int(np.argmax(self.gap))])
+
+    def recommend(self, budget: int) -> dict:
+        """The best configuration using at most ``budget`` sensors (by performance).
+
+        Raises
+        ------
+        BudgetError
+            If ``budget`` is not an integer in ``[0, 21]``.
+        """
+        b = check_budget(budget)
+        k = int(np.argmax(self.performance[: b + 1]))
+        return self._row(k)
+
+    def _row(self, k: int) -> dict:
+        m = self.masks[k]
+        return {"budget": int(k), "config": mask_to_config(m).name, "mask": mask_to_string(m),
+                "success": float(self.success[k]), "performance": float(self.performance[k]),
+                "cost": float(self.cost[k]), "gap": float(self.gap[k]), "source": self.source[k]}
+
+    def to_dict(self) -> dict:
+        """JSON form: per-budget lists, the recommended budget and configuration."""
+        rows = [self._row(k) for k in range(len(self.budgets))]
+        rb = self.recommended_budget
+        return {
+            "budgets": [int(b) for b in self.budgets],
+            "success": [float(v) for v in self.success],
+            "performance": [float(v) for v in self.performance],
+            "cost": [float(v) for v in self.cost],
+            "gap": [float(v) for v in self.gap],
+            "source": list(self.source),
+            "configs": [r["config"] for r in rows],
+            "masks": [r["mask"] for r in rows],
+            "recommended_budget": rb,
+            "recommended_config": rows[rb]["config"],
+            "normalization": self.normalization,
+            "cost_model": self.cost_model.to_dict(),
+        }
+
+
+def cost_gap(ranking, predict: Callable[[np.ndarray], np.ndarray], measured: dict | None = None,
+             cost_model: CostModel | None = None, normalization: str = "minmax") -> CostGap:
+    """Compute the performance-cost gap along an importance ranking.
+
+    Parameters
+    ----------
+    ranking : sequence of int
+        All 21 channel indices, most important first.
+    predict : callable
+        Masks (n x 21) -> predicted success (used where nothing was measured).
+    measured : dict, optional
+        Mask integer code (:func:`~tactopt.analysis.surrogate.masks_to_ints`) -> measured
+        mean success; preferred over predictions.
+    cost_model : CostModel, optional
+        Linear, unit costs by default.
+    normalization : {"minmax", "max"}
+    """
+    if normalization not in NORMALIZATIONS:
+        raise ValueError(f"unknown normalization {normalization!r}; choose one of {list(NORMALIZATIONS)}")
+    ranking = [int(j) for j in ranking]
+    if sorted(ranking) != list(range(N_A21)):
+        raise ValueError(f"ranking must be a permutation of the {N_A21} channel indices")
+    cm = cost_model or CostModel()
+    masks = np.zeros((N_A21 + 1, N_A21), bool)
+    for k in range(1, N_A21 + 1):
+        masks[k, ranking[:k]] = True
+    pred = np.asarray(predict(masks.astype(float)), dtype=float)
+    measured = measured or {}
+    codes = masks_to_ints(masks)
+    success = np.array([measured.get(int(z), p) for z, p in zip(codes, pred)])
+    source = tuple("measured" if int(z) in measured else "predicted" for z in codes)
+    smax = success.max()
+    if normalization == "max":
+        perf = success / smax if smax > 0 else np.zeros_like(success)
+    else:
+        span = smax - success[0]
+        perf = (success - success[0]) / span if span > 0 else np.zeros_like(success)
+    cost = np.array([cm.cost(m) for m in masks])
+    return CostGap(budgets=np.arange(N_A21 + 1), masks=masks, success=success, performance=perf, cost=cost,
+                   gap=perf - cost, source=source, normalization=normalization, cost_model=cm)

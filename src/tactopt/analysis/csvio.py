@@ -1,0 +1,109 @@
+"""Reading ``runs.csv``: one row per evaluated (configuration, seed).
+
+Columns: ``config`` (``A21[Thumb2,Ring2]``, ``A21``, ``A0`` or a 21-character 0/1 mask;
+required), ``success`` (in [0, 1]; required), ``task`` and ``seed`` (optional). Other
+columns are ignored. Rows whose configuration is a valid configuration but not a subset
+of A21 (``A92`` ...) are returned separately, as they cannot enter the A21 analysis.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tactopt.configs import ConfigError, config_to_mask, resolve
+
+
+class RunsCSVError(ValueError):
+    """A malformed ``runs.csv``; the message names the row and the reason."""
+
+
+@dataclass(frozen=True)
+class RunsTable:
+    """The usable rows of a runs CSV."""
+
+    masks: np.ndarray  # (n, 21) bool
+    success: np.ndarray  # (n,)
+    tasks: tuple[str | None, ...]
+    seeds: tuple[int | None, ...]
+    rows: tuple[int, ...]  # 1-based data row numbers
+    ignored: tuple[dict, ...]  # rows with a non-A21 configuration
+
+    def __len__(self) -> int:
+        return len(self.success)
+
+
+def read_runs_csv(path: str | Path, task: str | None = None) -> RunsTable:
+    """Parse ``runs.csv`` (see the module docstring); a missing or empty file gives no rows.
+
+    Parameters
+    ----------
+    path : path
+    task : str, optional
+        Keep only rows of this task (rows without a task are kept).
+
+    Raises
+    ------
+    RunsCSVError
+        On a missing required column or a malformed row (row number = data row, 1-based;
+        the file line is one more because of the header).
+    """
+    p = Path(path)
+    empty = RunsTable(np.zeros((0, 21), bool), np.zeros(0), (), (), (), ())
+    if not p.exists() or p.stat().st_size == 0 or not p.read_text().strip():
+        return empty
+    with p.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        cols = [c.strip() for c in (reader.fieldnames or [])]
+        for need in ("config", "success"):
+            if need not in cols:
+                raise RunsCSVError(f"{p}: missing column {need!r} (columns: {cols})")
+        masks, succ, tasks, seeds, rows, ignored = [], [], [], [], [], []
+        for i, raw in enumerate(reader, start=1):
+            r = {(k or "").strip(): (v.strip() if isinstance(v, str) else v) for k, v in raw.items()}
+            where = f"{p}: row {i} (line {i + 1})"
+            if None in raw and raw[None]:
+                raise RunsCSVError(f"{where}: more fields than the header has columns")
+            cfg, s = r.get("config"), r.get("success")
+            if not cfg:
+                raise RunsCSVError(f"{where}: empty 'config'")
+            if s is None or s == "":
+                raise RunsCSVError(f"{where}: empty 'success'")
+            try:
+                val = float(s)
+            except ValueError:
+                raise RunsCSVError(f"{where}: 'success' {s!r} is not a number") from None
+            if not math.isfinite(val) or not 0.0 <= val <= 1.0:
+                raise RunsCSVError(f"{where}: 'success' {val} is outside [0, 1]")
+            seed = r.get("seed")
+            if seed not in (None, ""):
+                try:
+                    seed = int(seed)
+                except ValueError:
+                    raise RunsCSVError(f"{where}: 'seed' {seed!r} is not an integer") from None
+            else:
+                seed = None
+            t = r.get("task") or None
+            if task is not None and t is not None and t != task:
+                continue
+            try:
+                conf = resolve(cfg)
+            except ConfigError as e:
+                raise RunsCSVError(f"{where}: bad 'config' {cfg!r}: {e}") from None
+            try:
+                m = config_to_mask(conf)
+            except ConfigError:
+                ignored.append({"row": i, "config": conf.name, "reason": "not a subset of A21"})
+                continue
+            masks.append(m)
+            succ.append(val)
+            tasks.append(t)
+            seeds.append(seed)
+            rows.append(i)
+    if not rows:
+        return RunsTable(empty.masks, empty.success, (), (), (), tuple(ignored))
+    return RunsTable(np.array(masks), np.array(succ), tuple(tasks), tuple(seeds), tuple(rows), tuple(ignored))

@@ -1,0 +1,251 @@
+"""Evaluators: "evaluate configuration c on task t with seeds S at budget b".
+
+An evaluator turns :class:`EvalRequest` objects into :class:`ConfigResult` objects, one
+:class:`SeedResult` per seed (the final success and the 50 post-convergence evaluation
+epochs used by the paired t-tests of Sec. IV-D). Every result lives in the store: an
+evaluation whose run is already complete is read back, never redone, which is what makes
+the pipeline resumable.
+
+Backends (see :data:`EVALUATORS`):
+
+``synthetic``
+    :class:`SyntheticEvaluator`, the known-answer landscape of
+    :mod:`tactopt.analysis.landscape`. Runs are stored with ``evaluator="synthetic"`` and
+    ``params={"synthetic": True, "landscape": <id>, ...}``; per-epoch ``test_success``
+    curves are logged like real runs. The landscape's parameters are stored in meta
+    namespace ``"landscape"`` under its id.
+``rl``
+    :class:`RLEvaluator`, real DDPG+HER training through ``tactopt.runner.run_specs``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Callable, Protocol, Sequence
+
+import numpy as np
+
+from tactopt.analysis.landscape import COARSE_CHANNELS, SyntheticLandscape
+from tactopt.configs import N_A21, config_to_mask, mask_to_config, resolve
+from tactopt.store import RunSpec, RunState, Store
+
+log = logging.getLogger(__name__)
+
+#: Epochs of one synthetic run per budget name (the last 50 are the evaluation epochs).
+SYNTHETIC_EPOCHS = {"smoke": 60, "quick": 100, "paper": 250}
+
+
+class EvaluationError(RuntimeError):
+    """An evaluation failed (the store holds the failed run and its error)."""
+
+
+@dataclass(frozen=True)
+class EvalRequest:
+    """Evaluate ``config`` (canonical name) on ``task`` with ``seeds`` at ``budget``."""
+
+    config: str
+    task: str
+    seeds: tuple[int, ...]
+    budget: str
+
+
+@dataclass(frozen=True)
+class SeedResult:
+    """One training run: its final success and the post-convergence evaluation epochs."""
+
+    config: str
+    task: str
+    seed: int
+    final_success: float
+    eval_successes: tuple[float, ...]
+    key: str = ""
+
+
+@dataclass(frozen=True)
+class ConfigResult:
+    """All seeds of one configuration on one task."""
+
+    config: str
+    task: str
+    budget: str
+    per_seed: tuple[SeedResult, ...] = field(default_factory=tuple)
+
+    @property
+    def successes(self) -> np.ndarray:
+        return np.array([r.final_success for r in self.per_seed])
+
+    @property
+    def mean(self) -> float:
+        """Mean final success over seeds (the ``S`` of Eq. 1)."""
+        return float(self.successes.mean())
+
+    @property
+    def eval_matrix(self) -> np.ndarray:
+        """Seeds x evaluation epochs."""
+        return np.array([r.eval_successes for r in self.per_seed], dtype=float)
+
+
+class Evaluator(Protocol):
+    """What the pipeline needs from a backend."""
+
+    name: str
+    synthetic: bool
+
+    def evaluate(self, requests: Sequence[EvalRequest]) -> list[ConfigResult]: ...
+
+
+def _canonical(config) -> str:
+    """Canonical name of a configuration given by name or A21 mask."""
+    if isinstance(config, str):
+        return resolve(config).name
+    return mask_to_config(config).name
+
+
+def _record_to_seed_result(rec) -> SeedResult:
+    res = rec.result or {}
+    return SeedResult(
+        config=rec.spec.config, task=rec.spec.task, seed=int(rec.spec.seed),
+        final_success=float(res["final_success"]),
+        eval_successes=tuple(float(v) for v in res.get("eval_successes", [res["final_success"]])),
+        key=rec.key,
+    )
+
+
+class SyntheticEvaluator:
+    """Evaluate configurations on a :class:`SyntheticLandscape`, recording runs in ``store``.
+
+    Parameters
+    ----------
+    store : Store
+        Where runs, epochs and the landscape parameters go.
+    landscape : SyntheticLandscape, optional
+        Defaults to ``SyntheticLandscape(seed=0)``.
+    log_epochs : bool
+        Log the per-epoch ``test_success`` curve (on by default; learning-curve figures need it).
+    on_evaluate : callable, optional
+        Called as ``on_evaluate(spec)`` before each run that is actually computed (not read
+        back from the store); tests use it to count work or to interrupt.
+    """
+
+    name = "synthetic"
+    synthetic = True
+
+    def __init__(self, store: Store, landscape: SyntheticLandscape | None = None, log_epochs: bool = True,
+                 on_evaluate: Callable[[RunSpec], None] | None = None):
+        self.store = store
+        self.landscape = landscape if landscape is not None else SyntheticLandscape(seed=0)
+        self.log_epochs = log_epochs
+        self.on_evaluate = on_evaluate
+        self.n_computed = 0
+        self._meta_done = False
+
+    def spec(self, config: str, task: str, seed: int, budget: str) -> RunSpec:
+        """The run spec of one synthetic evaluation (labelled synthetic in evaluator and params)."""
+        if budget not in SYNTHETIC_EPOCHS:
+            raise ValueError(f"unknown budget {budget!r} for the synthetic evaluator; "
+                             f"choose one of {sorted(SYNTHETIC_EPOCHS)}")
+        name = _canonical(config)
+        return RunSpec(task=task, config=name, seed=int(seed), budget=budget, evaluator="synthetic",
+                       params={"synthetic": True, "landscape": self.landscape.id,
+                               "landscape_seed": self.landscape.seed,
+                               "n_epochs": SYNTHETIC_EPOCHS[budget]})
+
+    def _mask(self, name: str):
+        if name in COARSE_CHANNELS:
+            return None, COARSE_CHANNELS[name]
+        m = config_to_mask(resolve(name))
+        return m.astype(float), int(m.sum())
+
+    def _run_one(self, spec: RunSpec) -> SeedResult:
+        rec = self.store.get(spec.key)
+        if rec is not None and rec.state is RunState.COMPLETE:
+            return _record_to_seed_result(rec)
+        if self.on_evaluate is not None:
+            self.on_evaluate(spec)
+        self.store.submit(spec)
+        self.store.claim(spec.key, "synthetic", steal=True)
+        x, n_ch = self._mask(spec.config)
+        out = self.landscape.simulate(spec.config, x, n_ch, spec.task, spec.seed, spec.params["n_epochs"])
+        if self.log_epochs:
+            for e, v in enumerate(out["curve"]):
+                self.store.log_epoch(spec.key, e, {"test_success": v})
+        result = {"final_success": out["final_success"], "eval_successes": out["eval_successes"],
+                  "synthetic": True, "true_success": out["true_success"]}
+        self.store.complete(spec.key, result, {})
+        self.n_computed += 1
+        return _record_to_seed_result(self.store.get(spec.key))
+
+    def evaluate(self, requests: Sequence[EvalRequest]) -> list[ConfigResult]:
+        """Evaluate each request (reading completed runs back from the store)."""
+        if not self._meta_done:
+            self.store.put_meta("landscape", self.landscape.id, self.landscape.to_dict(include_truth=True))
+            self._meta_done = True
+        out = []
+        for r in requests:
+            per = tuple(self._run_one(self.spec(r.config, r.task, s, r.budget)) for s in r.seeds)
+            out.append(ConfigResult(config=_canonical(r.config), task=r.task, budget=r.budget, per_seed=per))
+        return out
+
+
+class RLEvaluator:
+    """Real training through ``tactopt.runner`` (imported lazily, so analysis works without it).
+
+    Parameters
+    ----------
+    store : Store
+    executor : str
+        Passed to ``tactopt.runner.run_specs`` (``"pool"``, ``"inline"``, ``"ray"`` ...).
+    jobs : int, optional
+    progress : bool
+    """
+
+    name = "rl"
+    synthetic = False
+
+    def __init__(self, store: Store, executor: str = "pool", jobs: int | None = None, progress: bool = False):
+        self.store = store
+        self.executor = executor
+        self.jobs = jobs
+        self.progress = progress
+
+    def evaluate(self, requests: Sequence[EvalRequest]) -> list[ConfigResult]:
+        """Run every (config, seed) not yet complete in one batch, then read all results."""
+        from tactopt.runner import make_spec, run_specs
+
+        specs = {}
+        for r in requests:
+            for s in r.seeds:
+                sp = make_spec(r.task, _canonical(r.config), int(s), r.budget)
+                specs[sp.key] = sp
+        records = run_specs(list(specs.values()), self.store, executor=self.executor, jobs=self.jobs,
+                            progress=self.progress)
+        failed = [rec for rec in records if rec.state is not RunState.COMPLETE]
+        if failed:
+            msg = "; ".join(f"{f.spec.config}/{f.spec.task}/seed {f.spec.seed}: {f.error}" for f in failed[:5])
+            raise EvaluationError(f"{len(failed)} run(s) did not complete: {msg}")
+        out = []
+        for r in requests:
+            per = []
+            for s in r.seeds:
+                rec = self.store.get(make_spec(r.task, _canonical(r.config), int(s), r.budget).key)
+                per.append(_record_to_seed_result(rec))
+            out.append(ConfigResult(config=_canonical(r.config), task=r.task, budget=r.budget, per_seed=tuple(per)))
+        return out
+
+
+#: Evaluator names accepted by :func:`make_evaluator`.
+EVALUATORS = ("synthetic", "rl")
+
+
+def make_evaluator(name: str, store: Store, **kwargs) -> Evaluator:
+    """Build the evaluator called ``name`` (``synthetic`` or ``rl``)."""
+    if name == "synthetic":
+        return SyntheticEvaluator(store, **kwargs)
+    if name == "rl":
+        return RLEvaluator(store, **kwargs)
+    raise ValueError(f"unknown evaluator {name!r}; choose one of {list(EVALUATORS)}")
+
+
+__all__ = ["EvalRequest", "SeedResult", "ConfigResult", "Evaluator", "EvaluationError",
+           "SyntheticEvaluator", "RLEvaluator", "EVALUATORS", "make_evaluator", "SYNTHETIC_EPOCHS", "N_A21"]

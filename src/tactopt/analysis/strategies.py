@@ -1,0 +1,304 @@
+"""Stage-2 sampling strategies with an Optuna-style ask/tell interface (Sec. IV-B and beyond).
+
+Every strategy proposes A21 masks (boolean arrays of 21) in two phases: an *initial
+design*, then an *acquisition* rule. The loop is::
+
+    s = make_strategy("uncertainty", max_evals=22, random_state=0)
+    while not s.should_stop():
+        for mask in s.ask(2):               # a batch of q = 2
+            s.tell(mask, evaluate(mask))    # mean success over seeds
+
+Masks asked but not yet told are *pending*: batch selection treats them as already
+evaluated, which is exact for every criterion here because none depends on ``y`` (GP
+variance, D- and A-optimality). A configuration is never proposed twice (re-training the
+same configuration with the same seeds gives the same numbers).
+
+Registry (:data:`STRATEGIES`)
+-----------------------------
+``uncertainty``
+    The paper's method: ``A21, A0, B1..B10``, then ``argmax`` GP posterior variance
+    (Eq. 3) over all 2^21 subsets; stops when the largest latent predictive std < 0.05
+    or at ``max_evals``.
+``random``
+    ``A21, A0, B1..B10``, then uniformly random subsets (the control).
+``plackett_burman``
+    The 24-run Plackett-Burman orthogonal array, then its fold-over, then random.
+``d_optimal``
+    ``A21, A0``, then greedy D-optimal points for the linear model of Eq. (4) (the
+    ``argmax`` of ``phi' Sigma phi`` over all 2^21 subsets).
+``a_optimal``
+    ``A21, A0``, then the subset that most reduces ``trace`` of the posterior covariance
+    of the 21 sensor coefficients: it targets the uncertainty of the importance estimate
+    itself.
+"""
+
+from __future__ import annotations
+
+import abc
+import logging
+
+import numpy as np
+
+from tactopt.analysis.designs import anchors, paper_initial_design, plackett_burman
+from tactopt.analysis.surrogate import (
+    GPSurrogate,
+    _argmax_with_ties,
+    ints_to_masks,
+    linear_scores,
+    masks_to_ints,
+)
+from tactopt.configs import N_A21, parse_mask
+
+log = logging.getLogger(__name__)
+
+
+class Strategy(abc.ABC):
+    """Base class: initial design, then :meth:`_acquire`; bookkeeping of asked/told masks.
+
+    Parameters
+    ----------
+    max_evals : int
+        Stop after this many told evaluations.
+    random_state : int, Generator or None
+        Seeds tie-breaking and random proposals.
+    """
+
+    name = "base"
+    acquisition_prefix = "C"
+
+    def __init__(self, max_evals: int = 24, random_state=None):
+        if max_evals < 1:
+            raise ValueError(f"max_evals must be at least 1, got {max_evals}")
+        self.max_evals = int(max_evals)
+        self.random_state = random_state
+        self._rng = np.random.default_rng(random_state)
+        self._told: list[tuple[int, float]] = []
+        self._pending: list[int] = []
+        self._labels: dict[int, str] = {}
+        self._n_acquired = 0
+        init_labels, init_X = self.initial_design()
+        self._initial = [(int(z), lab) for z, lab in zip(masks_to_ints(init_X), init_labels)] if len(init_X) else []
+
+    # -- to implement ----------------------------------------------------------------------
+
+    @abc.abstractmethod
+    def initial_design(self) -> tuple[list[str], np.ndarray]:
+        """Labels and masks (n x 21) proposed before any acquisition."""
+
+    @abc.abstractmethod
+    def _acquire(self, taken: np.ndarray) -> int:
+        """The next candidate (integer code), given all codes told or pending (``taken``)."""
+
+    # -- ask / tell ------------------------------------------------------------------------
+
+    @property
+    def n_told(self) -> int:
+        return len(self._told)
+
+    def _taken(self) -> list[int]:
+        return [z for z, _ in self._told] + list(self._pending)
+
+    def ask(self, n: int = 1) -> list[np.ndarray]:
+        """Up to ``n`` new masks (fewer when ``max_evals`` would be exceeded)."""
+        if n < 1:
+            raise ValueError(f"ask(n) needs n >= 1, got {n}")
+        out = []
+        room = self.max_evals - self.n_told - len(self._pending)
+        for _ in range(min(n, max(room, 0))):
+            taken = set(self._taken())
+            z = next((z for z, _ in self._initial if z not in taken), None)
+            if z is None:
+                z = int(self._acquire(np.array(sorted(taken), dtype=np.int64)))
+                self._n_acquired += 1
+                self._labels.setdefault(z, f"{self.acquisition_prefix}{self._n_acquired}")
+            else:
+                self._labels.setdefault(z, dict(self._initial)[z])
+            self._pending.append(z)
+            out.append(ints_to_masks([z])[0])
+        return out
+
+    def tell(self, mask, value: float) -> None:
+        """Record the measured performance (mean success over seeds) of ``mask``."""
+        z = int(masks_to_ints(parse_mask(mask))[0])
+        if not np.isfinite(value):
+            raise ValueError(f"tell: value must be finite, got {value}")
+        if z in self._pending:
+            self._pending.remove(z)
+        elif z not in self._labels:
+            # told without being asked (a replay, or data from a file): label it as if asked
+            init = dict(self._initial)
+            if z in init:
+                self._labels[z] = init[z]
+            else:
+                self._n_acquired += 1
+                self._labels[z] = f"{self.acquisition_prefix}{self._n_acquired}"
+        self._told = [(t, v) for t, v in self._told if t != z] + [(z, float(value))]
+
+    def should_stop(self) -> bool:
+        """True when ``max_evals`` evaluations have been told."""
+        return self.n_told >= self.max_evals
+
+    def label(self, mask) -> str:
+        """The design label of a proposed mask (``B3``, ``C2``, ``PB7`` ...)."""
+        z = int(masks_to_ints(parse_mask(mask))[0])
+        return self._labels.get(z, "")
+
+    @property
+    def observations(self) -> tuple[np.ndarray, np.ndarray]:
+        """Told masks (n x 21, bool) and values."""
+        if not self._told:
+            return np.zeros((0, N_A21), bool), np.zeros(0)
+        z, v = zip(*self._told)
+        return ints_to_masks(list(z)), np.array(v)
+
+
+def _exclude(scores: np.ndarray, taken: np.ndarray) -> np.ndarray:
+    scores = scores.copy()
+    if len(taken):
+        scores[taken] = -np.inf
+    return scores
+
+
+class UncertaintyStrategy(Strategy):
+    """The paper's GPR uncertainty sampling (Eqs. 2-3).
+
+    Parameters
+    ----------
+    max_evals : int
+    std_threshold : float
+        Stop when the largest latent predictive std over all subsets is below this (0.05).
+    gp_params : dict, optional
+        Keyword arguments of :class:`GPSurrogate`.
+    random_state : int, Generator or None
+    """
+
+    name = "uncertainty"
+
+    def __init__(self, max_evals: int = 22, std_threshold: float = 0.05, gp_params: dict | None = None,
+                 random_state=None):
+        self.std_threshold = std_threshold
+        self.gp_params = gp_params
+        self.max_std_history: list[tuple[int, float]] = []
+        self._gp = None
+        self._gp_n = -1
+        super().__init__(max_evals, random_state)
+
+    def initial_design(self):
+        return paper_initial_design()
+
+    def surrogate(self) -> GPSurrogate:
+        """The GP fitted on all told observations (refitted when new ones arrive)."""
+        if self._gp is None or self._gp_n != self.n_told:
+            X, y = self.observations
+            self._gp = GPSurrogate(random_state=int(self._rng.integers(2**31)), **(self.gp_params or {})).fit(X, y)
+            self._gp_n = self.n_told
+            log.debug("GP fit on %d points: l=%.3g sf2=%.3g sn2=%.3g", self.n_told, self._gp.length_scale_,
+                      self._gp.sigma_f2_, self._gp.sigma_n2_)
+        return self._gp
+
+    def _acquire(self, taken):
+        gp = self.surrogate()
+        told = set(z for z, _ in self._told)
+        extra = [z for z in taken if z not in told]
+        # Eq. (3): z_next = argmax posterior variance; pending points join Z (variance ignores y)
+        var = gp.variance_all(extra)
+        return _argmax_with_ties(_exclude(var, taken), self._rng)
+
+    def should_stop(self) -> bool:
+        if super().should_stop():
+            return True
+        if self.n_told < len(self._initial) or self.n_told < 3:
+            return False
+        ms = self.surrogate().max_std()
+        if not self.max_std_history or self.max_std_history[-1][0] != self.n_told:
+            self.max_std_history.append((self.n_told, ms))
+        return ms < self.std_threshold
+
+
+class RandomStrategy(Strategy):
+    """``A21, A0, B1..B10``, then uniformly random unseen subsets."""
+
+    name = "random"
+    acquisition_prefix = "R"
+
+    def initial_design(self):
+        return paper_initial_design()
+
+    def _acquire(self, taken):
+        taken_set = set(int(t) for t in taken)
+        while True:
+            z = int(self._rng.integers(0, 2**N_A21))
+            if z not in taken_set:
+                return z
+
+
+class PlackettBurmanStrategy(Strategy):
+    """PB24 rows, then the fold-over rows, then random subsets (labels ``PB1..PB48``)."""
+
+    name = "plackett_burman"
+    acquisition_prefix = "R"
+
+    def initial_design(self):
+        X = plackett_burman()
+        return [f"PB{i + 1}" for i in range(len(X))], X
+
+    _acquire = RandomStrategy._acquire
+
+
+class _LinearOptimalStrategy(Strategy):
+    """Greedy optimal design for the linear model ``y = b0 + x'b + e`` of Eq. (4).
+
+    The posterior covariance is ``Sigma = (Phi'Phi + ridge I)^{-1}`` (units of the noise
+    variance; the criteria are scale free), ``Phi = [1, X]`` over told and pending masks.
+    """
+
+    criterion = "d"
+
+    def __init__(self, max_evals: int = 24, ridge: float = 1e-2, random_state=None):
+        self.ridge = ridge
+        super().__init__(max_evals, random_state)
+
+    def initial_design(self):
+        return anchors()
+
+    def _acquire(self, taken):
+        Phi = np.c_[np.ones(len(taken)), ints_to_masks(taken).astype(float)] if len(taken) else np.zeros((0, N_A21 + 1))
+        Sigma = np.linalg.inv(Phi.T @ Phi + self.ridge * np.eye(N_A21 + 1))
+        scores = linear_scores(Sigma, 1.0, self.criterion)
+        return _argmax_with_ties(_exclude(scores, taken), self._rng)
+
+
+class DOptimalStrategy(_LinearOptimalStrategy):
+    """``A21, A0``, then greedy D-optimal subsets (max ``det`` of the information matrix)."""
+
+    name = "d_optimal"
+    criterion = "d"
+
+
+class AOptimalStrategy(_LinearOptimalStrategy):
+    """``A21, A0``, then the subset minimizing ``trace`` of the sensor coefficients' covariance."""
+
+    name = "a_optimal"
+    criterion = "a"
+
+
+#: Strategy name -> class.
+STRATEGIES: dict[str, type[Strategy]] = {
+    "uncertainty": UncertaintyStrategy,
+    "random": RandomStrategy,
+    "plackett_burman": PlackettBurmanStrategy,
+    "d_optimal": DOptimalStrategy,
+    "a_optimal": AOptimalStrategy,
+}
+
+#: The default, chosen by ``benchmarks/bench_analysis.py`` (see benchmarks/results/analysis.json).
+DEFAULT_STRATEGY = "plackett_burman"
+
+
+def make_strategy(name: str, **kwargs) -> Strategy:
+    """Build the strategy registered as ``name``; an unknown name raises ``ValueError``."""
+    try:
+        cls = STRATEGIES[name]
+    except KeyError:
+        raise ValueError(f"unknown strategy {name!r}; choose one of {sorted(STRATEGIES)}") from None
+    return cls(**kwargs)
