@@ -83,8 +83,12 @@ def test_train_batch_runs_and_state_round_trips(bf16):
     rng = np.random.default_rng(0)
     o = rng.normal(size=(3, 5, 3)).astype(np.float32)
     ag = rng.normal(size=(3, 5, 1)).astype(np.float32)
-    a.store_episodes(o, ag, rng.normal(size=(3, 4, 1)).astype(np.float32),
-                     rng.uniform(-1, 1, size=(3, 4, 2)).astype(np.float32))
+    a.store_episodes(
+        o,
+        ag,
+        rng.normal(size=(3, 4, 1)).astype(np.float32),
+        rng.uniform(-1, 1, size=(3, 4, 2)).astype(np.float32),
+    )
     losses = a.train_batch()
     assert set(losses) == {"critic_loss", "actor_loss", "q"} and all(np.isfinite(list(losses.values())))
     b = _agent(bf16=bf16)

@@ -67,6 +67,8 @@ def test_killed_run_resumes_from_its_checkpoint_exactly(tmp_path):
     assert [e["epoch"] for e in got] == [0, 1, 2]
     # the resumed run continues exactly as the uninterrupted one
     for g, w in zip(got, want):
-        assert {k: v for k, v in g.items() if k not in TIMING} == {k: v for k, v in w.items() if k not in TIMING}
+        assert {k: v for k, v in g.items() if k not in TIMING} == {
+            k: v for k, v in w.items() if k not in TIMING
+        }
     assert done.result["eval_successes"] == ref.result["eval_successes"]
     assert done.result["env_steps"] == ref.result["env_steps"]

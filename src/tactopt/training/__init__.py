@@ -12,7 +12,23 @@ from tactopt.training.ddpg_her import DDPGHer, DDPGHerArgs, EpisodeReplay, Norma
 from tactopt.training.run import ALGO, RunBusy, load_policy, run_params, train_spec
 
 __all__ = [
-    "ALGO", "BUDGETS", "Budget", "BudgetError", "CallbackList", "DDPGHer", "DDPGHerArgs", "EnvPool",
-    "EpisodeReplay", "Episodes", "Normalizer", "RunBusy", "RunInterrupted", "StopAfterEpoch",
-    "TrainingCallback", "get_budget", "load_policy", "run_params", "train_spec",
+    "ALGO",
+    "BUDGETS",
+    "Budget",
+    "BudgetError",
+    "CallbackList",
+    "DDPGHer",
+    "DDPGHerArgs",
+    "EnvPool",
+    "EpisodeReplay",
+    "Episodes",
+    "Normalizer",
+    "RunBusy",
+    "RunInterrupted",
+    "StopAfterEpoch",
+    "TrainingCallback",
+    "get_budget",
+    "load_policy",
+    "run_params",
+    "train_spec",
 ]

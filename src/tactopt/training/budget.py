@@ -18,8 +18,9 @@ smoke     2       2       1       seconds; 10-step episodes; for tests
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, replace
-from typing import Any, Mapping
+from typing import Any
 
 
 class BudgetError(ValueError):
@@ -52,8 +53,17 @@ class Budget:
     """episode length T; None keeps the env's (100 for the hand tasks)"""
 
     def __post_init__(self):
-        for f in ("epochs", "cycles", "workers", "episodes_per_worker", "batches",
-                  "test_episodes_per_worker", "eval_epochs", "eval_episodes", "buffer_size"):
+        for f in (
+            "epochs",
+            "cycles",
+            "workers",
+            "episodes_per_worker",
+            "batches",
+            "test_episodes_per_worker",
+            "eval_epochs",
+            "eval_episodes",
+            "buffer_size",
+        ):
             v = getattr(self, f)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise BudgetError(f"budget {self.name!r}: {f} must be a positive integer, got {v!r}")
@@ -78,10 +88,10 @@ class Budget:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "Budget":
+    def from_dict(cls, d: Mapping[str, Any]) -> Budget:
         return cls(**dict(d))
 
-    def with_(self, **changes) -> "Budget":
+    def with_(self, **changes) -> Budget:
         return replace(self, **changes)
 
 
@@ -94,8 +104,18 @@ BUDGETS: dict[str, Budget] = {
         # Calibrated on 2 cores so A92 block-rotate-z clearly learns (docs/training.md).
         Budget("quick", epochs=30, cycles=25, workers=2, eval_episodes=10, buffer_size=500_000),
         # Seconds: 10-step episodes, a handful of batches; for tests.
-        Budget("smoke", epochs=2, cycles=2, workers=1, batches=2, test_episodes_per_worker=2,
-               eval_epochs=50, eval_episodes=1, buffer_size=10_000, max_episode_steps=10),
+        Budget(
+            "smoke",
+            epochs=2,
+            cycles=2,
+            workers=1,
+            batches=2,
+            test_episodes_per_worker=2,
+            eval_epochs=50,
+            eval_episodes=1,
+            buffer_size=10_000,
+            max_episode_steps=10,
+        ),
     ]
 }
 

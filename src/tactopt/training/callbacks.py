@@ -6,7 +6,8 @@ and resumes from its last checkpoint the next time it is run (that is how the te
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 
 class TrainingCallback:

@@ -18,8 +18,8 @@ no random state of its own and results do not depend on how many processes step 
 from __future__ import annotations
 
 import multiprocessing as mp
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -96,8 +96,14 @@ class EnvPool:
     """
 
     def __init__(
-        self, task: str, config: str, n_envs: int, procs: int = 1, touch: str = "boolean",
-        max_episode_steps: int | None = None, start_method: str | None = None,
+        self,
+        task: str,
+        config: str,
+        n_envs: int,
+        procs: int = 1,
+        touch: str = "boolean",
+        max_episode_steps: int | None = None,
+        start_method: str | None = None,
     ):
         if n_envs < 1 or procs < 1:
             raise ValueError(f"n_envs and procs must be >= 1; got {n_envs}, {procs}")
@@ -111,7 +117,9 @@ class EnvPool:
         ctx = mp.get_context(start_method or ("fork" if "fork" in mp.get_all_start_methods() else "spawn"))
         for lo, hi in self._slices[1:]:
             parent, child = ctx.Pipe()
-            p = ctx.Process(target=_worker, args=(child, task, config, touch, max_episode_steps, hi - lo), daemon=True)
+            p = ctx.Process(
+                target=_worker, args=(child, task, config, touch, max_episode_steps, hi - lo), daemon=True
+            )
             p.start()
             child.close()
             self._remotes.append(parent)
@@ -159,7 +167,10 @@ class EnvPool:
 
     def episodes(self, policy: Policy, seeds: np.ndarray) -> np.ndarray:
         """Final-step success of ``len(seeds)`` episodes, in rounds of at most ``n_envs``."""
-        out = [self.rollout(policy, seeds[i : i + self.n_envs]).success for i in range(0, len(seeds), self.n_envs)]
+        out = [
+            self.rollout(policy, seeds[i : i + self.n_envs]).success
+            for i in range(0, len(seeds), self.n_envs)
+        ]
         return np.concatenate(out)
 
     def close(self) -> None:

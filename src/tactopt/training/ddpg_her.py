@@ -30,8 +30,8 @@ the Adam state, the losses and the targets stay float32.
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Callable
 
 import numpy as np
 import torch
@@ -96,7 +96,9 @@ class Normalizer:
         self.count += x.shape[0]
         mean = self.sum / self.count
         self.mean = mean.astype(np.float32)
-        self.std = np.sqrt(np.maximum(self.eps**2, self.sumsq / self.count - np.square(mean))).astype(np.float32)
+        self.std = np.sqrt(np.maximum(self.eps**2, self.sumsq / self.count - np.square(mean))).astype(
+            np.float32
+        )
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return np.clip((x - self.mean) / self.std, -self.clip, self.clip)
@@ -175,7 +177,11 @@ class EpisodeReplay:
         return idx
 
     def sample(
-        self, batch: int, rng: np.random.Generator, future_p: float, reward_fn: RewardFn,
+        self,
+        batch: int,
+        rng: np.random.Generator,
+        future_p: float,
+        reward_fn: RewardFn,
         episodes: np.ndarray | None = None,
     ) -> dict[str, np.ndarray]:
         """A batch of transitions, a fraction ``future_p`` relabelled with a future achieved goal.
@@ -198,8 +204,15 @@ class EpisodeReplay:
     def state_dict(self) -> dict:
         """The filled part only (the ring order is kept through ``next``)."""
         n = self.n_stored
-        return {"o": self.o[:n], "ag": self.ag[:n], "g": self.g[:n], "u": self.u[:n],
-                "n_stored": n, "next": self.next, "n_transitions": self.n_transitions}
+        return {
+            "o": self.o[:n],
+            "ag": self.ag[:n],
+            "g": self.g[:n],
+            "u": self.u[:n],
+            "n_stored": n,
+            "next": self.next,
+            "n_transitions": self.n_transitions,
+        }
 
     def load_state_dict(self, d: dict) -> None:
         n = int(d["n_stored"])
@@ -230,8 +243,17 @@ class DDPGHer:
     """
 
     def __init__(
-        self, obs_dim: int, goal_dim: int, act_dim: int, horizon: int, args: DDPGHerArgs,
-        batch_size: int, buffer_size: int, reward_fn: RewardFn, seed: int, max_u: float = 1.0,
+        self,
+        obs_dim: int,
+        goal_dim: int,
+        act_dim: int,
+        horizon: int,
+        args: DDPGHerArgs,
+        batch_size: int,
+        buffer_size: int,
+        reward_fn: RewardFn,
+        seed: int,
+        max_u: float = 1.0,
     ):
         self.args, self.T, self.batch_size, self.max_u = args, horizon, batch_size, max_u
         self.gamma = args.discount(horizon)
@@ -270,7 +292,11 @@ class DDPGHer:
         u = self.actor(self._inputs(o, g)).numpy()
         if explore:
             n = u.shape[0]
-            u = np.clip(u + self.args.noise_eps * self.max_u * self.rng.standard_normal(u.shape), -self.max_u, self.max_u)
+            u = np.clip(
+                u + self.args.noise_eps * self.max_u * self.rng.standard_normal(u.shape),
+                -self.max_u,
+                self.max_u,
+            )
             random_u = self.rng.uniform(-self.max_u, self.max_u, size=u.shape)
             pick = self.rng.binomial(1, self.args.random_eps, size=(n, 1))
             u = u + pick * (random_u - u)
@@ -314,7 +340,11 @@ class DDPGHer:
         actor_loss.backward()
         self.actor_opt.step()
         self.critic.requires_grad_(True)
-        return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q": q.detach().mean().item()}
+        return {
+            "critic_loss": critic_loss.item(),
+            "actor_loss": actor_loss.item(),
+            "q": q.detach().mean().item(),
+        }
 
     @torch.no_grad()
     def update_targets(self) -> None:
@@ -328,10 +358,14 @@ class DDPGHer:
 
     def state_dict(self, with_buffer: bool = True) -> dict:
         d = {
-            "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
-            "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
-            "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
-            "o_norm": self.o_norm.state_dict(), "g_norm": self.g_norm.state_dict(),
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "o_norm": self.o_norm.state_dict(),
+            "g_norm": self.g_norm.state_dict(),
             "rng": self.rng.bit_generator.state,
         }
         if with_buffer:

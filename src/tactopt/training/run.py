@@ -26,9 +26,10 @@ import os
 import socket
 import time
 import traceback
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -51,8 +52,13 @@ class RunBusy(StoreError):
 
 def run_params(budget: Budget, args: DDPGHerArgs, n_channels: int, touch: str = "boolean") -> dict:
     """The ``RunSpec.params`` of a training run: everything that changes its result."""
-    return {"algo": ALGO, "args": args.to_dict(), "budget": budget.to_dict(), "touch": touch,
-            "n_channels": int(n_channels)}
+    return {
+        "algo": ALGO,
+        "args": args.to_dict(),
+        "budget": budget.to_dict(),
+        "touch": touch,
+        "n_channels": int(n_channels),
+    }
 
 
 def worker_id() -> str:
@@ -89,10 +95,14 @@ class _Streams:
     eval: np.random.Generator
 
     @classmethod
-    def from_seed(cls, seed: int) -> "_Streams":
+    def from_seed(cls, seed: int) -> _Streams:
         a, tr, te, ev = np.random.SeedSequence(seed).spawn(4)
-        return cls(int(a.generate_state(1)[0]), np.random.default_rng(tr), np.random.default_rng(te),
-                   np.random.default_rng(ev))
+        return cls(
+            int(a.generate_state(1)[0]),
+            np.random.default_rng(tr),
+            np.random.default_rng(te),
+            np.random.default_rng(ev),
+        )
 
 
 def _seeds(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -146,8 +156,9 @@ def train_spec(
         if not (steal or _worker_is_dead(rec.worker)) or not store.claim(spec.key, me, steal=True):
             raise RunBusy(f"run {spec.key} is {rec.state.value} on worker {rec.worker}")
     try:
-        result, artifacts = _train(spec, store, Path(artifacts_dir), env_procs, torch_threads,
-                                   CallbackList(callbacks), tensorboard)
+        result, artifacts = _train(
+            spec, store, Path(artifacts_dir), env_procs, torch_threads, CallbackList(callbacks), tensorboard
+        )
     except BaseException:
         try:
             store.fail(spec.key, traceback.format_exc())
@@ -172,15 +183,30 @@ def _train(spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, t
     ckpt_path = out / CHECKPOINT
     streams = _Streams.from_seed(int(spec.seed))
 
-    pool = EnvPool(spec.task, spec.config, n_envs=budget.episodes_per_cycle, procs=env_procs,
-                   touch=params.get("touch", "boolean"), max_episode_steps=budget.max_episode_steps)
+    pool = EnvPool(
+        spec.task,
+        spec.config,
+        n_envs=budget.episodes_per_cycle,
+        procs=env_procs,
+        touch=params.get("touch", "boolean"),
+        max_episode_steps=budget.max_episode_steps,
+    )
     try:
         T = pool.horizon
         steps_per_cycle = budget.episodes_per_cycle * T
         buffer_size = min(budget.buffer_size, budget.epochs * budget.cycles * steps_per_cycle)
-        agent = DDPGHer(pool.obs_dim, pool.goal_dim, pool.act_dim, T, args,
-                        batch_size=args.batch_size * budget.workers, buffer_size=buffer_size,
-                        reward_fn=pool.compute_reward, seed=streams.agent, max_u=pool.max_u)
+        agent = DDPGHer(
+            pool.obs_dim,
+            pool.goal_dim,
+            pool.act_dim,
+            T,
+            args,
+            batch_size=args.batch_size * budget.workers,
+            buffer_size=buffer_size,
+            reward_fn=pool.compute_reward,
+            seed=streams.agent,
+            max_u=pool.max_u,
+        )
 
         start_epoch, env_steps, grad_steps, wall_before = 0, 0, 0, 0.0
         if ckpt_path.exists():
@@ -234,11 +260,21 @@ def _train(spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, t
                     for k, v in metrics.items():
                         writer.add_scalar(k, v, epoch)
                     writer.flush()
-                _atomic_save({"epoch": epoch, "agent": agent.state_dict(), "env_steps": env_steps,
-                              "grad_steps": grad_steps, "wall_time": wall,
-                              "streams": {"train": streams.train.bit_generator.state,
-                                          "test": streams.test.bit_generator.state},
-                              "spec": spec.to_dict()}, ckpt_path)
+                _atomic_save(
+                    {
+                        "epoch": epoch,
+                        "agent": agent.state_dict(),
+                        "env_steps": env_steps,
+                        "grad_steps": grad_steps,
+                        "wall_time": wall,
+                        "streams": {
+                            "train": streams.train.bit_generator.state,
+                            "test": streams.test.bit_generator.state,
+                        },
+                        "spec": spec.to_dict(),
+                    },
+                    ckpt_path,
+                )
                 log.info("run %s epoch %d: test_success %.3f", spec.key, epoch, metrics["test_success"])
                 cb.on_epoch_end(spec.key, epoch, metrics)
 
@@ -264,7 +300,10 @@ def _train(spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, t
             "last_test_success": float(last[-1]["test_success"]) if last else None,
             "horizon": int(T),
         }
-        artifacts = {"checkpoint": str(ckpt_path), **({"tensorboard": str(out / "tb")} if tensorboard else {})}
+        artifacts = {
+            "checkpoint": str(ckpt_path),
+            **({"tensorboard": str(out / "tb")} if tensorboard else {}),
+        }
         return result, artifacts
     finally:
         pool.close()

@@ -1,0 +1,127 @@
+"""Experiment plans: tasks x configurations x seeds at one budget, from TOML.
+
+.. code-block:: toml
+
+    name = "block-pruning"
+    tasks = ["block"]
+    configs = ["A92", "A62", "A39", "A29", "A21", "A0"]
+    seeds = 3          # 3 -> seeds 0, 1, 2; or an explicit list [0, 1, 2]
+    budget = "paper"
+
+Everything is checked when the plan is built (unknown task, configuration or budget, empty
+lists, non-positive counts, duplicates, unknown keys): a bad plan is a :class:`PlanError`
+before anything runs.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tactopt.configs import ConfigError, resolve
+from tactopt.envs import resolve_task
+from tactopt.runner.specs import make_spec
+from tactopt.store import RunRecord, RunSpec, Store
+from tactopt.training import BudgetError, get_budget
+
+
+class PlanError(ValueError):
+    """The plan is invalid; the message says which field and why."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Runs = every (task, configuration, seed) at ``budget``."""
+
+    tasks: tuple[str, ...]
+    configs: tuple[str, ...]
+    seeds: tuple[int, ...]
+    budget: str
+    name: str = "plan"
+
+    def __post_init__(self):
+        for field in ("tasks", "configs", "seeds"):
+            v = getattr(self, field)
+            if isinstance(v, (str, bytes)) or not isinstance(v, Sequence):
+                raise PlanError(f"plan {self.name!r}: {field} must be a list, got {v!r}")
+            if len(v) == 0:
+                raise PlanError(f"plan {self.name!r}: {field} is empty")
+            if len(set(v)) != len(v):
+                raise PlanError(f"plan {self.name!r}: {field} has duplicates: {list(v)}")
+            object.__setattr__(self, field, tuple(v))
+        for t in self.tasks:
+            try:
+                resolve_task(t)
+            except ValueError as e:
+                raise PlanError(f"plan {self.name!r}: {e}") from None
+        canon = []
+        for c in self.configs:
+            try:
+                canon.append(resolve(c).name)
+            except ConfigError as e:
+                raise PlanError(f"plan {self.name!r}: configuration {c!r}: {e}") from None
+        if len(set(canon)) != len(canon):
+            raise PlanError(f"plan {self.name!r}: configs name the same configuration twice: {canon}")
+        for s in self.seeds:
+            if not isinstance(s, int) or isinstance(s, bool) or s < 0:
+                raise PlanError(f"plan {self.name!r}: seeds must be non-negative integers, got {s!r}")
+        try:
+            get_budget(self.budget)
+        except BudgetError as e:
+            raise PlanError(f"plan {self.name!r}: {e}") from None
+
+    @property
+    def n_runs(self) -> int:
+        return len(self.tasks) * len(self.configs) * len(self.seeds)
+
+    def specs(self) -> list[RunSpec]:
+        """One spec per (task, configuration, seed), in that nesting order."""
+        return [make_spec(t, c, s, self.budget) for t in self.tasks for c in self.configs for s in self.seeds]
+
+    @classmethod
+    def from_dict(cls, raw: Mapping[str, Any], source: str = "<dict>") -> Plan:
+        allowed = {"name", "tasks", "configs", "seeds", "budget"}
+        unknown = set(raw) - allowed
+        if unknown:
+            raise PlanError(f"{source}: unknown keys {sorted(unknown)}; allowed: {sorted(allowed)}")
+        missing = {"tasks", "configs", "seeds", "budget"} - set(raw)
+        if missing:
+            raise PlanError(f"{source}: missing keys {sorted(missing)}")
+        seeds = raw["seeds"]
+        if isinstance(seeds, int) and not isinstance(seeds, bool):
+            if seeds < 1:
+                raise PlanError(f"{source}: seeds must be a positive count or a list, got {seeds}")
+            seeds = list(range(seeds))
+        if not isinstance(raw["budget"], str):
+            raise PlanError(f"{source}: budget must be a preset name, got {raw['budget']!r}")
+        return cls(
+            tasks=raw["tasks"],
+            configs=raw["configs"],
+            seeds=seeds,
+            budget=raw["budget"],
+            name=str(raw.get("name", Path(source).stem)),
+        )
+
+
+def load_plan(path: str | Path) -> Plan:
+    """Read and validate a TOML plan; a bad one is a :class:`PlanError`."""
+    p = Path(path)
+    try:
+        raw = tomllib.loads(p.read_text())
+    except FileNotFoundError:
+        raise PlanError(f"plan file {str(p)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as e:
+        raise PlanError(f"{p}: not valid TOML: {e}") from None
+    return Plan.from_dict(raw, source=str(p))
+
+
+def run_plan(plan: Plan | str | Path, store: Store, **run_kwargs) -> list[RunRecord]:
+    """Run every spec of ``plan`` (a :class:`Plan` or a TOML path) with :func:`run_specs`."""
+    from tactopt.runner.executors import run_specs
+
+    if not isinstance(plan, Plan):
+        plan = load_plan(plan)
+    return run_specs(plan.specs(), store, **run_kwargs)

@@ -1,0 +1,106 @@
+"""Progress of running jobs as data (:class:`JobStatus`) and one renderer for it (rich).
+
+Executors call a :data:`ProgressCallback` with the status of every job of a batch whenever
+something may have changed (about once a second, and at the end). The library never prints;
+:class:`RichProgress` is the renderer the CLI uses, and any callable of the same shape works.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from tactopt.store import RunRecord, RunState, Store
+
+
+@dataclass(frozen=True)
+class JobStatus:
+    """One job as the store sees it."""
+
+    key: str
+    task: str
+    config: str
+    seed: int
+    budget: str
+    state: RunState
+    epochs_done: int
+    epochs_total: int
+    test_success: float | None
+    """the last logged epoch's test success rate"""
+    final_success: float | None = None
+    error: str | None = None
+
+    @property
+    def label(self) -> str:
+        return f"{self.task}/{self.config}/s{self.seed}"
+
+
+ProgressCallback = Callable[[Sequence[JobStatus]], None]
+
+
+def job_status(store: Store, rec: RunRecord) -> JobStatus:
+    """The :class:`JobStatus` of a run from its record and its logged epochs."""
+    eps = store.epochs(rec.key)
+    total = int(rec.spec.params.get("budget", {}).get("epochs", 0))
+    last = eps[-1].get("test_success") if eps else None
+    res = rec.result or {}
+    err = rec.error.strip().splitlines()[-1] if rec.error else None
+    return JobStatus(
+        rec.key,
+        rec.spec.task,
+        rec.spec.config,
+        rec.spec.seed,
+        rec.spec.budget,
+        rec.state,
+        len(eps),
+        total,
+        last,
+        res.get("final_success"),
+        err,
+    )
+
+
+class RichProgress:
+    """A live rich table, one row per job: state, epoch, test success. Use as a context manager.
+
+    >>> with RichProgress() as show:                                 # doctest: +SKIP
+    ...     run_specs(specs, store, progress=show)
+    """
+
+    def __init__(self, console=None, title: str = "tactopt runs"):
+        self.console, self.title = console, title
+        self._live = None
+
+    def _table(self, jobs: Sequence[JobStatus]):
+        from rich.table import Table
+
+        t = Table(title=self.title, expand=False)
+        for col in ("run", "budget", "state", "epoch", "test success", "final"):
+            t.add_column(col)
+        style = {RunState.COMPLETE: "green", RunState.FAILED: "red", RunState.RUNNING: "yellow"}
+        for j in jobs:
+            t.add_row(
+                j.label,
+                j.budget,
+                f"[{style.get(j.state, '')}]{j.state.value}",
+                f"{j.epochs_done}/{j.epochs_total}",
+                "" if j.test_success is None else f"{j.test_success:.2f}",
+                "" if j.final_success is None else f"{j.final_success:.3f}",
+            )
+        return t
+
+    def __enter__(self):
+        from rich.live import Live
+
+        self._live = Live(self._table([]), console=self.console, refresh_per_second=2, transient=False)
+        self._live.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        self._live.__exit__(*exc)
+        self._live = None
+
+    def __call__(self, jobs: Sequence[JobStatus]) -> None:
+        if self._live is None:  # used without `with`: start on first call
+            self.__enter__()
+        self._live.update(self._table(jobs))

@@ -1,0 +1,44 @@
+"""Run specs: (task, configuration, seed, budget) -> a :class:`RunSpec` whose key says it all."""
+
+from __future__ import annotations
+
+from tactopt.configs import resolve
+from tactopt.envs import TouchMode, resolve_task
+from tactopt.store import RunSpec
+from tactopt.training import Budget, DDPGHerArgs, get_budget, run_params
+
+
+def make_spec(
+    task: str,
+    config: str,
+    seed: int,
+    budget: str | Budget,
+    args: DDPGHerArgs | None = None,
+    touch: str = "boolean",
+) -> RunSpec:
+    """The spec of one DDPG+HER training run.
+
+    Parameters
+    ----------
+    task : short task name (:data:`tactopt.envs.TASKS`); unknown -> ``ValueError`` listing them.
+    config : configuration spec (``A21``, ``A21[Thumb2,Ring2]``, a mask, a config file);
+        stored under its canonical name; invalid -> :class:`tactopt.configs.ConfigError`.
+    seed : random seed.
+    budget : preset name (``paper``, ``quick``, ``smoke``) or a :class:`Budget`; unknown ->
+        :class:`tactopt.training.BudgetError` listing the presets.
+    args : algorithm hyperparameters (default: Baselines HER's).
+    touch : ``boolean`` (the paper's) or ``continuous`` touch readings.
+
+    Returns
+    -------
+    A :class:`RunSpec` whose ``params`` hold the budget's numbers, the hyperparameters and the
+    number of channels, so its key changes whenever any of them does.
+    """
+    resolve_task(task)
+    cfg = resolve(config)
+    b = get_budget(budget)
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    touch = TouchMode(touch).value
+    params = run_params(b, args or DDPGHerArgs(), cfg.n_channels, touch)
+    return RunSpec(task=task, config=cfg.name, seed=int(seed), budget=b.name, evaluator="rl", params=params)
