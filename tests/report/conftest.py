@@ -35,23 +35,40 @@ def build_fixture_store(path, synthetic: bool = True) -> SQLiteStore:
     stage1_names = ["A92", "A62", "A39", "A29", "A21", "A0"]
     st1 = curves.evaluate([EvalRequest(c, "block", SEEDS, BUDGET) for c in stage1_names])
     best = max(r.mean for r in st1)
-    stage1 = {r.config: {"mean": r.mean, "normalized": r.mean / best,
-                         "per_seed": [s.final_success for s in r.per_seed]} for r in st1}
+    stage1 = {
+        r.config: {
+            "mean": r.mean,
+            "normalized": r.mean / best,
+            "per_seed": [s.final_success for s in r.per_seed],
+        }
+        for r in st1
+    }
 
     masks = {f"B{i + 1}": _finger_mask(p) for i, p in enumerate(["Thumb", "Fore", "Mid", "Ring", "Little"])}
     rng = np.random.default_rng(7)
     for i in range(3):
         masks[f"C{i + 1}"] = rng.integers(0, 2, 21).astype(bool)
-    design_res = quick.evaluate([EvalRequest(mask_to_string(m), "block", SEEDS, BUDGET) for m in masks.values()])
-    designs = [{"label": lab, "config": r.config, "mask": mask_to_string(m), "mean": r.mean}
-               for (lab, m), r in zip(masks.items(), design_res)]
+    design_res = quick.evaluate(
+        [EvalRequest(mask_to_string(m), "block", SEEDS, BUDGET) for m in masks.values()]
+    )
+    designs = [
+        {"label": lab, "config": r.config, "mask": mask_to_string(m), "mean": r.mean}
+        for (lab, m), r in zip(masks.items(), design_res)
+    ]
 
     coef = land.main_effects.copy()
     half = 0.004 + 0.2 * np.abs(coef)
     top = coef.max()
-    channels = [{"name": n, "coef": float(c), "normalized": float(c / top),
-                 "class": "beneficial" if c > 0 else "detrimental" if c < 0 else "redundant",
-                 "ci": [float(c - h), float(c + h)]} for n, c, h in zip(A21_CHANNELS, coef, half)]
+    channels = [
+        {
+            "name": n,
+            "coef": float(c),
+            "normalized": float(c / top),
+            "class": "beneficial" if c > 0 else "detrimental" if c < 0 else "redundant",
+            "ci": [float(c - h), float(c + h)],
+        }
+        for n, c, h in zip(A21_CHANNELS, coef, half)
+    ]
     order = np.argsort(-coef, kind="stable")
     gmasks = {"D1": coef > 0, "D2": coef > 0.02, "D3": coef > 0.035}
     for lab, k in (("D4", 6), ("D5", 4)):
@@ -59,22 +76,35 @@ def build_fixture_store(path, synthetic: bool = True) -> SQLiteStore:
         m[order[:k]] = True
         gmasks[lab] = m
     gmasks["D6"] = coef <= 0
-    groups = {lab: {"config": mask_to_config(m).name, "mask": mask_to_string(m), "n": int(m.sum())}
-              for lab, m in gmasks.items()}
+    groups = {
+        lab: {"config": mask_to_config(m).name, "mask": mask_to_string(m), "n": int(m.sum())}
+        for lab, m in gmasks.items()
+    }
 
     verification, samples = {}, {}
     for task in ("block", "egg", "pen"):
         reqs = {"A92": "A92", "A21": "A21", "A0": "A0", **{lab: g["config"] for lab, g in groups.items()}}
         res = quick.evaluate([EvalRequest(c, task, SEEDS, BUDGET) for c in reqs.values()])
         by = dict(zip(reqs, res))
-        verification[task] = {lab: {"mean": r.mean, "normalized": r.mean / by["A92"].mean} for lab, r in by.items()}
+        verification[task] = {
+            lab: {"mean": r.mean, "normalized": r.mean / by["A92"].mean} for lab, r in by.items()
+        }
         samples[task] = {lab: r.eval_matrix for lab, r in by.items()}
     rows = []
     for task, by in samples.items():
         for a, b in (("A92", "A21"), ("A21", "D1"), ("D1", "D6")):
             t, p = stats.ttest_rel(by[a].ravel(), by[b].ravel())
-            rows.append({"task": task, "a": a, "b": b, "comparison": f"{a} vs {b}", "t": float(t), "p": float(p),
-                         "stars": "***" if p < 1e-3 else "**" if p < 1e-2 else "*" if p < 0.05 else "n.s."})
+            rows.append(
+                {
+                    "task": task,
+                    "a": a,
+                    "b": b,
+                    "comparison": f"{a} vs {b}",
+                    "t": float(t),
+                    "p": float(p),
+                    "stars": "***" if p < 1e-3 else "**" if p < 1e-2 else "*" if p < 0.05 else "n.s.",
+                }
+            )
 
     budgets = list(range(22))
     perf, cfgs, mks = [], [], []
@@ -89,15 +119,30 @@ def build_fixture_store(path, synthetic: bool = True) -> SQLiteStore:
     cost = np.array(budgets) / 21
     gap = perf_n - cost
     rb = int(np.argmax(gap))
-    cost_gap = {"budgets": budgets, "success": perf, "performance": perf_n.tolist(), "cost": cost.tolist(),
-                "gap": gap.tolist(), "configs": cfgs, "masks": mks, "recommended_budget": rb,
-                "recommended_config": cfgs[rb], "normalization": "minmax"}
+    cost_gap = {
+        "budgets": budgets,
+        "success": perf,
+        "performance": perf_n.tolist(),
+        "cost": cost.tolist(),
+        "gap": gap.tolist(),
+        "configs": cfgs,
+        "masks": mks,
+        "recommended_budget": rb,
+        "recommended_config": cfgs[rb],
+        "normalization": "minmax",
+    }
     result = {
-        "task": "block", "budget": BUDGET, "evaluator": "synthetic" if synthetic else "rl",
-        "seeds": list(SEEDS), "strategy": "uncertainty",
-        "stage1": stage1, "designs": designs,
+        "task": "block",
+        "budget": BUDGET,
+        "evaluator": "synthetic" if synthetic else "rl",
+        "seeds": list(SEEDS),
+        "strategy": "uncertainty",
+        "stage1": stage1,
+        "designs": designs,
         "importance": {"channels": channels, "groups": groups},
-        "verification": verification, "stats": rows, "cost_gap": cost_gap,
+        "verification": verification,
+        "stats": rows,
+        "cost_gap": cost_gap,
         "provenance": {"version": "0.1.0", "wall_time": 12.5, "synthetic": synthetic},
     }
     store.put_meta("pipeline", PIPELINE_ID, result)

@@ -64,8 +64,9 @@ class ImageCheck:
 def _run(chromium: str, args: list[str], timeout: float) -> subprocess.CompletedProcess:
     with tempfile.TemporaryDirectory(prefix="tactopt-chromium-") as profile:
         cmd = [chromium, *_FLAGS, f"--user-data-dir={profile}", *args]
-        return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
-                              env={**os.environ, "HOME": profile})
+        return subprocess.run(
+            cmd, capture_output=True, text=True, timeout=timeout, env={**os.environ, "HOME": profile}
+        )
 
 
 def check_images(index: str | Path, chromium: str | None = None, timeout: float = 90.0) -> ImageCheck:
@@ -81,7 +82,9 @@ def check_images(index: str | Path, chromium: str | None = None, timeout: float 
     """
     chromium = chromium or find_chromium()
     if chromium is None:
-        raise FileNotFoundError("no Chromium found; install it: apt-get update && apt-get install -y chromium")
+        raise FileNotFoundError(
+            "no Chromium found; install it: apt-get update && apt-get install -y chromium"
+        )
     url = Path(index).resolve().as_uri()
     # virtual time lets the load event (and its script) run before the DOM is dumped
     proc = _run(chromium, ["--virtual-time-budget=10000", "--dump-dom", url], timeout)
@@ -101,16 +104,32 @@ def check_images(index: str | Path, chromium: str | None = None, timeout: float 
     )
 
 
-def screenshot(index: str | Path, png: str | Path, width: int = 1200, height: int = 2400,
-               chromium: str | None = None, timeout: float = 90.0) -> Path:
+def screenshot(
+    index: str | Path,
+    png: str | Path,
+    width: int = 1200,
+    height: int = 2400,
+    chromium: str | None = None,
+    timeout: float = 90.0,
+) -> Path:
     """Save a ``width`` x ``height`` screenshot of the page to ``png``."""
     chromium = chromium or find_chromium()
     if chromium is None:
-        raise FileNotFoundError("no Chromium found; install it: apt-get update && apt-get install -y chromium")
+        raise FileNotFoundError(
+            "no Chromium found; install it: apt-get update && apt-get install -y chromium"
+        )
     png = Path(png).resolve()
     png.parent.mkdir(parents=True, exist_ok=True)
-    proc = _run(chromium, [f"--window-size={width},{height}", "--virtual-time-budget=10000",
-                           f"--screenshot={png}", Path(index).resolve().as_uri()], timeout)
+    proc = _run(
+        chromium,
+        [
+            f"--window-size={width},{height}",
+            "--virtual-time-budget=10000",
+            f"--screenshot={png}",
+            Path(index).resolve().as_uri(),
+        ],
+        timeout,
+    )
     if not png.exists():
         raise RuntimeError(f"chromium wrote no screenshot (exit {proc.returncode}): {proc.stderr[-800:]}")
     return png

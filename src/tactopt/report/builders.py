@@ -227,8 +227,12 @@ def importance_data(
         top = float(np.abs(coef).max(initial=0.0))
     scale = 100.0 / top if top > ZERO_TOL else 0.0
     normalized = coef * scale
-    ci_low = df["ci_low"].to_numpy(dtype=float) * scale if "ci_low" in df.columns else np.full(len(df), np.nan)
-    ci_high = df["ci_high"].to_numpy(dtype=float) * scale if "ci_high" in df.columns else np.full(len(df), np.nan)
+    ci_low = (
+        df["ci_low"].to_numpy(dtype=float) * scale if "ci_low" in df.columns else np.full(len(df), np.nan)
+    )
+    ci_high = (
+        df["ci_high"].to_numpy(dtype=float) * scale if "ci_high" in df.columns else np.full(len(df), np.nan)
+    )
     classes = (
         tuple(str(c) for c in df["class"])
         if "class" in df.columns
@@ -587,8 +591,15 @@ def cross_robot_data(
     """
     df = pd.DataFrame(list(rows) if not isinstance(rows, pd.DataFrame) else rows)
     if df.empty:
-        return CrossRobotData((), (), np.zeros((0, 0)), np.zeros((0, 0)), reference, synthetic,
-                              note="no cross-robot runs in the store")
+        return CrossRobotData(
+            (),
+            (),
+            np.zeros((0, 0)),
+            np.zeros((0, 0)),
+            reference,
+            synthetic,
+            note="no cross-robot runs in the store",
+        )
     robots = tuple(dict.fromkeys(df["robot"]))
     present = set(df["config"])
     configs = tuple(c for c in configs if c in present)
@@ -612,9 +623,18 @@ def cross_robot_data(
                 mean[i, j] = v.mean()
                 std[i, j] = v.std(ddof=1) if v.size > 1 else 0.0
     if not kept:
-        return CrossRobotData((), (), np.zeros((0, 0)), np.zeros((0, 0)), reference, synthetic,
-                              note=f"no {reference} runs to normalize the cross-robot runs to")
-    return CrossRobotData(tuple(robots[i] for i in kept), configs, mean[kept], std[kept], reference, synthetic)
+        return CrossRobotData(
+            (),
+            (),
+            np.zeros((0, 0)),
+            np.zeros((0, 0)),
+            reference,
+            synthetic,
+            note=f"no {reference} runs to normalize the cross-robot runs to",
+        )
+    return CrossRobotData(
+        tuple(robots[i] for i in kept), configs, mean[kept], std[kept], reference, synthetic
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -673,7 +693,9 @@ def cost_gap_data(
     b = np.asarray(budgets, dtype=int)
     perf = np.asarray(performance, dtype=float)
     if len(b) == 0 or len(b) != len(perf):
-        raise ValueError(f"budgets ({len(b)}) and performance ({len(perf)}) must be non-empty and of equal length")
+        raise ValueError(
+            f"budgets ({len(b)}) and performance ({len(perf)}) must be non-empty and of equal length"
+        )
     if cost is None:
         c = 100.0 * b / max(int(b.max()), 1)
         c_given = False
@@ -746,5 +768,7 @@ def significance_table_data(
         if stars is None or (isinstance(stars, float) and math.isnan(stars)):
             stars = stars_for(p)
         stars = "" if str(stars).lower() in ("", "n.s.", "ns") else str(stars)
-        cells[(str(r["task"]), str(r["comparison"]))] = SignificanceCell(t, p, stars, significance_text(stars))
+        cells[(str(r["task"]), str(r["comparison"]))] = SignificanceCell(
+            t, p, stars, significance_text(stars)
+        )
     return SignificanceTable(tasks, comps, cells, synthetic)

@@ -26,7 +26,9 @@ log = logging.getLogger(__name__)
 
 PIPELINE_NAMESPACE = "pipeline"
 #: What to run before a report can be built (named in the errors).
-RUN_FIRST = "run the selection pipeline first (`tactopt pipeline ...`, or tactopt.analysis.pipeline.run_pipeline)"
+RUN_FIRST = (
+    "run the selection pipeline first (`tactopt pipeline ...`, or tactopt.analysis.pipeline.run_pipeline)"
+)
 #: Stage-1 configurations in the paper's order (Sec. IV-A).
 STAGE1_ORDER = ("A92", "A62", "A39", "A29", "A21", "A0")
 
@@ -230,15 +232,22 @@ def _stage1(raw) -> pd.DataFrame:
     rows = []
     for r in _rows(_get(raw, "stage1", "coarse"), "config"):
         cfg = str(_get(r, "config", "name"))
-        rows.append({"config": cfg, "n_channels": _n_channels(cfg), "mean": _num(_get(r, "mean", "success")),
-                     "normalized": _num(_get(r, "normalized", "P", "performance")), "per_seed": _per_seed(r)})
+        rows.append(
+            {
+                "config": cfg,
+                "n_channels": _n_channels(cfg),
+                "mean": _num(_get(r, "mean", "success")),
+                "normalized": _num(_get(r, "normalized", "P", "performance")),
+                "per_seed": _per_seed(r),
+            }
+        )
     df = pd.DataFrame(rows, columns=["config", "n_channels", "mean", "normalized", "per_seed"])
     if not df.empty and df["normalized"].notna().any() and df["normalized"].abs().max() <= 1.5:
         df["normalized"] = df["normalized"] * 100.0  # stored as a fraction
     order = {c: i for i, c in enumerate(STAGE1_ORDER)}
-    return df.sort_values("config", key=lambda s: s.map(lambda c: order.get(c, 99)), kind="stable").reset_index(
-        drop=True
-    )
+    return df.sort_values(
+        "config", key=lambda s: s.map(lambda c: order.get(c, 99)), kind="stable"
+    ).reset_index(drop=True)
 
 
 def _designs(raw) -> pd.DataFrame:
@@ -251,9 +260,15 @@ def _designs(raw) -> pd.DataFrame:
             from tactopt.configs import mask_to_config
 
             cfg = mask_to_config(mask).name
-        rows.append({"label": label, "config": cfg, "mask": mask,
-                     "n_channels": mask.count("1") if mask else _n_channels(cfg),
-                     "mean": _num(_get(r, "mean", "success"))})
+        rows.append(
+            {
+                "label": label,
+                "config": cfg,
+                "mask": mask,
+                "n_channels": mask.count("1") if mask else _n_channels(cfg),
+                "mean": _num(_get(r, "mean", "success")),
+            }
+        )
     return pd.DataFrame(rows, columns=["label", "config", "mask", "n_channels", "mean"])
 
 
@@ -263,11 +278,18 @@ def _importance(raw) -> tuple[pd.DataFrame, pd.DataFrame]:
     rows = []
     for r in chans:
         ci = _get(r, "ci", "interval")
-        lo, hi = (ci if isinstance(ci, (list, tuple)) and len(ci) == 2 else (None, None))
+        lo, hi = ci if isinstance(ci, (list, tuple)) and len(ci) == 2 else (None, None)
         lo = _get(r, "ci_low", default=lo)
         hi = _get(r, "ci_high", default=hi)
-        rows.append({"name": str(_get(r, "name", "channel")), "coef": _num(_get(r, "coef", "coefficient")),
-                     "ci_low": _num(lo), "ci_high": _num(hi), "class": _get(r, "class", "partition")})
+        rows.append(
+            {
+                "name": str(_get(r, "name", "channel")),
+                "coef": _num(_get(r, "coef", "coefficient")),
+                "ci_low": _num(lo),
+                "ci_high": _num(hi),
+                "class": _get(r, "class", "partition"),
+            }
+        )
     imp_df = pd.DataFrame(rows, columns=["name", "coef", "ci_low", "ci_high", "class"])
     groups = []
     graw = _get(imp, "groups", default=None) if isinstance(imp, Mapping) else None
@@ -280,8 +302,14 @@ def _importance(raw) -> tuple[pd.DataFrame, pd.DataFrame]:
             from tactopt.configs import mask_to_config
 
             cfg = mask_to_config(mask).name
-        groups.append({"label": str(r["label"]), "config": cfg, "mask": mask,
-                       "n_channels": mask.count("1") if mask else _n_channels(cfg)})
+        groups.append(
+            {
+                "label": str(r["label"]),
+                "config": cfg,
+                "mask": mask,
+                "n_channels": mask.count("1") if mask else _n_channels(cfg),
+            }
+        )
     return imp_df, pd.DataFrame(groups, columns=["label", "config", "mask", "n_channels"])
 
 
@@ -292,13 +320,24 @@ def _verification(raw) -> pd.DataFrame:
         # {task: {label: {mean, normalized}}} or {task: [{config, mean}]}
         for task, by in ver.items():
             for r in _rows(by, "config"):
-                rows.append({"task": str(task), "config": str(_get(r, "config", "label", "name")),
-                             "mean": _num(_get(r, "mean", "success", "value")),
-                             "normalized": _num(_get(r, "normalized", "P"))})
+                rows.append(
+                    {
+                        "task": str(task),
+                        "config": str(_get(r, "config", "label", "name")),
+                        "mean": _num(_get(r, "mean", "success", "value")),
+                        "normalized": _num(_get(r, "normalized", "P")),
+                    }
+                )
     else:
         for r in _rows(_get(ver, "rows") if isinstance(ver, Mapping) else ver, "config"):
-            rows.append({"task": str(r["task"]), "config": str(_get(r, "config", "label", "name")),
-                         "mean": _num(_get(r, "mean", "success")), "normalized": _num(_get(r, "normalized", "P"))})
+            rows.append(
+                {
+                    "task": str(r["task"]),
+                    "config": str(_get(r, "config", "label", "name")),
+                    "mean": _num(_get(r, "mean", "success")),
+                    "normalized": _num(_get(r, "normalized", "P")),
+                }
+            )
     return pd.DataFrame(rows, columns=["task", "config", "mean", "normalized"])
 
 
@@ -311,8 +350,15 @@ def _stats(raw) -> pd.DataFrame:
         comp = _get(r, "comparison")
         if comp is None and "a" in r and "b" in r:
             comp = f"{r['a']} vs {r['b']}"
-        rows.append({"task": str(r["task"]), "comparison": str(comp), "t": _num(r.get("t")),
-                     "p": _num(r.get("p")), "stars": r.get("stars")})
+        rows.append(
+            {
+                "task": str(r["task"]),
+                "comparison": str(comp),
+                "t": _num(r.get("t")),
+                "p": _num(r.get("p")),
+                "stars": r.get("stars"),
+            }
+        )
     return pd.DataFrame(rows, columns=["task", "comparison", "t", "p", "stars"])
 
 
@@ -322,15 +368,25 @@ def _cross_robot_rows(raw, runs: pd.DataFrame, labels: Mapping[str, str]) -> pd.
         succ = _get(r, "successes", "per_seed", default=None)
         if succ is None:
             succ = [_num(_get(r, "mean"))]
-        rows.append({"robot": str(r["robot"]), "config": str(_get(r, "config", "label")),
-                     "successes": [float(v) for v in np.atleast_1d(succ)]})
+        rows.append(
+            {
+                "robot": str(r["robot"]),
+                "config": str(_get(r, "config", "label")),
+                "successes": [float(v) for v in np.atleast_1d(succ)],
+            }
+        )
     if not rows and not runs.empty and "hand" in runs.columns:
         # runs of another hand (params.hand), grouped by hand and configuration label
         by_name = {v: k for k, v in labels.items()}
         other = runs[runs["hand"].notna() & (runs["hand"] != "shadow")]
         for (hand, cfg), d in other.groupby(["hand", "config"], sort=False):
-            rows.append({"robot": str(hand), "config": by_name.get(cfg, cfg),
-                         "successes": d["final_success"].astype(float).tolist()})
+            rows.append(
+                {
+                    "robot": str(hand),
+                    "config": by_name.get(cfg, cfg),
+                    "successes": d["final_success"].astype(float).tolist(),
+                }
+            )
     return pd.DataFrame(rows, columns=["robot", "config", "successes"])
 
 
@@ -338,7 +394,9 @@ def adapt_pipeline_result(raw: Mapping) -> dict:
     """Normalize a pipeline result dict to the fields of :class:`ReportData` (without runs)."""
     prov = dict(_get(raw, "provenance", default={}))
     evaluator = str(_get(raw, "evaluator", default=_get(prov, "evaluator", default="rl")))
-    synthetic = bool(_get(prov, "synthetic", default=_get(raw, "synthetic", default=evaluator == "synthetic")))
+    synthetic = bool(
+        _get(prov, "synthetic", default=_get(raw, "synthetic", default=evaluator == "synthetic"))
+    )
     synthetic = synthetic or evaluator == "synthetic"
     seeds = _get(raw, "seeds", default=[])
     imp, groups = _importance(raw)
@@ -375,13 +433,35 @@ def _runs_frame(store) -> pd.DataFrame:
     rows = []
     for r in recs:
         res = r.result or {}
-        rows.append({"key": r.key, "task": r.spec.task, "config": r.spec.config, "seed": r.spec.seed,
-                     "budget": r.spec.budget, "evaluator": r.spec.evaluator,
-                     "hand": (r.spec.params or {}).get("hand"),
-                     "final_success": res.get("final_success", math.nan),
-                     "started_at": r.started_at, "finished_at": r.finished_at})
-    return pd.DataFrame(rows, columns=["key", "task", "config", "seed", "budget", "evaluator", "hand",
-                                       "final_success", "started_at", "finished_at"])
+        rows.append(
+            {
+                "key": r.key,
+                "task": r.spec.task,
+                "config": r.spec.config,
+                "seed": r.spec.seed,
+                "budget": r.spec.budget,
+                "evaluator": r.spec.evaluator,
+                "hand": (r.spec.params or {}).get("hand"),
+                "final_success": res.get("final_success", math.nan),
+                "started_at": r.started_at,
+                "finished_at": r.finished_at,
+            }
+        )
+    return pd.DataFrame(
+        rows,
+        columns=[
+            "key",
+            "task",
+            "config",
+            "seed",
+            "budget",
+            "evaluator",
+            "hand",
+            "final_success",
+            "started_at",
+            "finished_at",
+        ],
+    )
 
 
 def load_report_data(store, pipeline_id: str | None = None) -> ReportData:
@@ -438,5 +518,13 @@ def _epochs_frame(store, runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows) if rows else pd.DataFrame(columns=["key", "task", "config", "seed", "epoch"])
 
 
-__all__ = ["ReportData", "ReportError", "load_report_data", "pipeline_ids", "find_pipeline_result",
-           "adapt_pipeline_result", "PIPELINE_NAMESPACE", "A21_CHANNELS"]
+__all__ = [
+    "ReportData",
+    "ReportError",
+    "load_report_data",
+    "pipeline_ids",
+    "find_pipeline_result",
+    "adapt_pipeline_result",
+    "PIPELINE_NAMESPACE",
+    "A21_CHANNELS",
+]

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from tactopt.configs import A21_CHANNELS
+from tactopt.configs import A21_CHANNELS, ConfigError, config_to_mask, mask_to_string, resolve
 from tactopt.report import builders as B
 from tactopt.report import plots as P
 from tactopt.report.data import STAGE1_ORDER, ReportData, load_report_data
@@ -95,13 +95,13 @@ def _fmt(v, digits: int = 3) -> str:
 
 
 def _table(header: list[str], rows: list[list], left: int = 1, row_class=None) -> str:
-    th = "".join(f'<th class="l">{_e(h)}</th>' if i < left else f"<th>{_e(h)}</th>" for i, h in enumerate(header))
+    th = "".join(
+        f'<th class="l">{_e(h)}</th>' if i < left else f"<th>{_e(h)}</th>" for i, h in enumerate(header)
+    )
     body = []
     for k, r in enumerate(rows):
         cls = row_class(k) if row_class else ""
-        tds = "".join(
-            f'<td class="l">{c}</td>' if i < left else f"<td>{c}</td>" for i, c in enumerate(r)
-        )
+        tds = "".join(f'<td class="l">{c}</td>' if i < left else f"<td>{c}</td>" for i, c in enumerate(r))
         body.append(f'<tr class="{cls}">{tds}</tr>' if cls else f"<tr>{tds}</tr>")
     return f"<table><thead><tr>{th}</tr></thead><tbody>{''.join(body)}</tbody></table>"
 
@@ -184,6 +184,12 @@ def _guide_rows(cg: dict) -> list[dict]:
     out = []
     for i, b in enumerate(budgets):
         mask = masks[i] if i < len(masks) else None
+        cfg = cfgs[i] if i < len(cfgs) else ""
+        if not isinstance(mask, str) and cfg:
+            try:
+                mask = mask_to_string(config_to_mask(resolve(cfg)))
+            except (ConfigError, KeyError, ValueError):
+                mask = None
         chans = [A21_CHANNELS[j] for j, c in enumerate(mask) if c == "1"] if isinstance(mask, str) else None
         out.append({"budget": int(b), "config": cfgs[i] if i < len(cfgs) else "", "channels": chans})
     return out
@@ -247,58 +253,103 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
         ("seeds", ", ".join(map(str, data.seeds)) or "–"),
         ("strategy", data.strategy or "–"),
         ("evaluated configurations", str(len(data.designs))),
-        ("recommended (cost-effective)",
-         f"{rec_budget} sensors: <code>{_e(rec_config)}</code>" if rec_budget is not None else "–"),
+        (
+            "recommended (cost-effective)",
+            f"{rec_budget} sensors: <code>{_e(rec_config)}</code>" if rec_budget is not None else "–",
+        ),
     ]
-    s["summary"] = '<dl class="kv">' + "".join(
-        f"<dt>{_e(k)}</dt><dd>{v if k.startswith('recommended') else _e(v)}</dd>" for k, v in kv
-    ) + "</dl>"
+    s["summary"] = (
+        '<dl class="kv">'
+        + "".join(f"<dt>{_e(k)}</dt><dd>{v if k.startswith('recommended') else _e(v)}</dd>" for k, v in kv)
+        + "</dl>"
+    )
 
     # -- deployment guide: recommended configuration per budget ---------------------------
     cgd = None
     if cg.get("budgets") and cg.get("performance"):
-        cgd = B.cost_gap_data(cg["budgets"], cg["performance"], cg.get("cost"),
-                              recommended=rec_budget, configs=cg.get("configs"), synthetic=syn)
-        rows = []
-        for k, g in enumerate(_guide_rows(cg)):
+        cgd = B.cost_gap_data(
+            cg["budgets"],
+            cg["performance"],
+            cg.get("cost"),
+            recommended=rec_budget,
+            configs=cg.get("configs"),
+            synthetic=syn,
+        )
+        rows, prev = [], set()
+        for g in sorted(_guide_rows(cg), key=lambda g: g["budget"]):
             j = int(np.flatnonzero(cgd.budgets == g["budget"])[0])
-            chans = ", ".join(g["channels"]) if g["channels"] is not None else _e(g["config"])
-            rows.append([str(g["budget"]), f"<code>{_e(chans) if g['channels'] is not None else chans}</code>",
-                         _fmt(cgd.performance[j], 1), _fmt(cgd.cost[j], 1), _fmt(cgd.gap[j], 1)])
+            if g["channels"] is not None:
+                chans = g["channels"]
+                added = [c for c in chans if c not in prev]
+                removed = [c for c in prev if c not in chans]
+                prev = set(chans)
+                change = " ".join([f"+{c}" for c in added] + [f"−{c}" for c in sorted(removed)])
+                shown = ", ".join(chans) if chans else "none (A0)"
+            else:
+                change, shown = "", g["config"]
+            rows.append(
+                [
+                    str(g["budget"]),
+                    _e(change),
+                    f"<code>{_e(shown)}</code>",
+                    _fmt(cgd.performance[j], 1),
+                    _fmt(cgd.cost[j], 1),
+                    _fmt(cgd.gap[j], 1),
+                ]
+            )
         s["guide"] = (
             f"<p>For each sensor budget, the configuration chosen by the importance ranking "
             f"(normalization: {_e(cg.get('normalization', '–'))}). The recommended budget "
             f"(largest performance–cost gap) is highlighted.{syn_cap}</p>"
-            + _table(["sensors", "channels", "performance %", "cost %", "gap %"], rows, left=2,
-                     row_class=lambda k: "rec" if int(cgd.budgets[k]) == cgd.recommended else "")
+            + _table(
+                ["sensors", "change", "channels", "performance %", "cost %", "gap %"],
+                rows,
+                left=3,
+                row_class=lambda k: "rec" if int(cgd.budgets[k]) == cgd.recommended else "",
+            )
         )
     else:
         s["guide"] = '<p class="note">The pipeline result has no cost-gap guide.</p>'
 
     # -- stage 1 -------------------------------------------------------------------------
     st1 = data.stage1
-    rows = [[f"<code>{_e(r.config)}</code>", _fmt(r.n_channels), _fmt(r.mean), _fmt(r.normalized, 1),
-             _e(", ".join(_fmt(v) for v in r.per_seed))] for r in st1.itertuples(index=False)]
-    lc = B.learning_curve_data(data.epochs, list(st1["config"]) or list(STAGE1_ORDER), task=data.task,
-                               synthetic=syn)
-    s["stage1"] = (
-        _table(["config", "channels", "mean success", "P (%)", "per seed"], rows)
-        + figs.add(P.plot_learning_curves(lc), "fig6a_learning_curves",
-                   f"Fig. 6a. Test success per epoch for each coarse configuration on <b>{_e(data.task)}</b>; "
-                   f"line = mean over seeds, band = ±1 std.{syn_cap}", "learning curves")
+    rows = [
+        [
+            f"<code>{_e(r.config)}</code>",
+            _fmt(r.n_channels),
+            _fmt(r.mean),
+            _fmt(r.normalized, 1),
+            _e(", ".join(_fmt(v) for v in r.per_seed)),
+        ]
+        for r in st1.itertuples(index=False)
+    ]
+    lc = B.learning_curve_data(
+        data.epochs, list(st1["config"]) or list(STAGE1_ORDER), task=data.task, synthetic=syn
+    )
+    s["stage1"] = _table(["config", "channels", "mean success", "P (%)", "per seed"], rows) + figs.add(
+        P.plot_learning_curves(lc),
+        "fig6a_learning_curves",
+        f"Fig. 6a. Test success per epoch for each coarse configuration on <b>{_e(data.task)}</b>; "
+        f"line = mean over seeds, band = ±1 std.{syn_cap}",
+        "learning curves",
     )
 
     # -- designs (Fig. 5a) -----------------------------------------------------------------
     mrows = [r for r in data.designs.to_dict("records") if r.get("mask")]
     mrows += [r for r in data.groups.to_dict("records") if r.get("mask")]
     cm = B.config_matrix_data(mrows, synthetic=syn)
-    drows = [[_e(r.label), f"<code>{_e(r.config)}</code>", _fmt(r.n_channels), _fmt(r.mean)]
-             for r in data.designs.itertuples(index=False)]
+    drows = [
+        [_e(r.label), f"<code>{_e(r.config)}</code>", _fmt(r.n_channels), _fmt(r.mean)]
+        for r in data.designs.itertuples(index=False)
+    ]
     s["designs"] = (
-        figs.add(P.plot_config_matrix(cm), "fig5a_config_matrix",
-                 "Fig. 5a. Every evaluated configuration (B: initial design, C: active learning, "
-                 f"D: verification groups); 1 on white = channel present, 0 on grey = absent.{syn_cap}",
-                 "configuration matrix")
+        figs.add(
+            P.plot_config_matrix(cm),
+            "fig5a_config_matrix",
+            "Fig. 5a. Every evaluated configuration (B: initial design, C: active learning, "
+            f"D: verification groups); 1 on white = channel present, 0 on grey = absent.{syn_cap}",
+            "configuration matrix",
+        )
         + "<h3>Evaluated configurations</h3>"
         + _table(["label", "config", "channels", "mean success"], drows, left=2)
     )
@@ -307,23 +358,35 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
     imp = B.importance_data(data.importance, synthetic=syn)
     if imp.channels:
         hand21 = B.hand_layout_data("A21", imp.as_mapping(), synthetic=syn)
-        body = figs.add(P.plot_importance(imp), "fig6b_importance",
-                        "Fig. 6b. Lasso importance per channel, % of the largest positive coefficient; "
-                        f"red = beneficial, blue = detrimental, grey = redundant; whiskers = interval.{syn_cap}",
-                        "importance bars")
-        body += figs.add(P.plot_hand(hand21), "fig6c_hand_A21",
-                         "Fig. 6c. The 21 channels of A21 at their sensors' sites (palm plane), coloured "
-                         f"by importance.{syn_cap}", "hand, A21")
+        body = figs.add(
+            P.plot_importance(imp),
+            "fig6b_importance",
+            "Fig. 6b. Lasso importance per channel, % of the largest positive coefficient; "
+            f"red = beneficial, blue = detrimental, grey = redundant; whiskers = interval.{syn_cap}",
+            "importance bars",
+        )
+        body += figs.add(
+            P.plot_hand(hand21),
+            "fig6c_hand_A21",
+            "Fig. 6c. The 21 channels of A21 at their sensors' sites (palm plane), coloured "
+            f"by importance.{syn_cap}",
+            "hand, A21",
+        )
         if rec_config and rec_config not in ("A21", "A0"):
             try:
                 hrec = B.hand_layout_data(rec_config, imp.as_mapping(), synthetic=syn)
-                body += figs.add(P.plot_hand(hrec), "fig6c_hand_recommended",
-                                 f"The recommended configuration (<code>{_e(rec_config)}</code>) on the hand."
-                                 f"{syn_cap}", "hand, recommended configuration")
+                body += figs.add(
+                    P.plot_hand(hrec),
+                    "fig6c_hand_recommended",
+                    f"The recommended configuration (<code>{_e(rec_config)}</code>) on the hand.{syn_cap}",
+                    "hand, recommended configuration",
+                )
             except Exception as exc:  # a configuration the hand drawing cannot place
                 log.warning("cannot draw %s on the hand: %s", rec_config, exc)
-        gr = [[_e(r.label), _fmt(r.n_channels), f"<code>{_e(r.config)}</code>"]
-              for r in data.groups.itertuples(index=False)]
+        gr = [
+            [_e(r.label), _fmt(r.n_channels), f"<code>{_e(r.config)}</code>"]
+            for r in data.groups.itertuples(index=False)
+        ]
         if gr:
             body += "<h3>Verification groups</h3>" + _table(["group", "channels", "config"], gr, left=1)
         s["importance"] = body
@@ -335,13 +398,17 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
     if not ver.empty:
         present = list(dict.fromkeys(ver["config"]))
         order = [c for c in STAGE1_ORDER if c in present] + sorted(
-            [c for c in present if c not in STAGE1_ORDER], key=lambda c: (c.rstrip("0123456789"), _num_suffix(c)))
+            [c for c in present if c not in STAGE1_ORDER],
+            key=lambda c: (c.rstrip("0123456789"), _num_suffix(c)),
+        )
         perf = B.performance_data(ver, reference="A92", configs=order, synthetic=syn)
         s["verification"] = figs.add(
-            P.plot_performance(perf), "fig5b_performance",
+            P.plot_performance(perf),
+            "fig5b_performance",
             "Fig. 5b. Mean success of each configuration per task, in % of the reference "
             f"(A92 where evaluated, else the task's best configuration, Eq. 1).{syn_cap}",
-            "normalized performance")
+            "normalized performance",
+        )
     else:
         s["verification"] = '<p class="note">The pipeline result has no verification runs.</p>'
 
@@ -351,19 +418,28 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
     # -- cross-robot (Fig. 7) --------------------------------------------------------------
     cr = B.cross_robot_data(data.cross_robot, synthetic=syn)
     if cr.empty:
-        s["cross-robot"] = (f'<p class="note">Skipped: {_e(cr.note)}. Cross-robot runs (Allegro, Leap) '
-                            "are drawn here when the store holds them.</p>")
+        s["cross-robot"] = (
+            f'<p class="note">Skipped: {_e(cr.note)}. Cross-robot runs (Allegro, Leap) '
+            "are drawn here when the store holds them.</p>"
+        )
     else:
-        s["cross-robot"] = figs.add(P.plot_cross_robot(cr), "fig7_cross_robot",
-                                    f"Fig. 7. Performance per robot in % of {_e(cr.reference)}; "
-                                    f"error bars = std over seeds.{syn_cap}", "cross-robot bars")
+        s["cross-robot"] = figs.add(
+            P.plot_cross_robot(cr),
+            "fig7_cross_robot",
+            f"Fig. 7. Performance per robot in % of {_e(cr.reference)}; "
+            f"error bars = std over seeds.{syn_cap}",
+            "cross-robot bars",
+        )
 
     # -- cost gap (Fig. 8) -----------------------------------------------------------------
     if cgd is not None:
-        s["cost-gap"] = figs.add(P.plot_cost_gap(cgd), "fig8_cost_gap",
-                                 "Fig. 8. Normalized performance and cost per sensor budget; the gap "
-                                 f"(green) peaks at the recommended budget, {cgd.recommended} sensors.{syn_cap}",
-                                 "performance-cost gap")
+        s["cost-gap"] = figs.add(
+            P.plot_cost_gap(cgd),
+            "fig8_cost_gap",
+            "Fig. 8. Normalized performance and cost per sensor budget; the gap "
+            f"(green) peaks at the recommended budget, {cgd.recommended} sensors.{syn_cap}",
+            "performance-cost gap",
+        )
     else:
         s["cost-gap"] = '<p class="note">The pipeline result has no cost-gap curve.</p>'
 
@@ -383,18 +459,23 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
         ("pipeline wall time", _human_seconds(wall)),
         ("summed run time in store", _human_seconds(_runs_wall_time(data.runs))),
         ("complete runs in store", str(len(data.runs))),
-        ("report generated", _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")),
+        ("report generated", _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")),
     ]
-    extra = {k: v for k, v in prov.items() if k not in ("version", "wall_time", "synthetic")
-             and isinstance(v, (str, int, float, bool))}
+    extra = {
+        k: v
+        for k, v in prov.items()
+        if k not in ("version", "wall_time", "synthetic") and isinstance(v, (str, int, float, bool))
+    }
     kv += [(k, str(v)) for k, v in extra.items()]
-    s["provenance"] = '<dl class="kv">' + "".join(f"<dt>{_e(k)}</dt><dd>{_e(v)}</dd>" for k, v in kv) + "</dl>"
+    s["provenance"] = (
+        '<dl class="kv">' + "".join(f"<dt>{_e(k)}</dt><dd>{_e(v)}</dd>" for k, v in kv) + "</dl>"
+    )
     _ = labels
     return s
 
 
 def _num_suffix(label: str) -> int:
-    digits = label[len(label.rstrip("0123456789")):]
+    digits = label[len(label.rstrip("0123456789")) :]
     return int(digits) if digits else -1
 
 
@@ -402,7 +483,9 @@ def _budget_range(budgets) -> str:
     if not budgets:
         return "–"
     b = sorted(int(x) for x in budgets)
-    return f"{b[0]}..{b[-1]} ({len(b)} budgets)" if b == list(range(b[0], b[-1] + 1)) else ", ".join(map(str, b))
+    return (
+        f"{b[0]}..{b[-1]} ({len(b)} budgets)" if b == list(range(b[0], b[-1] + 1)) else ", ".join(map(str, b))
+    )
 
 
 _TITLES = {
@@ -425,7 +508,8 @@ def _page(data: ReportData, parts: dict[str, str]) -> str:
         '<div class="banner" id="synthetic-banner">SYNTHETIC EVALUATOR — these results come from a '
         "known-answer synthetic landscape, not from trained policies.<small>Every figure is stamped "
         "SYNTHETIC. Use them to check the pipeline, never as findings about the hand.</small></div>"
-        if syn else ""
+        if syn
+        else ""
     )
     nav = " · ".join(f'<a href="#{k}">{_e(_TITLES[k])}</a>' for k in SECTIONS)
     body = "".join(f'<section id="{k}"><h2>{_e(_TITLES[k])}</h2>{parts[k]}</section>' for k in SECTIONS)

@@ -40,10 +40,36 @@ def _figure(width: float, height: float) -> Figure:
 def mark_synthetic(fig: Figure, synthetic: bool) -> Figure:
     """Stamp ``fig`` with a "SYNTHETIC" watermark and footer when ``synthetic`` is true."""
     if synthetic:
-        fig.text(0.5, 0.5, SYNTHETIC_LABEL, transform=fig.transFigure, ha="center", va="center",
-                 rotation=22, fontsize=54, fontweight="bold", color="#d62728", alpha=0.16, zorder=100)
-        fig.text(0.995, 0.005, SYNTHETIC_FOOTER, transform=fig.transFigure, ha="right", va="bottom",
-                 fontsize=7.5, color="#d62728", fontweight="bold", zorder=100)
+        # keep a strip at the bottom free for the footer (constrained layout lays out above it)
+        engine = fig.get_layout_engine()
+        if engine is not None and hasattr(engine, "set"):
+            engine.set(rect=(0, 0.045, 1, 0.955))
+        fig.text(
+            0.5,
+            0.5,
+            SYNTHETIC_LABEL,
+            transform=fig.transFigure,
+            ha="center",
+            va="center",
+            rotation=22,
+            fontsize=54,
+            fontweight="bold",
+            color="#d62728",
+            alpha=0.16,
+            zorder=100,
+        )
+        fig.text(
+            0.995,
+            0.005,
+            SYNTHETIC_FOOTER,
+            transform=fig.transFigure,
+            ha="right",
+            va="bottom",
+            fontsize=7.5,
+            color="#d62728",
+            fontweight="bold",
+            zorder=100,
+        )
     return fig
 
 
@@ -90,8 +116,13 @@ def plot_learning_curves(data: LearningCurveData) -> Figure:
     for k, c in enumerate(data.curves):
         col = colors[k % len(colors)]
         ax.fill_between(c.epochs, c.low, c.high, color=col, alpha=0.18, linewidth=0)
-        ax.plot(c.epochs, c.mean, color=col, linewidth=1.6,
-                label=f"{c.config}  ({c.final_mean:.3f}, n={c.n_seeds})")
+        ax.plot(
+            c.epochs,
+            c.mean,
+            color=col,
+            linewidth=1.6,
+            label=f"{c.config}  ({c.final_mean:.3f}, n={c.n_seeds})",
+        )
     ax.set_xlabel("epoch")
     ax.set_ylabel(data.metric.replace("_", " "))
     title = "Learning curves per configuration (mean ± 1 std over seeds)"
@@ -116,20 +147,36 @@ def plot_importance(data: ImportanceData) -> Figure:
         lo = np.where(have_ci, data.normalized - data.ci_low, 0.0)
         hi = np.where(have_ci, data.ci_high - data.normalized, 0.0)
         # an interval need not contain the (shrunk) Lasso estimate: clip the bar-relative lengths
-        ax.errorbar(x[have_ci], data.normalized[have_ci],
-                    yerr=np.vstack([np.maximum(lo, 0), np.maximum(hi, 0)])[:, have_ci],
-                    fmt="none", ecolor="0.15", elinewidth=0.9, capsize=2.5)
+        ax.errorbar(
+            x[have_ci],
+            data.normalized[have_ci],
+            yerr=np.vstack([np.maximum(lo, 0), np.maximum(hi, 0)])[:, have_ci],
+            fmt="none",
+            ecolor="0.15",
+            elinewidth=0.9,
+            capsize=2.5,
+        )
     ax.axhline(0, color="0.2", linewidth=0.8)
     ax.set_xticks(x, data.channels, rotation=60, ha="right", fontsize=8)
     ax.set_ylabel("normalized importance (%)")
-    ax.set_title("Per-channel importance (Lasso coefficient, % of the largest |coef|)", fontsize=10)
+    ax.set_title("Per-channel importance (Lasso coefficient, % of the largest positive one)", fontsize=10)
+    top = np.nanmax(np.concatenate([data.normalized, data.ci_high[np.isfinite(data.ci_high)]]))
+    bottom = np.nanmin(np.concatenate([data.normalized, data.ci_low[np.isfinite(data.ci_low)], [0.0]]))
+    span = max(top - bottom, 1.0)
+    ax.set_ylim(bottom - 0.05 * span, top + 0.22 * span)  # head room for the legend
     ax.grid(axis="y", alpha=0.3)
     from matplotlib.patches import Patch
 
-    ax.legend(handles=[Patch(color=POSITIVE_COLOR, label="beneficial (+)"),
-                       Patch(color=NEGATIVE_COLOR, label="detrimental (−)"),
-                       Patch(color=ZERO_COLOR, label="redundant (0)")],
-              fontsize=8, loc="upper right", ncols=3)
+    ax.legend(
+        handles=[
+            Patch(color=POSITIVE_COLOR, label="beneficial (+)"),
+            Patch(color=NEGATIVE_COLOR, label="detrimental (−)"),
+            Patch(color=ZERO_COLOR, label="redundant (0)"),
+        ],
+        fontsize=8,
+        loc="upper right",
+        ncols=3,
+    )
     return mark_synthetic(fig, data.synthetic)
 
 
@@ -153,13 +200,29 @@ def plot_hand(data: HandLayoutData, *, labels: bool = True) -> Figure:
 
         # big shapes (the palm) first, so finger channels stay on top
         for s in sorted(shapes, key=area, reverse=True):
-            ax.add_patch(Polygon(s.outline, closed=True, facecolor=s.color, edgecolor="0.25",
-                                 linewidth=0.7, alpha=0.92, zorder=2))
+            ax.add_patch(
+                Polygon(
+                    s.outline,
+                    closed=True,
+                    facecolor=s.color,
+                    edgecolor="0.25",
+                    linewidth=0.7,
+                    alpha=0.92,
+                    zorder=2,
+                )
+            )
             ax.scatter(s.points[:, 0], s.points[:, 1], s=6, color="0.15", zorder=3, linewidths=0)
             if labels:
-                ax.annotate(s.name, s.centroid, fontsize=6.5, ha="center", va="center", zorder=4,
-                            color="black",
-                            bbox={"boxstyle": "round,pad=0.12", "fc": "white", "ec": "none", "alpha": 0.7})
+                ax.annotate(
+                    s.name,
+                    s.centroid,
+                    fontsize=6.5,
+                    ha="center",
+                    va="center",
+                    zorder=4,
+                    color="black",
+                    bbox={"boxstyle": "round,pad=0.12", "fc": "white", "ec": "none", "alpha": 0.7},
+                )
         ax.set_aspect("equal")
         ax.set_axis_off()
         ax.set_title(f"{view} side", fontsize=9)
@@ -173,14 +236,27 @@ def plot_hand(data: HandLayoutData, *, labels: bool = True) -> Figure:
         cb.set_label(data.value_label, fontsize=8)
         cb.ax.tick_params(labelsize=7)
     else:
-        axes[0].text(0.5, -0.02, "no importance values: channel sites only", transform=axes[0].transAxes,
-                     ha="center", va="top", fontsize=7, color="0.4")
+        axes[0].text(
+            0.5,
+            -0.02,
+            "no importance values: channel sites only",
+            transform=axes[0].transAxes,
+            ha="center",
+            va="top",
+            fontsize=7,
+            color="0.4",
+        )
     if any(s.value is None for s in data.channels) and data.vmax > 0:
         from matplotlib.patches import Patch
 
-        axes[-1].legend(handles=[Patch(facecolor=NO_VALUE_COLOR, edgecolor="0.25", label="no value"),
-                                 Patch(facecolor=ZERO_COLOR, edgecolor="0.25", label="zero")],
-                        fontsize=7, loc="lower left")
+        axes[-1].legend(
+            handles=[
+                Patch(facecolor=NO_VALUE_COLOR, edgecolor="0.25", label="no value"),
+                Patch(facecolor=ZERO_COLOR, edgecolor="0.25", label="zero"),
+            ],
+            fontsize=7,
+            loc="lower left",
+        )
     return mark_synthetic(fig, data.synthetic)
 
 
@@ -197,11 +273,19 @@ def plot_config_matrix(data: ConfigMatrixData) -> Figure:
     ax.imshow(data.matrix, cmap=ListedColormap(["#b5b5b5", "#ffffff"]), vmin=0, vmax=1, aspect="auto")
     for i in range(n_rows):
         for j in range(n_cols):
-            ax.text(j, i, str(data.matrix[i, j]), ha="center", va="center", fontsize=6.5,
-                    color="0.1" if data.matrix[i, j] else "0.35")
+            ax.text(
+                j,
+                i,
+                str(data.matrix[i, j]),
+                ha="center",
+                va="center",
+                fontsize=6.5,
+                color="0.1" if data.matrix[i, j] else "0.35",
+            )
     ax.set_xticks(np.arange(n_cols), data.channels, rotation=60, ha="right", fontsize=7.5)
-    ax.set_yticks(np.arange(n_rows), [f"{lab} ({k})" for lab, k in zip(data.labels, data.n_sensors)],
-                  fontsize=7.5)
+    ax.set_yticks(
+        np.arange(n_rows), [f"{lab} ({k})" for lab, k in zip(data.labels, data.n_sensors)], fontsize=7.5
+    )
     ax.set_xticks(np.arange(-0.5, n_cols), minor=True)
     ax.set_yticks(np.arange(-0.5, n_rows), minor=True)
     ax.grid(which="minor", color="0.55", linewidth=0.5)
@@ -211,8 +295,9 @@ def plot_config_matrix(data: ConfigMatrixData) -> Figure:
     for i in range(1, n_rows):
         if fam[i] != fam[i - 1]:
             ax.axhline(i - 0.5, color="0.1", linewidth=1.6)
-    ax.set_title("Evaluated configurations (1 = channel present; number of channels in brackets)",
-                 fontsize=9.5)
+    ax.set_title(
+        "Evaluated configurations (1 = channel present; number of channels in brackets)", fontsize=9.5
+    )
     return mark_synthetic(fig, data.synthetic)
 
 
@@ -255,8 +340,17 @@ def plot_cross_robot(data: CrossRobotData) -> Figure:
     colors = ["#7f7f7f", "#111111", POSITIVE_COLOR, NEGATIVE_COLOR, "#2ca02c", "#9467bd"]
     x = np.arange(n_r)
     for j, cfg in enumerate(data.configs):
-        ax.bar(x + (j - (n_c - 1) / 2) * width, data.mean[:, j], width * 0.92, yerr=data.std[:, j],
-               capsize=3, color=colors[j % len(colors)], label=cfg, edgecolor="0.2", linewidth=0.5)
+        ax.bar(
+            x + (j - (n_c - 1) / 2) * width,
+            data.mean[:, j],
+            width * 0.92,
+            yerr=data.std[:, j],
+            capsize=3,
+            color=colors[j % len(colors)],
+            label=cfg,
+            edgecolor="0.2",
+            linewidth=0.5,
+        )
     ax.set_xticks(x, data.robots)
     ax.axhline(100, color="0.3", linestyle="--", linewidth=0.8)
     ax.set_ylabel(f"performance (% of {data.reference})")
@@ -277,9 +371,16 @@ def plot_cost_gap(data: CostGapData) -> Figure:
     ax.axvline(data.recommended, color="#2ca02c", linestyle=":", linewidth=1.2)
     cfg = data.configs[k]
     label = f"recommended: {data.recommended} sensors" + (f"\n{cfg}" if cfg and len(cfg) <= 40 else "")
-    ax.annotate(label, (data.recommended, data.gap[k]), xytext=(12, 18), textcoords="offset points",
-                fontsize=8, color="#1a6e1a", arrowprops={"arrowstyle": "->", "color": "#1a6e1a"},
-                bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": "#2ca02c"})
+    ax.annotate(
+        label,
+        (data.recommended, data.gap[k]),
+        xytext=(12, 18),
+        textcoords="offset points",
+        fontsize=8,
+        color="#1a6e1a",
+        arrowprops={"arrowstyle": "->", "color": "#1a6e1a"},
+        bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": "#2ca02c"},
+    )
     ax.scatter([data.recommended], [data.gap[k]], s=70, facecolor="none", edgecolor="#1a6e1a", zorder=5)
     ax.set_xlabel("number of sensors (budget)")
     ax.set_ylabel("normalized (%)")

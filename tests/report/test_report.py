@@ -1,0 +1,235 @@
+"""The loader, the drawers' SYNTHETIC stamp, and the HTML page (files, sections, browser)."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactopt.report import (
+    ReportError,
+    build_report,
+    load_report_data,
+    pipeline_ids,
+)
+from tactopt.report import builders as B
+from tactopt.report import plots as P
+from tactopt.report.html import SECTIONS
+from tactopt.store import RunSpec, SQLiteStore
+
+from .conftest import PIPELINE_ID, SEEDS, build_fixture_store
+
+# -- loader ----------------------------------------------------------------------------------
+
+
+def test_load_report_data_adapts_the_pipeline_result(fixture_store):
+    d = load_report_data(fixture_store)
+    assert d.pipeline_id == PIPELINE_ID and pipeline_ids(fixture_store) == [PIPELINE_ID]
+    assert d.synthetic and d.evaluator == "synthetic" and d.seeds == SEEDS and d.task == "block"
+    assert d.tasks == ("block", "egg", "pen")
+    assert list(d.stage1["config"]) == ["A92", "A62", "A39", "A29", "A21", "A0"]
+    # P is stored as a fraction and shown in percent; mean = mean of the per-seed values
+    for r in d.stage1.itertuples():
+        assert r.mean == pytest.approx(np.mean(r.per_seed))
+    assert d.stage1["normalized"].max() == pytest.approx(100.0)
+    assert list(d.designs["label"]) == ["B1", "B2", "B3", "B4", "B5", "C1", "C2", "C3"]
+    assert list(d.groups["label"]) == ["D1", "D2", "D3", "D4", "D5", "D6"]
+    assert len(d.importance) == 21 and d.importance["ci_low"].notna().all()
+    assert set(d.verification["task"]) == {"block", "egg", "pen"}
+    assert len(d.stats) == 9
+    # the learning curves: 60 epochs x 3 seeds of each of the 6 stage-1 configurations
+    assert len(d.epochs) == 6 * 3 * 60 and set(d.epochs["config"]) == set(d.stage1["config"])
+    assert d.label_to_config()["D1"] == d.groups.set_index("label").loc["D1", "config"]
+    assert d.cross_robot.empty
+
+
+def test_report_errors_name_what_to_run(tmp_path):
+    empty = SQLiteStore(tmp_path / "empty.db")
+    with pytest.raises(ValueError, match="no complete runs.*pipeline"):
+        build_report(empty, tmp_path / "out")
+    st = SQLiteStore(tmp_path / "runs-only.db")
+    rec = st.submit(RunSpec("block", "A21", 0, "smoke", evaluator="synthetic"))
+    st.claim(rec.key, "t")
+    st.complete(rec.key, {"final_success": 0.5, "eval_successes": [0.5] * 50})
+    with pytest.raises(ReportError, match="no pipeline result.*run the selection pipeline"):
+        build_report(st, tmp_path / "out")
+    with pytest.raises(ValueError, match="no pipeline result 'nope'"):
+        load_report_data(st, "nope")
+    assert not (tmp_path / "out" / "index.html").exists()
+
+
+# -- SYNTHETIC stamp -------------------------------------------------------------------------
+
+
+def _all_figures(synthetic: bool):
+    lc = B.learning_curve_data(
+        __import__("pandas").DataFrame(
+            [
+                {"config": "A21", "seed": s, "epoch": e, "test_success": 0.1 * e}
+                for s in (0, 1)
+                for e in range(3)
+            ]
+        ),
+        synthetic=synthetic,
+    )
+    imp = B.importance_data(
+        [{"name": "Ring2", "coef": 0.02}, {"name": "Mid1", "coef": -0.01}], synthetic=synthetic
+    )
+    return {
+        "curves": P.plot_learning_curves(lc),
+        "importance": P.plot_importance(imp),
+        "hand": P.plot_hand(B.hand_layout_data("A21", imp.as_mapping(), synthetic=synthetic)),
+        "matrix": P.plot_config_matrix(
+            B.config_matrix_data([{"label": "B1", "config": "A21"}], synthetic=synthetic)
+        ),
+        "performance": P.plot_performance(
+            B.performance_data([{"task": "block", "config": "A92", "mean": 0.5}], synthetic=synthetic)
+        ),
+        "cross": P.plot_cross_robot(
+            B.cross_robot_data(
+                [{"robot": "leap", "config": "A21", "successes": [0.5, 0.6]}], synthetic=synthetic
+            )
+        ),
+        "cost": P.plot_cost_gap(B.cost_gap_data([0, 1, 2], [0.0, 0.8, 1.0], synthetic=synthetic)),
+    }
+
+
+@pytest.mark.parametrize("synthetic", [True, False])
+def test_every_figure_is_stamped_synthetic_exactly_when_synthetic(synthetic, tmp_path):
+    for name, fig in _all_figures(synthetic).items():
+        texts = P.figure_texts(fig)
+        assert (P.SYNTHETIC_LABEL in texts) is synthetic, name
+        png, svg = P.save_figure(fig, tmp_path, name)
+        assert png.stat().st_size > 1000
+        assert (P.SYNTHETIC_LABEL in svg.read_text()) is synthetic, name
+
+
+# -- the page --------------------------------------------------------------------------------
+
+
+class _Imgs(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.imgs, self.links, self.ids, self.external = [], [], set(), []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if "id" in a:
+            self.ids.add(a["id"])
+        if tag == "img":
+            self.imgs.append(a["src"])
+        if tag == "a" and a.get("href", "").startswith("figures/"):
+            self.links.append(a["href"])
+        if tag in ("link", "script", "img", "iframe") and re.match(
+            r"^(https?:)?//", a.get("src", a.get("href", ""))
+        ):
+            self.external.append(a)
+
+
+def test_report_contents(report_dir):
+    index = report_dir / "index.html"
+    page = index.read_text()
+    p = _Imgs()
+    p.feed(page)
+    assert set(SECTIONS) <= p.ids
+    assert 'id="synthetic-banner"' in page and "SYNTHETIC EVALUATOR" in page
+    # every figure: a PNG that exists, relative, with its SVG next to it
+    assert len(p.imgs) >= 7
+    for src in p.imgs + p.links:
+        assert not src.startswith(("/", "http")) and (report_dir / src).is_file(), src
+    for src in p.imgs:
+        assert (report_dir / src).with_suffix(".svg").is_file()
+        assert "SYNTHETIC" in (report_dir / src).with_suffix(".svg").read_text()
+    assert not p.external and "<link" not in page and "@import" not in page and "url(" not in page
+    # the content: Table I, the guide with its recommendation, provenance, the skipped Fig. 7
+    from tactopt import __version__
+
+    assert "sig-table" in page and ("p*** &lt; 0.001" in page or "n.s." in page)
+    assert 'class="rec"' in page and "recommended" in page
+    assert __version__ in page and "wall time" in page and "12.5 s" in page and "smoke" in page
+    assert "Skipped: no cross-robot runs" in page
+    assert page.count("[SYNTHETIC]") >= 6  # every figure caption
+
+
+def test_report_of_real_runs_has_no_synthetic_marks(tmp_path):
+    st = build_fixture_store(tmp_path / "rl.db", synthetic=False)
+    # the fixture's runs are synthetic-evaluator runs; a result labelled "rl" is what we test here
+    index = build_report(st, tmp_path / "out")
+    page = index.read_text()
+    assert 'id="synthetic-banner"' not in page and "[SYNTHETIC]" not in page
+    for svg in (tmp_path / "out" / "figures").glob("*.svg"):
+        assert "SYNTHETIC" not in svg.read_text(), svg.name
+
+
+def test_report_is_rebuilt_in_place(report_dir, fixture_store):
+    before = sorted(p.name for p in (report_dir / "figures").iterdir())
+    build_report(fixture_store, report_dir, pipeline_id=PIPELINE_ID)
+    assert sorted(p.name for p in (report_dir / "figures").iterdir()) == before
+
+
+# -- a real browser --------------------------------------------------------------------------
+
+CHROMIUM_INSTALL = "apt-get update && apt-get install -y chromium"
+
+
+@pytest.fixture(scope="session")
+def chromium():
+    from tactopt.report.browser import find_chromium
+
+    path = find_chromium()
+    if path is None and os.geteuid() == 0 and shutil.which("apt-get"):
+        subprocess.run(
+            CHROMIUM_INSTALL,
+            shell=True,
+            check=False,
+            capture_output=True,
+            timeout=900,
+            env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"},
+        )
+        path = find_chromium()
+    if path is None:
+        if os.environ.get("TACTOPT_REQUIRE_BROWSER"):
+            pytest.fail(f"no Chromium; install it with: {CHROMIUM_INSTALL}")
+        pytest.skip(f"no Chromium; install it with: {CHROMIUM_INSTALL}")
+    return path
+
+
+def test_every_image_loads_in_headless_chromium(report_dir, chromium):
+    from tactopt.report.browser import check_images
+
+    res = check_images(report_dir / "index.html", chromium=chromium)
+    assert res.total == len(list((report_dir / "figures").glob("*.png")))
+    assert res.ok, f"images that did not load: {res.failed}"
+    assert "SYNTHETIC" in res.title
+
+
+def test_browser_check_sees_a_broken_image(report_dir, chromium, tmp_path):
+    from tactopt.report.browser import check_images
+
+    broken = tmp_path / "broken"
+    shutil.copytree(report_dir, broken)
+    victim = sorted((broken / "figures").glob("*.png"))[0]
+    victim.unlink()
+    res = check_images(broken / "index.html", chromium=chromium)
+    assert not res.ok and res.loaded == res.total - 1
+    assert res.failed == (f"figures/{victim.name}",)
+
+
+def test_screenshot(report_dir, chromium, tmp_path):
+    from tactopt.report.browser import screenshot
+
+    png = screenshot(
+        report_dir / "index.html", tmp_path / "page.png", width=900, height=1400, chromium=chromium
+    )
+    from matplotlib.image import imread
+
+    img = imread(png)
+    assert img.shape[:2] == (1400, 900)
+    assert img[..., :3].std() > 0.05  # not a blank page
+    Path(png).unlink()
