@@ -282,12 +282,14 @@ class ChannelShape:
 class HandLayoutData:
     config: str
     channels: tuple[ChannelShape, ...]
-    #: view -> all sensor sites of the hand seen from that side (the drawing's backdrop)
+    #: view -> the sites of the hand's sensors on that side (palmar: all but dorsal ones)
     backdrop: Mapping[str, np.ndarray]
     views: tuple[str, ...]
     vmax: float
     synthetic: bool
     value_label: str = "normalized importance (%)"
+    #: view -> outlines of the hand's phalanges and palm on that side (a silhouette)
+    silhouette: Mapping[str, tuple[np.ndarray, ...]] = field(default_factory=dict)
 
 
 def project_to_palm_plane(positions, view: str = "palmar") -> np.ndarray:
@@ -412,9 +414,17 @@ def hand_layout_data(
             )
         )
     views = tuple(v for v in ("palmar", "dorsal") if any(s.view == v for s in shapes)) or ("palmar",)
-    all_pos = np.array([s.position for s in sensors])
-    backdrop = {v: project_to_palm_plane(all_pos, v) for v in views}
-    return HandLayoutData(cfg.name, tuple(shapes), backdrop, views, vmax, synthetic, value_label)
+    backdrop, silhouette = {}, {}
+    for v in views:
+        side = [m for m in sensors if (m.face is Face.BACK) == (v == "dorsal")]
+        backdrop[v] = project_to_palm_plane([m.position for m in side], v)
+        parts: dict = {}
+        for m in side:
+            parts.setdefault((m.finger, m.segment), []).append(m.position)
+        silhouette[v] = tuple(
+            _rounded_hull(project_to_palm_plane(pos, v), 2.2 * radius) for pos in parts.values()
+        )
+    return HandLayoutData(cfg.name, tuple(shapes), backdrop, views, vmax, synthetic, value_label, silhouette)
 
 
 # ---------------------------------------------------------------------------------------

@@ -8,6 +8,7 @@ footer line), see :func:`mark_synthetic`. :func:`save_figure` writes PNG and SVG
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -163,7 +164,7 @@ def plot_importance(data: ImportanceData) -> Figure:
     top = np.nanmax(np.concatenate([data.normalized, data.ci_high[np.isfinite(data.ci_high)]]))
     bottom = np.nanmin(np.concatenate([data.normalized, data.ci_low[np.isfinite(data.ci_low)], [0.0]]))
     span = max(top - bottom, 1.0)
-    ax.set_ylim(bottom - 0.05 * span, top + 0.22 * span)  # head room for the legend
+    ax.set_ylim(bottom - 0.05 * span, top + 0.16 * span)  # head room for the legend
     ax.grid(axis="y", alpha=0.3)
     from matplotlib.patches import Patch
 
@@ -191,7 +192,13 @@ def plot_hand(data: HandLayoutData, *, labels: bool = True) -> Figure:
     axes = fig.subplots(1, n, squeeze=False)[0]
     for ax, view in zip(axes, data.views):
         bd = data.backdrop[view]
-        ax.scatter(bd[:, 0], bd[:, 1], s=5, color="0.82", zorder=1, linewidths=0)
+        for outline in data.silhouette.get(view, ()):
+            ax.add_patch(
+                Polygon(
+                    outline, closed=True, facecolor="#f1ede6", edgecolor="#d9d2c5", linewidth=0.6, zorder=0
+                )
+            )
+        ax.scatter(bd[:, 0], bd[:, 1], s=4, color="0.75", zorder=1, linewidths=0)
         shapes = [s for s in data.channels if s.view == view]
 
         def area(s):
@@ -226,10 +233,23 @@ def plot_hand(data: HandLayoutData, *, labels: bool = True) -> Figure:
         ax.set_aspect("equal")
         ax.set_axis_off()
         ax.set_title(f"{view} side", fontsize=9)
-        pad = 0.012
-        ax.set_xlim(bd[:, 0].min() - pad, bd[:, 0].max() + pad)
-        ax.set_ylim(bd[:, 1].min() - pad, bd[:, 1].max() + pad)
-    fig.suptitle(f"Sensor channels of {data.config} on the hand", fontsize=10)
+    # the same scale on every view: limits of equal size, centred on each view's sites
+    pad = 0.014
+    boxes = []
+    for view in data.views:
+        pts = np.vstack([data.backdrop[view], *[s.points for s in data.channels if s.view == view]])
+        boxes.append((pts.min(axis=0) - pad, pts.max(axis=0) + pad))
+    size = np.max([hi - lo for lo, hi in boxes], axis=0)
+    for ax, (lo, hi) in zip(axes, boxes):
+        mid = (lo + hi) / 2
+        ax.set_xlim(mid[0] - size[0] / 2, mid[0] + size[0] / 2)
+        ax.set_ylim(mid[1] - size[1] / 2, mid[1] + size[1] / 2)
+    import textwrap
+
+    # wrap a long subset name after its commas, never inside a channel name
+    name = textwrap.fill(data.config.replace(",", ", "), 50, break_long_words=False).replace(", ", ",")
+    sep = "\n" if len(name) > 30 else " "
+    fig.suptitle(f"Sensor channels on the hand: {len(data.channels)} channels of{sep}{name}", fontsize=9.5)
     if data.vmax > 0:
         sm = ScalarMappable(norm=Normalize(-data.vmax, data.vmax), cmap=HAND_CMAP)
         cb = fig.colorbar(sm, ax=list(axes), shrink=0.6, pad=0.02)
