@@ -194,6 +194,7 @@ class GPSurrogate(RegressorMixin, BaseEstimator):
         self.sigma_n2_ = float(k.k2.noise_level)
         self.y_scale_ = float(np.atleast_1d(self.gpr_._y_train_std)[0]) if self.normalize_y else 1.0
         self.X_train_ = X.astype(bool)
+        self._var_cache = None
         self.log_marginal_likelihood_ = float(self.gpr_.log_marginal_likelihood_value_)
         return self
 
@@ -215,9 +216,15 @@ class GPSurrogate(RegressorMixin, BaseEstimator):
         kept: GP variance does not depend on ``y``, so this is exact for batch selection.
         """
         check_is_fitted(self, "gpr_")
-        t = np.concatenate([masks_to_ints(self.X_train_), np.asarray(extra_ints, dtype=np.int64)])
+        extra = tuple(int(z) for z in extra_ints)
+        cached = getattr(self, "_var_cache", None)
+        if cached is not None and cached[0] == extra:
+            return cached[1]
+        t = np.concatenate([masks_to_ints(self.X_train_), np.asarray(extra, dtype=np.int64)])
         v = gp_posterior_variance_all(t, self.sigma_f2_, self.length_scale_, self.sigma_n2_)
-        return v * np.float32(self.y_scale_**2)
+        v = v * np.float32(self.y_scale_**2)
+        self._var_cache = (extra, v)
+        return v
 
     def max_std(self) -> float:
         """Largest latent predictive std over all 2^21 candidates (the paper's stopping rule)."""
