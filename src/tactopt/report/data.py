@@ -196,7 +196,7 @@ def _rows(x, key: str) -> list[dict]:
 
 def _num(v, default=float("nan")) -> float:
     if isinstance(v, Mapping):
-        v = _get(v, "mean", "success", "value")
+        v = _get(v, "mean", "mean_success", "final_success", "success", "value")
     try:
         f = float(v)
     except (TypeError, ValueError):
@@ -229,14 +229,18 @@ def _per_seed(row: Mapping) -> list[float]:
 
 
 def _stage1(raw) -> pd.DataFrame:
+    st1 = _get(raw, "stage1", "coarse")
+    if isinstance(st1, Mapping) and isinstance(st1.get("configs"), list):
+        st1 = st1["configs"]  # tactopt.pipeline/1: {"configs": [...], "s_max": ...}
     rows = []
-    for r in _rows(_get(raw, "stage1", "coarse"), "config"):
+    for r in _rows(st1, "config"):
         cfg = str(_get(r, "config", "name"))
+        n = _get(r, "n_channels")
         rows.append(
             {
                 "config": cfg,
-                "n_channels": _n_channels(cfg),
-                "mean": _num(_get(r, "mean", "success")),
+                "n_channels": int(n) if n is not None else _n_channels(cfg),
+                "mean": _num(_get(r, "mean", "mean_success", "success")),
                 "normalized": _num(_get(r, "normalized", "P", "performance")),
                 "per_seed": _per_seed(r),
             }
@@ -266,7 +270,7 @@ def _designs(raw) -> pd.DataFrame:
                 "config": cfg,
                 "mask": mask,
                 "n_channels": mask.count("1") if mask else _n_channels(cfg),
-                "mean": _num(_get(r, "mean", "success")),
+                "mean": _num(_get(r, "mean", "mean_success", "success")),
             }
         )
     return pd.DataFrame(rows, columns=["label", "config", "mask", "n_channels", "mean"])
@@ -317,24 +321,25 @@ def _verification(raw) -> pd.DataFrame:
     ver = _get(raw, "verification", default=None)
     rows = []
     if isinstance(ver, Mapping) and not _get(ver, "rows"):
-        # {task: {label: {mean, normalized}}} or {task: [{config, mean}]}
+        # {task: {label: {config, mean_success, normalized}}} (tactopt.pipeline/1: the key is the
+        # label, A92/A21/A0/D1..D6, and "config" its canonical name) or {task: [{label, mean}]}
         for task, by in ver.items():
-            for r in _rows(by, "config"):
+            for r in _rows(by, "label"):
                 rows.append(
                     {
                         "task": str(task),
-                        "config": str(_get(r, "config", "label", "name")),
-                        "mean": _num(_get(r, "mean", "success", "value")),
+                        "config": str(_get(r, "label", "config", "name")),
+                        "mean": _num(_get(r, "mean", "mean_success", "success", "value")),
                         "normalized": _num(_get(r, "normalized", "P")),
                     }
                 )
     else:
-        for r in _rows(_get(ver, "rows") if isinstance(ver, Mapping) else ver, "config"):
+        for r in _rows(_get(ver, "rows") if isinstance(ver, Mapping) else ver, "label"):
             rows.append(
                 {
                     "task": str(r["task"]),
-                    "config": str(_get(r, "config", "label", "name")),
-                    "mean": _num(_get(r, "mean", "success")),
+                    "config": str(_get(r, "label", "config", "name")),
+                    "mean": _num(_get(r, "mean", "mean_success", "success")),
                     "normalized": _num(_get(r, "normalized", "P")),
                 }
             )

@@ -244,7 +244,6 @@ def plot_hand(data: HandLayoutData, *, labels: bool = True) -> Figure:
         mid = (lo + hi) / 2
         ax.set_xlim(mid[0] - size[0] / 2, mid[0] + size[0] / 2)
         ax.set_ylim(mid[1] - size[1] / 2, mid[1] + size[1] / 2)
-    import textwrap
 
     # wrap a long subset name after its commas, never inside a channel name
     name = textwrap.fill(data.config.replace(",", ", "), 50, break_long_words=False).replace(", ", ",")
