@@ -100,11 +100,21 @@ def _quiet_gp_warnings():
         yield
 
 
-@pytest.fixture
-def store(tmp_path):
-    """A SQLite store, or the in-memory one where SQLiteStore cannot open a file here."""
+def _open(path):
     try:
-        return SQLiteStore(tmp_path / "runs.db")
+        return SQLiteStore(path)
     except sqlite3.OperationalError as e:  # the store layer's bug, reported; keep analysis testable
         log.warning("SQLiteStore unusable (%s); using MemoryStore", e)
         return MemoryStore()
+
+
+@pytest.fixture
+def store(tmp_path):
+    """A SQLite store, or the in-memory one where SQLiteStore cannot open a file here."""
+    return _open(tmp_path / "runs.db")
+
+
+@pytest.fixture
+def store_factory(tmp_path):
+    """Fresh stores on demand: ``store_factory("name")``."""
+    return lambda name: _open(tmp_path / f"{name}.db")

@@ -2,7 +2,9 @@
 
 Columns: ``config`` (``A21[Thumb2,Ring2]``, ``A21``, ``A0`` or a 21-character 0/1 mask;
 required), ``success`` (in [0, 1]; required), ``task`` and ``seed`` (optional). Other
-columns are ignored. Rows whose configuration is a valid configuration but not a subset
+columns are ignored; blank lines are skipped. A ``config`` such as
+``A21[Thumb2,Ring2]`` may be quoted or not (an unquoted one is rejoined at its commas).
+Rows whose configuration is a valid configuration but not a subset
 of A21 (``A92`` ...) are returned separately, as they cannot enter the A21 analysis.
 """
 
@@ -37,6 +39,16 @@ class RunsTable:
         return len(self.success)
 
 
+def _rejoin_config(fields: list[str], ci: int, n_cols: int) -> list[str]:
+    """Undo the split of an unquoted ``A21[Thumb2,Ring2]`` at its commas."""
+    if len(fields) <= n_cols or ci >= len(fields) or "[" not in fields[ci] or "]" in fields[ci]:
+        return fields
+    j = ci
+    while j + 1 < len(fields) and "]" not in fields[j]:
+        j += 1
+    return fields[:ci] + [",".join(fields[ci : j + 1])] + fields[j + 1 :]
+
+
 def read_runs_csv(path: str | Path, task: str | None = None) -> RunsTable:
     """Parse ``runs.csv`` (see the module docstring); a missing or empty file gives no rows.
 
@@ -57,53 +69,56 @@ def read_runs_csv(path: str | Path, task: str | None = None) -> RunsTable:
     if not p.exists() or p.stat().st_size == 0 or not p.read_text().strip():
         return empty
     with p.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        cols = [c.strip() for c in (reader.fieldnames or [])]
-        for need in ("config", "success"):
-            if need not in cols:
-                raise RunsCSVError(f"{p}: missing column {need!r} (columns: {cols})")
-        masks, succ, tasks, seeds, rows, ignored = [], [], [], [], [], []
-        for i, raw in enumerate(reader, start=1):
-            r = {(k or "").strip(): (v.strip() if isinstance(v, str) else v) for k, v in raw.items()}
-            where = f"{p}: row {i} (line {i + 1})"
-            if None in raw and raw[None]:
-                raise RunsCSVError(f"{where}: more fields than the header has columns")
-            cfg, s = r.get("config"), r.get("success")
-            if not cfg:
-                raise RunsCSVError(f"{where}: empty 'config'")
-            if s is None or s == "":
-                raise RunsCSVError(f"{where}: empty 'success'")
+        lines = list(csv.reader(fh))
+    header = [c.strip() for c in lines[0]] if lines else []
+    for need in ("config", "success"):
+        if need not in header:
+            raise RunsCSVError(f"{p}: missing column {need!r} (columns: {header})")
+    ci = header.index("config")
+    masks, succ, tasks, seeds, rows, ignored = [], [], [], [], [], []
+    for i, fields in enumerate(lines[1:], start=1):
+        where = f"{p}: row {i} (line {i + 1})"
+        if not any(f.strip() for f in fields):
+            continue  # blank line
+        fields = _rejoin_config(fields, ci, len(header))
+        if len(fields) != len(header):
+            what = "more" if len(fields) > len(header) else "fewer"
+            raise RunsCSVError(f"{where}: {what} fields ({len(fields)}) than the header has columns ({len(header)})")
+        r = {k: v.strip() for k, v in zip(header, fields)}
+        cfg, s = r.get("config"), r.get("success")
+        if not cfg:
+            raise RunsCSVError(f"{where}: empty 'config'")
+        if not s:
+            raise RunsCSVError(f"{where}: empty 'success'")
+        try:
+            val = float(s)
+        except ValueError:
+            raise RunsCSVError(f"{where}: 'success' {s!r} is not a number") from None
+        if not math.isfinite(val) or not 0.0 <= val <= 1.0:
+            raise RunsCSVError(f"{where}: 'success' {val} is outside [0, 1]")
+        seed = r.get("seed") or None
+        if seed is not None:
             try:
-                val = float(s)
+                seed = int(seed)
             except ValueError:
-                raise RunsCSVError(f"{where}: 'success' {s!r} is not a number") from None
-            if not math.isfinite(val) or not 0.0 <= val <= 1.0:
-                raise RunsCSVError(f"{where}: 'success' {val} is outside [0, 1]")
-            seed = r.get("seed")
-            if seed not in (None, ""):
-                try:
-                    seed = int(seed)
-                except ValueError:
-                    raise RunsCSVError(f"{where}: 'seed' {seed!r} is not an integer") from None
-            else:
-                seed = None
-            t = r.get("task") or None
-            if task is not None and t is not None and t != task:
-                continue
-            try:
-                conf = resolve(cfg)
-            except ConfigError as e:
-                raise RunsCSVError(f"{where}: bad 'config' {cfg!r}: {e}") from None
-            try:
-                m = config_to_mask(conf)
-            except ConfigError:
-                ignored.append({"row": i, "config": conf.name, "reason": "not a subset of A21"})
-                continue
-            masks.append(m)
-            succ.append(val)
-            tasks.append(t)
-            seeds.append(seed)
-            rows.append(i)
+                raise RunsCSVError(f"{where}: 'seed' {seed!r} is not an integer") from None
+        t = r.get("task") or None
+        if task is not None and t is not None and t != task:
+            continue
+        try:
+            conf = resolve(cfg)
+        except ConfigError as e:
+            raise RunsCSVError(f"{where}: bad 'config' {cfg!r}: {e}") from None
+        try:
+            m = config_to_mask(conf)
+        except ConfigError:
+            ignored.append({"row": i, "config": conf.name, "reason": "not a subset of A21"})
+            continue
+        masks.append(m)
+        succ.append(val)
+        tasks.append(t)
+        seeds.append(seed)
+        rows.append(i)
     if not rows:
         return RunsTable(empty.masks, empty.success, (), (), (), tuple(ignored))
     return RunsTable(np.array(masks), np.array(succ), tuple(tasks), tuple(seeds), tuple(rows), tuple(ignored))

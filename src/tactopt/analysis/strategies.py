@@ -71,7 +71,15 @@ class Strategy(abc.ABC):
             raise ValueError(f"max_evals must be at least 1, got {max_evals}")
         self.max_evals = int(max_evals)
         self.random_state = random_state
-        self._rng = np.random.default_rng(random_state)
+        # Each step's randomness is derived from (base seed, number of points taken), not
+        # from one running stream, so a replayed (resumed) loop proposes exactly the same.
+        if isinstance(random_state, np.random.Generator):
+            self._base_seed = int(random_state.integers(2**63))
+        elif random_state is None:
+            self._base_seed = int(np.random.SeedSequence().entropy % 2**63)
+        else:
+            self._base_seed = int(random_state)
+        self._rng = np.random.default_rng(self._base_seed)
         self._told: list[tuple[int, float]] = []
         self._pending: list[int] = []
         self._labels: dict[int, str] = {}
@@ -108,6 +116,7 @@ class Strategy(abc.ABC):
             taken = set(self._taken())
             z = next((z for z, _ in self._initial if z not in taken), None)
             if z is None:
+                self._rng = np.random.default_rng((self._base_seed, len(taken)))
                 z = int(self._acquire(np.array(sorted(taken), dtype=np.int64)))
                 self._n_acquired += 1
                 self._labels.setdefault(z, f"{self.acquisition_prefix}{self._n_acquired}")
@@ -190,7 +199,7 @@ class UncertaintyStrategy(Strategy):
         """The GP fitted on all told observations (refitted when new ones arrive)."""
         if self._gp is None or self._gp_n != self.n_told:
             X, y = self.observations
-            self._gp = GPSurrogate(random_state=int(self._rng.integers(2**31)), **(self.gp_params or {})).fit(X, y)
+            self._gp = GPSurrogate(random_state=(self._base_seed + self.n_told) % 2**31, **(self.gp_params or {})).fit(X, y)
             self._gp_n = self.n_told
             log.debug("GP fit on %d points: l=%.3g sf2=%.3g sn2=%.3g", self.n_told, self._gp.length_scale_,
                       self._gp.sigma_f2_, self._gp.sigma_n2_)
