@@ -74,6 +74,13 @@ def test_importance_normalized_to_largest_positive_with_scaled_ci():
     assert s.as_mapping()["B"] == pytest.approx(-75.0)
 
 
+def test_importance_truth_on_the_same_scale():
+    d = B.importance_data([{"name": "A", "coef": 0.02}, {"name": "B", "coef": 0.04}], truth={"A": 0.01})
+    np.testing.assert_allclose(d.truth[:1], [25.0])  # 0.01 * 100 / 0.04
+    assert np.isnan(d.truth[1])
+    assert B.importance_data([{"name": "A", "coef": 0.02}]).truth is None
+
+
 def test_importance_all_negative_uses_largest_magnitude():
     d = B.importance_data([{"name": "A", "coef": -0.02}, {"name": "B", "coef": -0.01}])
     np.testing.assert_allclose(d.normalized, [-100.0, -50.0])
@@ -212,6 +219,11 @@ def test_cost_gap_fractions_to_percent_and_argmax():
     np.testing.assert_allclose(d.gap, [0.0, 20.0, -10.0])
     assert d.recommended == 1 and d.recommended_index == 1 and d.configs == ("c0", "c1", "c2")
     assert d.synthetic
+
+
+def test_cost_gap_keeps_sources_in_budget_order():
+    d = B.cost_gap_data([1, 0], [0.5, 0.0], sources=["predicted", "measured"])
+    assert d.sources == ("measured", "predicted")
 
 
 def test_cost_gap_default_linear_cost_and_given_recommendation():

@@ -186,6 +186,8 @@ class ImportanceData:
     colors: tuple[str, ...]
     classes: tuple[str, ...]
     synthetic: bool
+    #: known true importance on the same normalized scale (synthetic landscapes), else None
+    truth: np.ndarray | None = None
 
     def as_mapping(self) -> dict[str, float]:
         """Channel name -> normalized importance (the input of :func:`hand_layout_data`)."""
@@ -197,6 +199,7 @@ def importance_data(
     *,
     synthetic: bool = False,
     sort: bool = False,
+    truth: Mapping[str, float] | None = None,
 ) -> ImportanceData:
     """Per-channel importance bars (Fig. 6b).
 
@@ -208,6 +211,9 @@ def importance_data(
     synthetic : bool
     sort : bool
         Sort by normalized importance, largest first; default keeps the given order.
+    truth : mapping, optional
+        Channel name -> known true importance in coefficient units (a synthetic
+        landscape's); scaled like the coefficients (NaN for channels not in it).
 
     Returns
     -------
@@ -241,7 +247,11 @@ def importance_data(
     names = tuple(str(n) for n in df["name"])
     idx = np.argsort(-normalized, kind="stable") if sort else np.arange(len(df))
     signs = np.array([sign_of(c) for c in coef], dtype=int)
+    true = None
+    if truth is not None:
+        true = np.array([float(truth.get(n, np.nan)) for n in names], dtype=float)[idx] * scale
     return ImportanceData(
+        truth=true,
         channels=tuple(names[i] for i in idx),
         coef=coef[idx],
         normalized=normalized[idx],
@@ -663,6 +673,8 @@ class CostGapData:
     recommended: int
     configs: tuple[str, ...]
     synthetic: bool
+    #: per budget, ``measured`` or ``predicted`` (empty strings when unknown)
+    sources: tuple[str, ...] = ()
 
     @property
     def recommended_index(self) -> int:
@@ -677,6 +689,7 @@ def cost_gap_data(
     recommended: int | None = None,
     configs: Sequence[str] | None = None,
     synthetic: bool = False,
+    sources: Sequence[str] | None = None,
 ) -> CostGapData:
     """The performance-cost gap curve (Fig. 8).
 
@@ -694,6 +707,8 @@ def cost_gap_data(
     configs : sequence of str, optional
         The configuration chosen for each budget.
     synthetic : bool
+    sources : sequence of str, optional
+        Per budget, whether its performance was ``measured`` or ``predicted``.
 
     Returns
     -------
@@ -727,7 +742,8 @@ def cost_gap_data(
         recommended = int(b[int(np.nanargmax(gap))])
     elif int(recommended) not in set(b.tolist()):
         raise ValueError(f"recommended budget {recommended} is not one of the budgets {b.tolist()}")
-    return CostGapData(b, perf, c, gap, int(recommended), cfgs, synthetic)
+    srcs = tuple(str(sources[i]) for i in order) if sources is not None else ("",) * len(b)
+    return CostGapData(b, perf, c, gap, int(recommended), cfgs, synthetic, srcs)
 
 
 # ---------------------------------------------------------------------------------------

@@ -274,6 +274,7 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
             recommended=rec_budget,
             configs=cg.get("configs"),
             synthetic=syn,
+            sources=cg.get("source"),
         )
         rows, prev = [], set()
         for g in sorted(_guide_rows(cg), key=lambda g: g["budget"]):
@@ -295,6 +296,7 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
                     _fmt(cgd.performance[j], 1),
                     _fmt(cgd.cost[j], 1),
                     _fmt(cgd.gap[j], 1),
+                    _e(cgd.sources[j] or "–"),
                 ]
             )
         s["guide"] = (
@@ -302,7 +304,7 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
             f"(normalization: {_e(cg.get('normalization', '–'))}). The recommended budget "
             f"(largest performance–cost gap) is highlighted.{syn_cap}</p>"
             + _table(
-                ["sensors", "change", "channels", "performance %", "cost %", "gap %"],
+                ["sensors", "change", "channels", "performance %", "cost %", "gap %", "performance from"],
                 rows,
                 left=3,
                 row_class=lambda k: "rec" if int(cgd.budgets[k]) == cgd.recommended else "",
@@ -355,7 +357,7 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
     )
 
     # -- importance (Fig. 6b, 6c) ------------------------------------------------------------
-    imp = B.importance_data(data.importance, synthetic=syn)
+    imp = B.importance_data(data.importance, synthetic=syn, truth=_landscape_truth(data))
     if imp.channels:
         hand21 = B.hand_layout_data("A21", imp.as_mapping(), synthetic=syn)
         body = figs.add(
@@ -388,7 +390,7 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
             for r in data.groups.itertuples(index=False)
         ]
         if gr:
-            body += "<h3>Verification groups</h3>" + _table(["group", "channels", "config"], gr, left=1)
+            body += "<h3>Verification groups</h3>" + _table(["group", "channels", "config"], gr, left=3)
         s["importance"] = body
     else:
         s["importance"] = '<p class="note">The pipeline result has no importance estimate.</p>'
@@ -461,17 +463,31 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
         ("complete runs in store", str(len(data.runs))),
         ("report generated", _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")),
     ]
-    extra = {
-        k: v
-        for k, v in prov.items()
-        if k not in ("version", "wall_time", "synthetic") and isinstance(v, (str, int, float, bool))
-    }
-    kv += [(k, str(v)) for k, v in extra.items()]
+    shown = {"version", "wall_time", "wall_time_s", "wall_s", "elapsed_s", "synthetic", "landscape"}
+    for k, v in prov.items():
+        if k in shown or not isinstance(v, (str, int, float, bool)):
+            continue
+        if k.endswith("_at") and isinstance(v, (int, float)) and v > 1e9:
+            v = _dt.datetime.fromtimestamp(v, _dt.UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
+        kv.append((k.replace("_", " "), str(v)))
+    land = prov.get("landscape")
+    if isinstance(land, dict):
+        kv.append(("synthetic landscape", f"{land.get('family', '?')}, seed {land.get('seed', '?')}"))
     s["provenance"] = (
         '<dl class="kv">' + "".join(f"<dt>{_e(k)}</dt><dd>{_e(v)}</dd>" for k, v in kv) + "</dl>"
     )
     _ = labels
     return s
+
+
+def _landscape_truth(data: ReportData) -> dict[str, float] | None:
+    """True per-channel importance of the synthetic landscape, when the result records it."""
+    land = data.provenance.get("landscape") if data.synthetic else None
+    truth = (land or {}).get("truth") if isinstance(land, dict) else None
+    chans = (truth or {}).get("channels")
+    if not chans or truth.get("task", data.task) != data.task:
+        return None
+    return {c["name"]: float(c["importance"]) for c in chans if c.get("importance") is not None}
 
 
 def _num_suffix(label: str) -> int:

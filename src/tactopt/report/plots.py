@@ -160,23 +160,42 @@ def plot_importance(data: ImportanceData) -> Figure:
     ax.axhline(0, color="0.2", linewidth=0.8)
     ax.set_xticks(x, data.channels, rotation=60, ha="right", fontsize=8)
     ax.set_ylabel("normalized importance (%)")
-    ax.set_title("Per-channel importance (Lasso coefficient, % of the largest positive one)", fontsize=10)
-    top = np.nanmax(np.concatenate([data.normalized, data.ci_high[np.isfinite(data.ci_high)]]))
-    bottom = np.nanmin(np.concatenate([data.normalized, data.ci_low[np.isfinite(data.ci_low)], [0.0]]))
-    span = max(top - bottom, 1.0)
-    ax.set_ylim(bottom - 0.05 * span, top + 0.16 * span)  # head room for the legend
+    ax.set_title(
+        "Per-channel importance (Lasso coefficient, % of the largest positive one)", fontsize=10, loc="left"
+    )
     ax.grid(axis="y", alpha=0.3)
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
+    handles = [
+        Patch(color=POSITIVE_COLOR, label="beneficial (+)"),
+        Patch(color=NEGATIVE_COLOR, label="detrimental (−)"),
+        Patch(color=ZERO_COLOR, label="redundant (0)"),
+    ]
+    if data.truth is not None and np.isfinite(data.truth).any():
+        ax.scatter(
+            x, data.truth, marker="D", s=22, facecolor="white", edgecolor="black", zorder=5, linewidths=1.0
+        )
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker="D",
+                linestyle="none",
+                markerfacecolor="white",
+                markeredgecolor="black",
+                label="true (landscape)",
+            )
+        )
+    # legend above the axes: nothing in the data can hide under it
     ax.legend(
-        handles=[
-            Patch(color=POSITIVE_COLOR, label="beneficial (+)"),
-            Patch(color=NEGATIVE_COLOR, label="detrimental (−)"),
-            Patch(color=ZERO_COLOR, label="redundant (0)"),
-        ],
-        fontsize=8,
-        loc="upper right",
-        ncols=3,
+        handles=handles,
+        fontsize=7.5,
+        loc="lower right",
+        bbox_to_anchor=(1.0, 1.06),
+        ncols=len(handles),
+        frameon=False,
+        borderaxespad=0,
     )
     return mark_synthetic(fig, data.synthetic)
 
@@ -381,9 +400,30 @@ def plot_cross_robot(data: CrossRobotData) -> Figure:
 
 def plot_cost_gap(data: CostGapData) -> Figure:
     """Fig. 8: performance and cost per sensor budget, their gap, the recommended budget."""
-    fig = _figure(6.6, 4.0)
+    fig = _figure(8.0, 4.0)
     ax = fig.add_subplot()
-    ax.plot(data.budgets, data.performance, "o-", color="#1f77b4", markersize=3.5, label="performance")
+    ax.plot(data.budgets, data.performance, "-", color="#1f77b4", label="performance")
+    measured = np.array([src == "measured" for src in data.sources], dtype=bool)
+    if measured.size and measured.any() and not measured.all():
+        ax.plot(
+            data.budgets[measured],
+            data.performance[measured],
+            "o",
+            color="#1f77b4",
+            markersize=4.5,
+            label="performance: measured",
+        )
+        ax.plot(
+            data.budgets[~measured],
+            data.performance[~measured],
+            "o",
+            markersize=4,
+            markerfacecolor="white",
+            markeredgecolor="#1f77b4",
+            label="performance: predicted",
+        )
+    else:
+        ax.plot(data.budgets, data.performance, "o", color="#1f77b4", markersize=3.5)
     ax.plot(data.budgets, data.cost, "s-", color="#ff7f0e", markersize=3, label="cost")
     ax.plot(data.budgets, data.gap, "^-", color="#2ca02c", markersize=3.5, label="gap = performance − cost")
     k = data.recommended_index
@@ -405,5 +445,5 @@ def plot_cost_gap(data: CostGapData) -> Figure:
     ax.set_ylabel("normalized (%)")
     ax.set_title("Performance–cost gap (higher gap = more cost-effective)", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="center right")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     return mark_synthetic(fig, data.synthetic)
