@@ -233,3 +233,29 @@ def test_screenshot(report_dir, chromium, tmp_path):
     assert img.shape[:2] == (1400, 900)
     assert img[..., :3].std() > 0.05  # not a blank page
     Path(png).unlink()
+
+
+def test_cross_robot_runs_are_drawn(tmp_path):
+    st = build_fixture_store(tmp_path / "cross.db")
+    groups = st.get_meta("pipeline", PIPELINE_ID)["importance"]["groups"]
+    successes = {
+        "A21": [0.5, 0.6],
+        "A0": [0.4, 0.45],
+        groups["D1"]["config"]: [0.55, 0.5],
+        groups["D6"]["config"]: [0.3, 0.35],
+    }
+    for hand in ("allegro", "leap"):
+        for cfg, vals in successes.items():
+            for seed, v in enumerate(vals):
+                rec = st.submit(
+                    RunSpec("cube-rotate", cfg, seed, "smoke", evaluator="synthetic", params={"hand": hand})
+                )
+                st.claim(rec.key, "t")
+                st.complete(rec.key, {"final_success": v, "eval_successes": [v] * 50})
+    d = load_report_data(st)
+    cr = B.cross_robot_data(d.cross_robot, synthetic=d.synthetic)
+    assert cr.robots == ("allegro", "leap") and cr.configs == ("A21", "A0", "D1", "D6")
+    np.testing.assert_allclose(cr.mean[0], 100 * np.array([0.55, 0.425, 0.525, 0.325]) / 0.55)
+    page = build_report(st, tmp_path / "out").read_text()
+    assert "fig7_cross_robot.png" in page and "Skipped" not in page
+    assert (tmp_path / "out" / "figures" / "fig7_cross_robot.png").is_file()

@@ -381,17 +381,21 @@ def _cross_robot_rows(raw, runs: pd.DataFrame, labels: Mapping[str, str]) -> pd.
             }
         )
     if not rows and not runs.empty and "hand" in runs.columns:
-        # runs of another hand (params.hand), grouped by hand and configuration label
-        by_name = {v: k for k, v in labels.items()}
+        # runs of another hand (params.hand), grouped by hand and configuration; a configuration
+        # stands for every label it has (D1 and D2 can be the same subset), and for its own name
+        names: dict[str, list[str]] = {}
+        for label, cfg in labels.items():
+            names.setdefault(cfg, []).append(label)
         other = runs[runs["hand"].notna() & (runs["hand"] != "shadow")]
         for (hand, cfg), d in other.groupby(["hand", "config"], sort=False):
-            rows.append(
-                {
-                    "robot": str(hand),
-                    "config": by_name.get(cfg, cfg),
-                    "successes": d["final_success"].astype(float).tolist(),
-                }
-            )
+            for label in dict.fromkeys([cfg, *names.get(cfg, [])]):
+                rows.append(
+                    {
+                        "robot": str(hand),
+                        "config": label,
+                        "successes": d["final_success"].astype(float).tolist(),
+                    }
+                )
     return pd.DataFrame(rows, columns=["robot", "config", "successes"])
 
 

@@ -368,32 +368,40 @@ def plot_performance(data: PerformanceData) -> Figure:
 
 def plot_cross_robot(data: CrossRobotData) -> Figure:
     """Fig. 7: normalized performance per robot and configuration, +-1 std error bars."""
-    fig = _figure(6.0, 3.6)
+    fig = _figure(6.8, 3.6)
     ax = fig.add_subplot()
     if data.empty:
         _empty(ax, data.note or "no cross-robot runs")
         return mark_synthetic(fig, data.synthetic)
     n_r, n_c = data.mean.shape
     width = 0.8 / max(n_c, 1)
-    colors = ["#7f7f7f", "#111111", POSITIVE_COLOR, NEGATIVE_COLOR, "#2ca02c", "#9467bd"]
+    colors = ["#9a9a9a", "#4a4a4a", POSITIVE_COLOR, NEGATIVE_COLOR, "#2ca02c", "#9467bd"]
     x = np.arange(n_r)
     for j, cfg in enumerate(data.configs):
-        ax.bar(
+        bars = ax.bar(
             x + (j - (n_c - 1) / 2) * width,
             data.mean[:, j],
             width * 0.92,
             yerr=data.std[:, j],
             capsize=3,
+            error_kw={"ecolor": "#111111", "elinewidth": 1.0},
             color=colors[j % len(colors)],
             label=cfg,
             edgecolor="0.2",
             linewidth=0.5,
         )
+        ax.bar_label(
+            bars,
+            labels=[f"{v:.1f}" if np.isfinite(v) else "" for v in data.mean[:, j]],
+            label_type="center",
+            fontsize=7,
+            color="white",
+        )
     ax.set_xticks(x, data.robots)
     ax.axhline(100, color="0.3", linestyle="--", linewidth=0.8)
     ax.set_ylabel(f"performance (% of {data.reference})")
-    ax.set_title("Cross-robot verification (mean ± std over seeds)", fontsize=10)
-    ax.legend(fontsize=8, ncols=n_c, loc="lower right")
+    ax.set_title("Cross-robot verification (mean ± std over seeds)", fontsize=10, loc="left")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     ax.grid(axis="y", alpha=0.3)
     return mark_synthetic(fig, data.synthetic)
 
