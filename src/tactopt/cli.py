@@ -172,6 +172,344 @@ def export(
 
 
 # ---------------------------------------------------------------------------------------
+# training and runs
+# ---------------------------------------------------------------------------------------
+
+
+def _split(text: str) -> list[str]:
+    return [x.strip() for x in text.split(",") if x.strip()]
+
+
+def _seeds(text: str) -> list[int]:
+    try:
+        seeds = [int(x) for x in _split(text)]
+    except ValueError:
+        raise UsageError(
+            f"--seeds {text!r}: give comma-separated non-negative integers, e.g. 0,1,2"
+        ) from None
+    if not seeds or any(s < 0 for s in seeds):
+        raise UsageError(f"--seeds {text!r}: give comma-separated non-negative integers, e.g. 0,1,2")
+    return seeds
+
+
+@app.command()
+def train(
+    task: str = typer.Option(
+        "block", help="Task: block, egg, pen, block-rotate-z, ... (see `tactopt tasks`)."
+    ),
+    config: str = typer.Option(
+        "A21", help="Configuration: A92..A0, 'A21[Thumb2,Ring2]', a 21-char mask, or a file."
+    ),
+    seed: int = typer.Option(0, min=0, help="Random seed."),
+    budget: str = typer.Option(
+        "quick", help="Budget preset: smoke (seconds), quick (laptop), paper (Section III-C)."
+    ),
+    store: str = StoreOpt,
+    env_procs: int | None = typer.Option(
+        None, min=1, help="Env processes for parallel collection (default: cores)."
+    ),
+    tensorboard: bool = typer.Option(True, help="Write TensorBoard logs next to the checkpoints."),
+):
+    """Train one DDPG+HER policy for (task, configuration, seed, budget) into the store.
+
+    Resumes from the last checkpoint if the run was interrupted; a complete run is not redone."""
+    from tactopt.runner import train_one
+    from tactopt.store import open_store
+
+    rec = train_one(
+        task,
+        config,
+        seed,
+        budget,
+        open_store(store),
+        env_procs=env_procs,
+        tensorboard=tensorboard,
+        progress=True,
+    )
+    _print_record(rec)
+    if rec.state.value != "complete":
+        raise typer.Exit(1)
+
+
+def _print_record(rec) -> None:
+    res = rec.result or {}
+    line = (
+        f"{rec.spec.task} {rec.spec.config} seed={rec.spec.seed} budget={rec.spec.budget}: {rec.state.value}"
+    )
+    if "final_success" in res:
+        line += f", final success {res['final_success']:.3f}"
+    out.print(line, highlight=False)
+    if rec.error:
+        err.print(rec.error.strip().splitlines()[-1], highlight=False)
+    if rec.artifacts:
+        out.print(f"artifacts: {rec.artifacts}", highlight=False)
+
+
+@app.command("run")
+def run_cmd(
+    plan: Path = typer.Argument(..., help="Plan file (TOML): tasks, configs, seeds, budget."),
+    store: str = StoreOpt,
+    executor: str = typer.Option("pool", help="inline | pool | ray"),
+    jobs: int | None = typer.Option(None, "--jobs", "-j", min=1, help="Runs at once (default: cores)."),
+    address: str | None = typer.Option(
+        None, help="Ray: 'auto' or HOST:PORT of a running cluster (default: start a local one)."
+    ),
+):
+    """Run a plan (tasks x configurations x seeds at one budget) into the store.
+
+    Complete runs are skipped, interrupted ones resumed, a failing run is recorded with its
+    traceback while the others go on. Example plan:
+
+        tasks = ["block"]\n
+        configs = ["A92", "A21", "A0"]\n
+        seeds = [0, 1]\n
+        budget = "smoke"
+    """
+    from tactopt.runner import load_plan, run_plan
+    from tactopt.store import open_store
+
+    p = load_plan(plan)  # validated before anything runs
+    recs = run_plan(p, open_store(store), executor=executor, jobs=jobs, address=address, progress=True)
+    states = [r.state.value for r in recs]
+    out.print(
+        f"{p.name}: {states.count('complete')}/{len(recs)} complete, {states.count('failed')} failed; store: {store}"
+    )
+    for r in recs:
+        if r.state.value == "failed":
+            _print_record(r)
+    if states.count("complete") != len(recs):
+        raise typer.Exit(1)
+
+
+@app.command()
+def runs(
+    store: str = StoreOpt,
+    state: str | None = typer.Option(None, help="pending | running | complete | failed"),
+    task: str | None = typer.Option(None),
+    evaluator: str | None = typer.Option(None, help="rl | synthetic"),
+    fmt: Format = typer.Option(Format.table, "--format", help="table or json"),
+):
+    """List the store's runs with their states, epochs and success."""
+    from tactopt.runner import list_runs
+
+    df = list_runs(_open_existing_store(store), state=state, task=task, evaluator=evaluator)
+    if fmt is Format.json:
+        print(df.to_json(orient="records", indent=2))
+        return
+    if df.empty:
+        out.print("no runs")
+        return
+    t = Table(title=f"{len(df)} runs in {store}")
+    for c in df.columns:
+        t.add_column(str(c))
+    for _, row in df.iterrows():
+        t.add_row(*[f"{v:.3f}" if isinstance(v, float) else str(v) for v in row])
+    out.print(t)
+
+
+@app.command()
+def tasks():
+    """The task names and the Gymnasium env ids they map to."""
+    from tactopt.envs import TASKS
+
+    t = Table(title="tasks")
+    t.add_column("task")
+    t.add_column("env id (boolean touch)")
+    t.add_column("description")
+    for name, task_ in TASKS.items():
+        t.add_row(name, task_.env_id(), task_.description)
+    out.print(t)
+
+
+# ---------------------------------------------------------------------------------------
+# analysis
+# ---------------------------------------------------------------------------------------
+
+
+def _cost_model(cost_file: Path | None, cost_exponent: float):
+    from tactopt.analysis.costgap import CostModel
+
+    if cost_file is not None:
+        cm = CostModel.from_file(cost_file)
+        if cost_exponent != 1.0:
+            cm = CostModel(costs=cm.costs, exponent=cost_exponent, default=cm.default)
+        return cm
+    return CostModel(exponent=cost_exponent)
+
+
+@app.command()
+def pipeline(
+    task: str = typer.Option("block", help="Task of stages 1-2, importance and cost gap."),
+    budget: str = typer.Option("quick", help="Training budget preset of each evaluation."),
+    evaluator: str = typer.Option(
+        "rl", help="rl (real training) | synthetic (known-answer landscape, labelled SYNTHETIC)."
+    ),
+    seeds: str = typer.Option("0,1,2", help="Comma-separated seeds."),
+    strategy: str | None = typer.Option(
+        None, help="Stage-2 strategy (default: the benchmark's winner; 'uncertainty' is the paper's)."
+    ),
+    max_evals: int = typer.Option(24, min=1, help="Stage-2 evaluations at most (initial design included)."),
+    batch_size: int = typer.Option(
+        1, min=1, help="Configurations per stage-2 round (q), to keep parallel workers busy."
+    ),
+    verify_tasks: str = typer.Option("block,egg,pen", help="Tasks of the D-group verification and t-tests."),
+    landscape: int = typer.Option(0, help="Synthetic evaluator only: the landscape's seed."),
+    cost_file: Path | None = typer.Option(
+        None, help="Per-channel costs (TOML/JSON: costs = {Thumb1 = 2.0, ...}, exponent = 1.5)."
+    ),
+    cost_exponent: float = typer.Option(1.0, help="Super-linear cost exponent (1 = linear)."),
+    store: str = StoreOpt,
+    report: Path | None = typer.Option(None, help="Also write the HTML report to this folder."),
+):
+    """Run the whole selection pipeline: stage 1 (A92..A0), stage 2 (designs + active learning),
+    Lasso importance, D-groups, t-tests and the cost-gap guide. Resumable: rerun the same
+    command to continue where it stopped."""
+    from tactopt.analysis.pipeline import run_pipeline
+    from tactopt.analysis.strategies import DEFAULT_STRATEGY
+    from tactopt.store import open_store
+
+    if evaluator not in ("rl", "synthetic"):
+        raise UsageError(f"--evaluator {evaluator!r}: choose rl or synthetic")
+    st = open_store(store)
+    cm = _cost_model(cost_file, cost_exponent)
+    with _stage_progress() as progress:
+        res = run_pipeline(
+            st,
+            task=task,
+            budget=budget,
+            evaluator=evaluator,
+            seeds=_seeds(seeds),
+            strategy=strategy or DEFAULT_STRATEGY,
+            max_evals=max_evals,
+            batch_size=batch_size,
+            verify_tasks=_split(verify_tasks),
+            landscape=landscape if evaluator == "synthetic" else None,
+            cost_model=cm,
+            progress=progress,
+        )
+    _print_pipeline_summary(res.data, store)
+    if report is not None:
+        from tactopt.report import build_report
+
+        out.print(f"report: {build_report(st, report, pipeline_id=res.id)}")
+
+
+class _stage_progress:
+    """A rich status line fed by the pipeline's progress callback."""
+
+    def __enter__(self):
+        from rich.status import Status
+
+        self._status = Status("starting pipeline", console=err)
+        self._status.start()
+        return self
+
+    def __call__(self, stage: str, info: dict) -> None:
+        detail = ", ".join(f"{k}={v}" for k, v in info.items() if isinstance(v, (int, float, str)))
+        self._status.update(f"[bold]{stage}[/] {detail}")
+
+    def __exit__(self, *exc):
+        self._status.stop()
+        return False
+
+
+def _print_pipeline_summary(data: dict, store: str) -> None:
+    syn = data.get("evaluator") == "synthetic"
+    flag = " [bold yellow](SYNTHETIC evaluator)[/]" if syn else ""
+    out.print(f"pipeline {data['id']} on {data['task']} at budget {data['budget']}{flag}")
+    imp = data.get("importance", {})
+    t = Table(title="sensor importance (Lasso, Eq. 4)")
+    for c in ("rank", "channel", "coef", "normalized", "class", "95% CI"):
+        t.add_column(c)
+    for ch in sorted(imp.get("channels", []), key=lambda c: c.get("rank", 0)):
+        ci = ch.get("ci") or [None, None]
+        t.add_row(
+            str(ch.get("rank")),
+            ch["name"],
+            f"{ch['coef']:+.4f}",
+            f"{(ch.get('normalized') or 0) * 100:+.1f}%",
+            ch["class"],
+            f"[{_f(ci[0])}, {_f(ci[1])}]",
+        )
+    out.print(t)
+    for g, v in imp.get("groups", {}).items():
+        out.print(f"  {g}: {v.get('config')}", highlight=False)
+    cg = data.get("cost_gap", {})
+    if cg:
+        out.print(
+            f"cost-gap optimum: {cg.get('recommended_budget')} sensors -> {cg.get('recommended_config')}",
+            highlight=False,
+        )
+    out.print(
+        f"results in {store} (pipeline id {data['id']}); `tactopt report --store {store} --out DIR` draws them"
+    )
+
+
+def _f(v) -> str:
+    return "nan" if v is None else f"{v:+.4f}"
+
+
+@app.command()
+def suggest(
+    runs_csv: Path = typer.Option(
+        Path("runs.csv"),
+        "--runs",
+        help="CSV of evaluated runs: config, success[, task, seed]. Missing/empty: start.",
+    ),
+    n: int = typer.Option(1, "--n", min=1, help="How many configurations to suggest (a batch)."),
+    strategy: str | None = typer.Option(None, help="Strategy name (default: the benchmark's winner)."),
+    max_evals: int | None = typer.Option(None, min=1, help="Evaluation cap for the stopping rule."),
+    task: str | None = typer.Option(None, help="Only use rows of this task."),
+):
+    """Ask: the next configuration(s) to train, as JSON, for users who train elsewhere.
+
+    Output: {"suggestions": [{"config": "A21[...]", "mask": "0101..."}], "stop": false, ...}."""
+    from tactopt.analysis.pipeline import suggest_from_csv
+    from tactopt.analysis.strategies import DEFAULT_STRATEGY
+
+    res = suggest_from_csv(
+        runs_csv, n=n, strategy=strategy or DEFAULT_STRATEGY, max_evals=max_evals, task=task
+    )
+    print(json.dumps(res, indent=2))
+
+
+@app.command()
+def importance(
+    runs_csv: Path = typer.Option(
+        Path("runs.csv"), "--runs", help="CSV of evaluated runs: config, success[, task, seed]."
+    ),
+    fmt: Format = typer.Option(Format.json, "--format", help="json or table"),
+    n_bootstrap: int = typer.Option(200, min=0, help="Bootstrap replicates for the confidence intervals."),
+    task: str | None = typer.Option(None, help="Only use rows of this task."),
+):
+    """Tell: per-sensor Lasso importance (Eq. 4), the three-way partition and D1..D6 from a CSV."""
+    from tactopt.analysis.pipeline import importance_from_csv
+
+    if not runs_csv.is_file():
+        raise UsageError(f"runs file {str(runs_csv)!r} does not exist")
+    res = importance_from_csv(runs_csv, n_bootstrap=n_bootstrap, task=task)
+    if fmt is Format.json:
+        print(json.dumps(res, indent=2))
+        return
+    _print_pipeline_summary({"id": "-", "task": task or "-", "budget": "-", "importance": res}, str(runs_csv))
+
+
+@app.command()
+def report(
+    out_dir: Path = typer.Option(Path("report"), "--out", help="Folder for index.html and its figures."),
+    store: str = StoreOpt,
+    pipeline_id: str | None = typer.Option(
+        None, "--pipeline", help="Which pipeline result (default: the latest)."
+    ),
+):
+    """Write the HTML report (every figure of the paper, the deployment guide, provenance)."""
+    from tactopt.report import build_report
+
+    index = build_report(_open_existing_store(store), out_dir, pipeline_id=pipeline_id)
+    out.print(f"report: {index}")
+
+
+# ---------------------------------------------------------------------------------------
 # entry point
 # ---------------------------------------------------------------------------------------
 
