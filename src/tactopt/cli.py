@@ -365,13 +365,22 @@ def pipeline(
     Lasso importance, D-groups, t-tests and the cost-gap guide. Resumable: rerun the same
     command to continue where it stopped."""
     from tactopt.analysis.pipeline import run_pipeline
-    from tactopt.analysis.strategies import DEFAULT_STRATEGY
+    from tactopt.analysis.strategies import DEFAULT_STRATEGY, make_strategy
+    from tactopt.envs import resolve_task
     from tactopt.store import open_store
+    from tactopt.training import get_budget
 
+    # validate everything before the store is touched: bad input leaves nothing behind
     if evaluator not in ("rl", "synthetic"):
         raise UsageError(f"--evaluator {evaluator!r}: choose rl or synthetic")
-    st = open_store(store)
+    seed_list = _seeds(seeds)
+    verify = _split(verify_tasks)
+    for t in [task, *verify]:
+        resolve_task(t)
+    get_budget(budget)
+    make_strategy(strategy or DEFAULT_STRATEGY)
     cm = _cost_model(cost_file, cost_exponent)
+    st = open_store(store)
     with _stage_progress() as progress:
         res = run_pipeline(
             st,
