@@ -32,9 +32,15 @@ from tactopt import __version__
 from tactopt.analysis.importance import LassoImportance
 from tactopt.analysis.landscape import SyntheticLandscape
 from tactopt.analysis.strategies import DEFAULT_STRATEGY, STRATEGIES, make_strategy
-from tactopt.analysis.surrogate import GPSurrogate, linear_scores, masks_to_ints, popcount_table
+from tactopt.analysis.surrogate import GPSurrogate, linear_scores, popcount_table
 
 SEEDS = (0, 1, 2)
+
+#: (label, registered strategy, extra parameters). ``uncertainty_wide_bounds`` is the paper's
+#: method with sklearn's default length-scale bounds (1e-5, 1e5), where the GP may collapse.
+VARIANTS = [(name, name, {}) for name in STRATEGIES] + [
+    ("uncertainty_wide_bounds", "uncertainty", {"gp_params": {"length_scale_bounds": (1e-5, 1e5)}}),
+]
 
 
 def evaluate(land: SyntheticLandscape, mask) -> float:
@@ -43,8 +49,8 @@ def evaluate(land: SyntheticLandscape, mask) -> float:
     return float(np.mean([land.simulate(name, m, int(m.sum()), "block", s, 100)["final_success"] for s in SEEDS]))
 
 
-def run_sequence(land, strategy: str, n_max: int, rep: int) -> tuple[np.ndarray, np.ndarray, dict]:
-    kw = {"max_evals": n_max, "random_state": 1000 * land.seed + rep}
+def run_sequence(land, strategy: str, n_max: int, rep: int, params=None) -> tuple[np.ndarray, np.ndarray, dict]:
+    kw = {"max_evals": n_max, "random_state": 1000 * land.seed + rep, **(params or {})}
     if strategy == "uncertainty":
         kw["std_threshold"] = 0.0  # run to n_max; the paper's stop point is recorded below
     s = make_strategy(strategy, **kw)
@@ -56,6 +62,7 @@ def run_sequence(land, strategy: str, n_max: int, rep: int) -> tuple[np.ndarray,
     if strategy == "uncertainty":
         hist = s.max_std_history
         info["max_std_history"] = hist
+        info["length_scale_history"] = s.length_scale_history
         info["paper_stop_at"] = next((n for n, v in hist if v < 0.05), None)
         info["final_length_scale"] = s.surrogate().length_scale_
         info["length_scale_lower_bound"] = s.surrogate().length_scale_bounds[0]
@@ -124,19 +131,20 @@ def main(argv=None) -> dict:
     for ls in range(args.landscapes):
         land = SyntheticLandscape(seed=ls)
         truth = land.true_importance("block")
-        for strat in STRATEGIES:
+        for label, strat, params in VARIANTS:
             reps = args.random_reps if strat == "random" else 1
             for rep in range(reps):
-                X, y, info = run_sequence(land, strat, n_max, rep)
+                X, y, info = run_sequence(land, strat, n_max, rep, params)
+                info["variant"] = label
                 for n in args.n_evals:
                     if n > len(y):
                         continue
                     imp = LassoImportance(n_bootstrap=0).fit(X[:n], y[:n])
-                    raw.append({"landscape": ls, "strategy": strat, "rep": rep, "n": n,
+                    raw.append({"landscape": ls, "strategy": label, "rep": rep, "n": n,
                                 **metrics(imp.coef_, truth, land.classes)})
                 raw[-1]["info"] = info
     summary = {}
-    for strat in STRATEGIES:
+    for strat, _, _ in VARIANTS:
         for n in args.n_evals:
             rows = [r for r in raw if r["strategy"] == strat and r["n"] == n]
             if not rows:
@@ -172,13 +180,12 @@ def main(argv=None) -> dict:
         print(f"one exact suggestion over 2^21 with {n} training points: GP fit+argmax {t['gp_fit_and_argmax_variance_s']:.3f}s, "
               f"argmax only {t['gp_argmax_variance_only_s']:.3f}s, D-opt {t['d_optimal_argmax_s']:.3f}s, "
               f"A-opt {t['a_optimal_argmax_s']:.3f}s")
-    for g in gp_info:
-        pass
-    if gp_info:
-        ls = [g["final_length_scale"] for g in gp_info]
-        stops = [g["paper_stop_at"] for g in gp_info]
-        print(f"uncertainty GP final length scales: {np.round(ls, 3).tolist()} (lower bound {gp_info[0]['length_scale_lower_bound']}); "
-              f"paper stop (max std < 0.05) at n = {stops}")
+    for variant in sorted({g["variant"] for g in gp_info}):
+        gs = [g for g in gp_info if g["variant"] == variant]
+        ls = [g["final_length_scale"] for g in gs]
+        stops = [g["paper_stop_at"] for g in gs]
+        print(f"{variant}: GP final length scales {np.round(ls, 4).tolist()} (lower bound "
+              f"{gs[0]['length_scale_lower_bound']}); paper stop (max std < 0.05) at n = {stops}")
     print(f"wall time {result['wall_s']:.1f}s -> {args.out}")
     return result
 

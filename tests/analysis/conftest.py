@@ -1,15 +1,13 @@
+import copy
+import json
 import logging
 import sqlite3
+import time
 import warnings
 
 import pytest
 
-import copy
-import json
-import time
-
 from tactopt.store import RunRecord, RunSpec, RunState, SQLiteStore, Store, StoreError
-
 
 log = logging.getLogger(__name__)
 

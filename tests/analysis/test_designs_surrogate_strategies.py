@@ -57,9 +57,11 @@ def test_exact_variance_matches_sklearn_and_eq3():
     np.testing.assert_allclose(np.sqrt(var[masks_to_ints(Z)]), std, rtol=2e-3, atol=1e-6)
     # Eq. (3) by hand in kernel units for one candidate
     t = masks_to_ints(X)
-    sf2, l, sn2 = 0.7, 2.5, 0.05
-    v = gp_posterior_variance_all(t, sf2, l, sn2)
-    k = lambda a, b: sf2 * np.exp(-((a[:, None, :] != b[None, :, :]).sum(-1)) / (2 * l * l))
+    sf2, ell, sn2 = 0.7, 2.5, 0.05
+    v = gp_posterior_variance_all(t, sf2, ell, sn2)
+    def k(a, b):
+        return sf2 * np.exp(-((a[:, None, :] != b[None, :, :]).sum(-1)) / (2 * ell * ell))
+
     z = Z[:5].astype(bool)
     K = k(X, X) + sn2 * np.eye(15)
     kz = k(z, X)

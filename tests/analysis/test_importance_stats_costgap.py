@@ -72,7 +72,9 @@ def test_verification_groups_from_known_coefficients():
         coef[j] = v
     coef[[3, 6, 7, 10]] = [-0.02, -0.01, -0.001, -0.03]
     g = verification_groups(coef)
-    names = lambda m: {A21_CHANNELS[j] for j in np.flatnonzero(m)}
+    def names(m):
+        return {A21_CHANNELS[j] for j in np.flatnonzero(m)}
+
     assert g["D1"].sum() == 12 and g["D2"].sum() == 11 and g["D3"].sum() == 9
     assert g["D5"].sum() == 5 and names(g["D5"]) == {A21_CHANNELS[j] for j in (0, 1, 2, 4, 5)}
     assert g["D4"].sum() == 7 and names(g["D4"]) == {A21_CHANNELS[j] for j in (0, 1, 2, 4, 5, 8, 9)}
@@ -139,7 +141,9 @@ def test_cost_model_and_gap_by_hand(tmp_path):
     assert cp.cost(pm) == pytest.approx(11 / 31)
     # performance: +0.1 for each of the first 3 ranked channels, then flat
     ranking = list(range(21))
-    pred = lambda M: 0.3 + 0.1 * M[:, :3].sum(1)
+    def pred(M):
+        return 0.3 + 0.1 * M[:, :3].sum(1)
+
     cg = cost_gap(ranking, pred)
     assert cg.performance[3] == pytest.approx(1.0) and cg.performance[0] == 0.0
     assert cg.gap[3] == pytest.approx(1 - 3 / 21) and cg.recommended_budget == 3

@@ -5,7 +5,13 @@ import types
 import numpy as np
 import pytest
 
-from tactopt.analysis.evaluators import EvalRequest, EvaluationError, RLEvaluator, SyntheticEvaluator, make_evaluator
+from tactopt.analysis.evaluators import (
+    EvalRequest,
+    EvaluationError,
+    RLEvaluator,
+    SyntheticEvaluator,
+    make_evaluator,
+)
 from tactopt.analysis.landscape import SyntheticLandscape, TaskProfile
 from tactopt.configs import A21_CHANNELS
 from tactopt.store import RunRecord, RunSpec, RunState
@@ -74,6 +80,17 @@ def test_synthetic_evaluator_stores_labelled_runs_and_does_not_redo(store):
         ev.evaluate([EvalRequest("A21", "block", (0,), "huge")])
     with pytest.raises(ValueError, match="known tasks"):
         ev.evaluate([EvalRequest("A21", "nosuchtask", (0,), "smoke")])
+
+
+def test_evaluate_config_accepts_masks(store):
+    from tactopt.analysis.evaluators import evaluate_config
+
+    ev = SyntheticEvaluator(store, SyntheticLandscape(seed=0))
+    m = np.zeros(21, bool)
+    m[[1, 13]] = True
+    r = evaluate_config(ev, m, "block", [0, 1, 2], "smoke")
+    assert r.config == "A21[Thumb2,Ring2]" and r.successes.shape == (3,)
+    assert evaluate_config(ev, "A21[Thumb2,Ring2]", "block", [0, 1, 2], "smoke").mean == r.mean
 
 
 def test_make_evaluator_unknown_name(store):

@@ -18,6 +18,7 @@ from tactopt.analysis.evaluators import (
     RLEvaluator,
     SeedResult,
     SyntheticEvaluator,
+    evaluate_config,
     make_evaluator,
 )
 from tactopt.analysis.importance import LassoImportance, verification_groups
@@ -30,7 +31,7 @@ from tactopt.analysis.surrogate import GPSurrogate
 __all__ = [
     "BudgetError", "CostGap", "CostModel", "cost_gap", "RunsCSVError", "read_runs_csv", "EVALUATORS",
     "ConfigResult", "EvalRequest", "EvaluationError", "RLEvaluator", "SeedResult", "SyntheticEvaluator",
-    "make_evaluator", "LassoImportance", "verification_groups", "SyntheticLandscape", "PipelineResult",
+    "make_evaluator", "evaluate_config", "LassoImportance", "verification_groups", "SyntheticLandscape", "PipelineResult",
     "importance_from_csv", "run_pipeline", "suggest_from_csv", "paired_ttest", "significance_table", "stars",
     "DEFAULT_STRATEGY", "STRATEGIES", "Strategy", "make_strategy", "GPSurrogate",
 ]

@@ -31,14 +31,14 @@ A :class:`CostModel` has per-channel costs (default 1 each) and an exponent ``ga
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
-from tactopt.configs import A21_CHANNELS, N_A21, mask_to_config, mask_to_string
 from tactopt.analysis.surrogate import masks_to_ints
+from tactopt.configs import A21_CHANNELS, N_A21, mask_to_config, mask_to_string
 
 NORMALIZATIONS = ("minmax", "max")
 
@@ -96,7 +96,7 @@ class CostModel:
         return {"costs": dict(self.costs), "exponent": self.exponent, "default": self.default}
 
     @classmethod
-    def from_file(cls, path: str | Path) -> "CostModel":
+    def from_file(cls, path: str | Path) -> CostModel:
         """Read a TOML or JSON cost model (see the module docstring)."""
         p = Path(path)
         if not p.is_file():

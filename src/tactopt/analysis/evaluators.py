@@ -21,8 +21,9 @@ Backends (see :data:`EVALUATORS`):
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Protocol, Sequence
+from typing import Protocol
 
 import numpy as np
 
@@ -234,6 +235,13 @@ class RLEvaluator:
         return out
 
 
+def evaluate_config(evaluator: Evaluator, config, task: str, seeds: Sequence[int], budget: str) -> ConfigResult:
+    """Evaluate configuration ``config`` (name or A21 mask) on ``task`` with ``seeds`` at ``budget``."""
+    name = _canonical(config)
+    (res,) = evaluator.evaluate([EvalRequest(name, task, tuple(int(s) for s in seeds), budget)])
+    return res
+
+
 #: Evaluator names accepted by :func:`make_evaluator`.
 EVALUATORS = ("synthetic", "rl")
 
@@ -248,4 +256,4 @@ def make_evaluator(name: str, store: Store, **kwargs) -> Evaluator:
 
 
 __all__ = ["EvalRequest", "SeedResult", "ConfigResult", "Evaluator", "EvaluationError",
-           "SyntheticEvaluator", "RLEvaluator", "EVALUATORS", "make_evaluator", "SYNTHETIC_EPOCHS", "N_A21"]
+           "SyntheticEvaluator", "RLEvaluator", "EVALUATORS", "make_evaluator", "evaluate_config", "SYNTHETIC_EPOCHS", "N_A21"]

@@ -317,7 +317,7 @@ class SyntheticLandscape:
         Path(path).write_text(json.dumps(self.to_dict(True, task), indent=2))
 
     @classmethod
-    def from_dict(cls, d: dict) -> "SyntheticLandscape":
+    def from_dict(cls, d: dict) -> SyntheticLandscape:
         keys = ("seed", "n_beneficial", "n_detrimental", "n_overlap_pairs", "n_random_pairs",
                 "sigma_seed", "sigma_epoch", "info_bonus", "rho")
         kw = {k: d[k] for k in keys if k in d}

@@ -40,7 +40,8 @@ strings in ``tactopt.configs.A21_CHANNELS`` order; ``config`` fields are canonic
       "design": [{"label": "A21"|"A0"|"B1".."B10"|"C1"..|"PB1"..|"R1"..,
                   "config": str, "mask": str, "n_channels": int,
                   "mean_success": float, "per_seed": [float], "order": int}],
-      "active_learning": {"max_std_history": [[n_evaluated, max_std]]},  # uncertainty only
+      "active_learning": {"max_std_history": [[n_evaluated, max_std]],        # uncertainty
+                          "length_scale_history": [[n_evaluated, l]]},       # only, else []
       "importance": {
         "alpha": float, "intercept": float, "n_configs": int, "n_observations": int,
         "channels": [{"name": str, "coef": float, "normalized": float,
@@ -73,9 +74,10 @@ import json
 import logging
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -149,15 +151,15 @@ def _curve(store: Store, keys: Sequence[str]) -> dict:
     return {"epoch": list(range(n)), "mean": np.nanmean(arr, 0).tolist(), "std": np.nanstd(arr, 0).tolist()}
 
 
-def _make_evaluator(evaluator, store, landscape, on_evaluate=None) -> Evaluator:
+def _make_evaluator(evaluator, store, landscape, params=None) -> Evaluator:
     if not isinstance(evaluator, str):
         return evaluator
     if evaluator == "synthetic":
         if landscape is None or isinstance(landscape, (int, np.integer)):
             landscape = SyntheticLandscape(seed=int(landscape or 0))
-        return SyntheticEvaluator(store, landscape, on_evaluate=on_evaluate)
+        return SyntheticEvaluator(store, landscape, **(params or {}))
     if evaluator == "rl":
-        return RLEvaluator(store)
+        return RLEvaluator(store, **(params or {}))
     raise ValueError(f"unknown evaluator {evaluator!r}; choose one of ['synthetic', 'rl']")
 
 
@@ -166,7 +168,8 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
                  batch_size: int = 1, verify_tasks: Sequence[str] = ("block", "egg", "pen"),
                  landscape: SyntheticLandscape | int | None = None, cost_model: CostModel | None = None,
                  alpha: float = 0.001, n_bootstrap: int = 200, random_state: int = 0,
-                 strategy_params: dict | None = None, pipeline_key: str | None = None,
+                 strategy_params: dict | None = None, evaluator_params: dict | None = None,
+                 pipeline_key: str | None = None,
                  progress: ProgressFn | None = None) -> PipelineResult:
     """Run every stage of the selection pipeline (see the module docstring).
 
@@ -198,6 +201,9 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
     random_state : int
     strategy_params : dict, optional
         Extra keyword arguments of the strategy.
+    evaluator_params : dict, optional
+        Keyword arguments of the evaluator built from its name (``rl``: ``executor``,
+        ``jobs``, ``progress``); they do not enter the pipeline id.
     pipeline_key : str, optional
         Override the derived id.
     progress : callable, optional
@@ -213,7 +219,7 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
     if not seeds:
         raise ValueError("at least one seed is needed")
     t0 = time.time()
-    ev = _make_evaluator(evaluator, store, landscape)
+    ev = _make_evaluator(evaluator, store, landscape, evaluator_params)
     is_synth = bool(getattr(ev, "synthetic", False))
     land = getattr(ev, "landscape", None)
     ev_name = getattr(ev, "name", str(evaluator))
@@ -279,7 +285,8 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
         for m, lab, r in zip(masks, labels, evaluate(names, task)):
             strat.tell(m, r.mean)
             design.append(_design_row(lab, r, len(design)))
-    al = {"max_std_history": [list(x) for x in getattr(strat, "max_std_history", [])]}
+    al = {"max_std_history": [list(x) for x in getattr(strat, "max_std_history", [])],
+          "length_scale_history": [list(x) for x in getattr(strat, "length_scale_history", [])]}
 
     # -- importance (Sec. IV-C, Eq. 4) ----------------------------------------------------
     stage("importance")

@@ -188,6 +188,7 @@ class UncertaintyStrategy(Strategy):
         self.std_threshold = std_threshold
         self.gp_params = gp_params
         self.max_std_history: list[tuple[int, float]] = []
+        self.length_scale_history: list[tuple[int, float]] = []
         self._gp = None
         self._gp_n = -1
         super().__init__(max_evals, random_state)
@@ -201,6 +202,7 @@ class UncertaintyStrategy(Strategy):
             X, y = self.observations
             self._gp = GPSurrogate(random_state=(self._base_seed + self.n_told) % 2**31, **(self.gp_params or {})).fit(X, y)
             self._gp_n = self.n_told
+            self.length_scale_history.append((self.n_told, self._gp.length_scale_))
             log.debug("GP fit on %d points: l=%.3g sf2=%.3g sn2=%.3g", self.n_told, self._gp.length_scale_,
                       self._gp.sigma_f2_, self._gp.sigma_n2_)
         return self._gp
