@@ -167,10 +167,16 @@ def test_report_of_real_runs_has_no_synthetic_marks(tmp_path):
         assert "SYNTHETIC" not in svg.read_text(), svg.name
 
 
-def test_report_is_rebuilt_in_place(report_dir, fixture_store):
-    before = sorted(p.name for p in (report_dir / "figures").iterdir())
+def test_report_is_rebuilt_in_place_without_stale_figures(report_dir, fixture_store):
+    figs = report_dir / "figures"
+    before = sorted(p.name for p in figs.iterdir())
+    (figs / "fig7_cross_robot.png").write_bytes(b"from an earlier build")
+    (figs / "notes.txt").write_text("not ours")
     build_report(fixture_store, report_dir, pipeline_id=PIPELINE_ID)
-    assert sorted(p.name for p in (report_dir / "figures").iterdir()) == before
+    assert not (figs / "fig7_cross_robot.png").exists()
+    (figs / "notes.txt").unlink()
+    assert sorted(p.name for p in figs.iterdir()) == before
+    assert not (report_dir / ".index.html.tmp").exists()
 
 
 # -- a real browser --------------------------------------------------------------------------
@@ -259,3 +265,14 @@ def test_cross_robot_runs_are_drawn(tmp_path):
     page = build_report(st, tmp_path / "out").read_text()
     assert "fig7_cross_robot.png" in page and "Skipped" not in page
     assert (tmp_path / "out" / "figures" / "fig7_cross_robot.png").is_file()
+
+
+def test_latest_finished_pipeline_result_is_reported(tmp_path):
+    st = build_fixture_store(tmp_path / "two.db")
+    base = st.get_meta("pipeline", PIPELINE_ID)
+    newer = {**base, "task": "block", "provenance": {**base["provenance"], "finished_at": 2e9}}
+    st.put_meta("pipeline", "zz-newer", newer)
+    st.put_meta("pipeline", "aa-running", {**newer, "state": "running", "provenance": {"finished_at": 3e9}})
+    assert pipeline_ids(st) == sorted([PIPELINE_ID, "zz-newer", "aa-running"])
+    assert load_report_data(st).pipeline_id == "zz-newer"
+    assert load_report_data(st, PIPELINE_ID).pipeline_id == PIPELINE_ID

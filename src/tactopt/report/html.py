@@ -228,8 +228,15 @@ def build_report(store, out_dir: str | Path, pipeline_id: str | None = None) -> 
     with matplotlib.rc_context({"font.size": 9}):
         parts = _sections(data, figs, syn)
     page = _page(data, parts)
+    # figures of an earlier build that this one did not draw (e.g. Fig. 7 now skipped)
+    written = set(figs.files)
+    for old in figs.dir.glob("fig*"):
+        if old.suffix in (".png", ".svg") and old not in written:
+            old.unlink()
     index = out / "index.html"
-    index.write_text(page, encoding="utf-8")
+    tmp = out / ".index.html.tmp"
+    tmp.write_text(page, encoding="utf-8")
+    tmp.replace(index)  # readers never see a half-written page
     log.info("wrote %s (%d figure files)", index, len(figs.files))
     return index
 
