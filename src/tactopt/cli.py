@@ -340,7 +340,9 @@ def _cost_model(cost_file: Path | None, cost_exponent: float):
 @app.command()
 def pipeline(
     task: str = typer.Option("block", help="Task of stages 1-2, importance and cost gap."),
-    budget: str = typer.Option("quick", help="Training budget preset of each evaluation."),
+    budget: str = typer.Option(
+        "quick", help="Training budget preset of each evaluation (smoke, demo, quick, paper)."
+    ),
     evaluator: str = typer.Option(
         "rl", help="rl (real training) | synthetic (known-answer landscape, labelled SYNTHETIC)."
     ),
@@ -358,15 +360,61 @@ def pipeline(
         None, help="Per-channel costs (TOML/JSON: costs = {Thumb1 = 2.0, ...}, exponent = 1.5)."
     ),
     cost_exponent: float = typer.Option(1.0, help="Super-linear cost exponent (1 = linear)."),
+    executor: str = typer.Option("pool", help="rl only: inline | pool | ray."),
+    jobs: int | None = typer.Option(
+        None, "--jobs", "-j", min=1, help="rl only: runs at once (default: cores)."
+    ),
     store: str = StoreOpt,
     report: Path | None = typer.Option(None, help="Also write the HTML report to this folder."),
 ):
-    """Run the whole selection pipeline: stage 1 (A92..A0), stage 2 (designs + active learning),
-    Lasso importance, D-groups, t-tests and the cost-gap guide. Resumable: rerun the same
-    command to continue where it stopped."""
+    """Run the whole selection pipeline, resumably (rerun to continue where it stopped).
+
+    Stage 1 (A92..A0), stage 2 (designs + active learning), Lasso importance, D-groups,
+    t-tests and the cost-gap guide; every evaluation goes to the store."""
+    _pipeline(
+        task=task,
+        budget=budget,
+        evaluator=evaluator,
+        seeds=seeds,
+        strategy=strategy,
+        max_evals=max_evals,
+        batch_size=batch_size,
+        verify_tasks=verify_tasks,
+        landscape=landscape,
+        cost_file=cost_file,
+        cost_exponent=cost_exponent,
+        executor=executor,
+        jobs=jobs,
+        store=store,
+        report=report,
+    )
+
+
+def _pipeline(
+    *,
+    task,
+    budget,
+    evaluator,
+    seeds,
+    strategy,
+    max_evals,
+    batch_size,
+    verify_tasks,
+    landscape,
+    cost_file,
+    cost_exponent,
+    executor,
+    jobs,
+    store,
+    report,
+):
+    import time
+
+    from tactopt.analysis.evaluators import RLEvaluator
     from tactopt.analysis.pipeline import run_pipeline
     from tactopt.analysis.strategies import DEFAULT_STRATEGY, make_strategy
     from tactopt.envs import resolve_task
+    from tactopt.runner import Executor
     from tactopt.store import open_store
     from tactopt.training import get_budget
 
@@ -379,28 +427,44 @@ def pipeline(
         resolve_task(t)
     get_budget(budget)
     make_strategy(strategy or DEFAULT_STRATEGY)
+    Executor.parse(executor)
     cm = _cost_model(cost_file, cost_exponent)
     st = open_store(store)
-    with _stage_progress() as progress:
-        res = run_pipeline(
-            st,
-            task=task,
-            budget=budget,
-            evaluator=evaluator,
-            seeds=seed_list,
-            strategy=strategy or DEFAULT_STRATEGY,
-            max_evals=max_evals,
-            batch_size=batch_size,
-            verify_tasks=verify,
-            landscape=landscape if evaluator == "synthetic" else None,
-            cost_model=cm,
-            progress=progress,
-        )
+    t0 = time.time()
+    kwargs = dict(
+        task=task,
+        budget=budget,
+        seeds=seed_list,
+        strategy=strategy or DEFAULT_STRATEGY,
+        max_evals=max_evals,
+        batch_size=batch_size,
+        verify_tasks=verify,
+        cost_model=cm,
+    )
+    if evaluator == "rl":
+        # run_specs draws a live table of each batch's jobs; stage changes print as lines
+        ev = RLEvaluator(st, executor=executor, jobs=jobs, progress=True)
+        res = run_pipeline(st, evaluator=ev, progress=_line_progress, **kwargs)
+    else:
+        with _stage_progress() as progress:
+            res = run_pipeline(st, evaluator="synthetic", landscape=landscape, progress=progress, **kwargs)
     _print_pipeline_summary(res.data, store)
+    out.print(f"wall time: {time.time() - t0:.0f} s")
     if report is not None:
         from tactopt.report import build_report
 
         out.print(f"report: {build_report(st, report, pipeline_id=res.id)}")
+    return res
+
+
+def _line_progress(event: str, info: dict) -> None:
+    if event == "stage":
+        err.print(f"[bold]pipeline stage:[/] {info.get('name')}", highlight=False)
+    elif event == "evaluated":
+        err.print(
+            f"  {info.get('task')} {info.get('config')}: mean success {info.get('mean', float('nan')):.3f}",
+            highlight=False,
+        )
 
 
 class _stage_progress:
