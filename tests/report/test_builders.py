@@ -50,6 +50,19 @@ def test_learning_curves_filter_task_and_flag():
     assert B.learning_curve_data(pd.DataFrame(), synthetic=True).curves == ()
 
 
+def test_learning_curves_from_the_pipeline_summary():
+    d = B.learning_curve_data_from_summary(
+        {"A21": {"epoch": [0, 1, 2], "mean": [0.1, 0.2, 0.4], "std": [0.0, 0.1, None]}, "A0": {}},
+        n_seeds={"A21": 3},
+        synthetic=True,
+        final_window=2,
+    )
+    (c,) = d.curves
+    np.testing.assert_allclose(c.low, [0.1, 0.1, 0.4])
+    np.testing.assert_allclose(c.high, [0.1, 0.3, 0.4])
+    assert c.n_seeds == 3 and c.final_mean == pytest.approx(0.3) and d.synthetic
+
+
 # -- Fig. 6b ---------------------------------------------------------------------------------
 
 

@@ -66,3 +66,14 @@ def test_report_of_the_pipeline(piped, tmp_path):
     page = build_report(st, tmp_path).read_text()
     assert raw["id"] in page and 'id="synthetic-banner"' in page
     assert raw["cost_gap"]["recommended_config"] in page
+
+
+def test_learning_curves_fall_back_on_the_pipeline_summary(piped, tmp_path):
+    st, raw = piped
+    # a result whose runs' epochs are not in the store (here: another training budget)
+    st.put_meta("pipeline", "no-epochs", {**raw, "id": "no-epochs", "budget": "paper"})
+    d = load_report_data(st, "no-epochs")
+    assert d.epochs.empty
+    build_report(st, tmp_path, pipeline_id="no-epochs")
+    svg = (tmp_path / "figures" / "fig6a_learning_curves.svg").read_text()
+    assert "no per-epoch metrics" not in svg and "A92" in svg and "n=3" in svg

@@ -164,6 +164,51 @@ def learning_curve_data(
     return LearningCurveData(tuple(curves), metric, task, synthetic)
 
 
+def learning_curve_data_from_summary(
+    curves: Mapping[str, Mapping],
+    *,
+    n_seeds: Mapping[str, int] | None = None,
+    task: str | None = None,
+    synthetic: bool = False,
+    final_window: int = 50,
+) -> LearningCurveData:
+    """Learning curves from per-configuration summaries (the pipeline's stored ``curve``).
+
+    Parameters
+    ----------
+    curves : mapping
+        Configuration -> ``{"epoch": [...], "mean": [...], "std": [...]}`` (std optional).
+    n_seeds : mapping, optional
+        Configuration -> number of seeds (0 when unknown).
+    task, synthetic, final_window
+        As in :func:`learning_curve_data`.
+
+    Returns
+    -------
+    LearningCurveData
+        Band ``mean -+ std``.
+    """
+    out = []
+    for cfg, c in curves.items():
+        if not c or not c.get("mean"):
+            continue
+        mean = np.asarray(c["mean"], dtype=float)
+        std = np.nan_to_num(np.asarray(c.get("std") or np.zeros_like(mean), dtype=float))
+        epochs = np.asarray(c.get("epoch") or np.arange(len(mean)))
+        out.append(
+            Curve(
+                str(cfg),
+                epochs,
+                mean,
+                mean - std,
+                mean + std,
+                int((n_seeds or {}).get(cfg, 0)),
+                float(np.mean(mean[-final_window:])),
+            )
+        )
+    return LearningCurveData(tuple(out), "test_success", task, synthetic)
+
+
 # ---------------------------------------------------------------------------------------
 # Fig. 6b: per-channel importance with confidence intervals
 # ---------------------------------------------------------------------------------------

@@ -43,7 +43,7 @@ class ReportData:
 
     Tables (``pandas.DataFrame``):
 
-    ``stage1``        config, n_channels, mean, normalized (%), per_seed (list)
+    ``stage1``        config, n_channels, mean, normalized (%), per_seed (list), curve (dict|None)
     ``designs``       label, config, mask (21-char 0/1), n_channels, mean
     ``importance``    name, coef, ci_low, ci_high, class
     ``groups``        label (D1..), config, mask, n_channels
@@ -243,9 +243,10 @@ def _stage1(raw) -> pd.DataFrame:
                 "mean": _num(_get(r, "mean", "mean_success", "success")),
                 "normalized": _num(_get(r, "normalized", "P", "performance")),
                 "per_seed": _per_seed(r),
+                "curve": _get(r, "curve"),
             }
         )
-    df = pd.DataFrame(rows, columns=["config", "n_channels", "mean", "normalized", "per_seed"])
+    df = pd.DataFrame(rows, columns=["config", "n_channels", "mean", "normalized", "per_seed", "curve"])
     if not df.empty and df["normalized"].notna().any() and df["normalized"].abs().max() <= 1.5:
         df["normalized"] = df["normalized"] * 100.0  # stored as a fraction
     order = {c: i for i, c in enumerate(STAGE1_ORDER)}

@@ -335,6 +335,14 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
     lc = B.learning_curve_data(
         data.epochs, list(st1["config"]) or list(STAGE1_ORDER), task=data.task, synthetic=syn
     )
+    if not lc.curves and st1["curve"].notna().any():
+        # no per-epoch rows in the store: fall back on the curves the pipeline summarized
+        lc = B.learning_curve_data_from_summary(
+            {r.config: r.curve for r in st1.itertuples() if isinstance(r.curve, dict)},
+            n_seeds={r.config: len(r.per_seed) for r in st1.itertuples()},
+            task=data.task,
+            synthetic=syn,
+        )
     s["stage1"] = _table(["config", "channels", "mean success", "P (%)", "per seed"], rows) + figs.add(
         P.plot_learning_curves(lc),
         "fig6a_learning_curves",
@@ -355,8 +363,8 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
         figs.add(
             P.plot_config_matrix(cm),
             "fig5a_config_matrix",
-            "Fig. 5a. Every evaluated configuration (B: initial design, C: active learning, "
-            f"D: verification groups); 1 on white = channel present, 0 on grey = absent.{syn_cap}",
+            f"Fig. 5a. Every evaluated configuration ({_e(_families(cm.labels))}); "
+            f"1 on white = channel present, 0 on grey = absent.{syn_cap}",
             "configuration matrix",
         )
         + "<h3>Evaluated configurations</h3>"
@@ -485,6 +493,22 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
     )
     _ = labels
     return s
+
+
+#: What the label prefixes of evaluated configurations stand for.
+_FAMILIES = {
+    "A": "anchors",
+    "B": "physically motivated initial design",
+    "PB": "Plackett–Burman initial design",
+    "R": "random initial design",
+    "C": "active learning",
+    "D": "verification groups",
+}
+
+
+def _families(labels) -> str:
+    present = dict.fromkeys(lab.rstrip("0123456789") for lab in labels)
+    return "; ".join(f"{f}: {_FAMILIES.get(f, 'design')}" for f in present) or "none"
 
 
 def _landscape_truth(data: ReportData) -> dict[str, float] | None:
