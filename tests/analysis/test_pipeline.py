@@ -45,6 +45,31 @@ def test_uncertainty_pipeline_uses_paper_design(store):
     assert r.data["active_learning"]["max_std_history"]
 
 
+def test_batched_uncertainty_pipeline_resumes(store, store_factory):
+    kw = {**KW, "verify_tasks": ("block",)}
+    land = SyntheticLandscape(seed=2)
+    count = {"n": 0}
+
+    def boom(spec):
+        count["n"] += 1
+        if count["n"] > 18 + 12 * 3 + 4:  # stage 1, the paper's 12, then inside the first batch
+            raise Interrupted
+
+    with pytest.raises(Interrupted):
+        run_pipeline(store, evaluator=SyntheticEvaluator(store, land, on_evaluate=boom), strategy="uncertainty",
+                     max_evals=16, batch_size=2, **kw)
+    ev = SyntheticEvaluator(store, land)
+    r = run_pipeline(store, evaluator=ev, strategy="uncertainty", max_evals=16, batch_size=2, **kw)
+    clean_store = store_factory("clean")
+    evc = SyntheticEvaluator(clean_store, land)
+    c = run_pipeline(clean_store, evaluator=evc, strategy="uncertainty", max_evals=16, batch_size=2, **kw)
+    assert [x["label"] for x in r.data["design"]][12:] == ["C1", "C2", "C3", "C4"]
+    assert [x["config"] for x in r.data["design"]] == [x["config"] for x in c.data["design"]]
+    assert ev.n_computed == evc.n_computed - (18 + 12 * 3 + 4)
+    al = r.data["active_learning"]
+    assert al["max_std_history"][0][0] == 12 and len(al["mean_std_history"]) == len(al["max_std_history"])
+
+
 class Interrupted(Exception):
     pass
 

@@ -40,8 +40,9 @@ strings in ``tactopt.configs.A21_CHANNELS`` order; ``config`` fields are canonic
       "design": [{"label": "A21"|"A0"|"B1".."B10"|"C1"..|"PB1"..|"R1"..,
                   "config": str, "mask": str, "n_channels": int,
                   "mean_success": float, "per_seed": [float], "order": int}],
-      "active_learning": {"max_std_history": [[n_evaluated, max_std]],        # uncertainty
-                          "length_scale_history": [[n_evaluated, l]]},       # only, else []
+      "active_learning": {"max_std_history": [[n_evaluated, max_std]],    # latent std over all
+                          "mean_std_history": [[n_evaluated, mean_std]],  # 2^21 subsets; GP
+                          "length_scale_history": [[n_evaluated, l]]},   # strategies only, else []
       "importance": {
         "alpha": float, "intercept": float, "n_configs": int, "n_observations": int,
         "channels": [{"name": str, "coef": float, "normalized": float,
@@ -99,6 +100,7 @@ STAGE1_CONFIGS = ("A92", "A62", "A39", "A29", "A21", "A0")
 VERIFY_BASELINES = ("A92", "A21", "A0")
 
 ProgressFn = Callable[[str, dict], None]
+_HISTORIES = ("max_std_history", "mean_std_history", "length_scale_history")
 
 
 @dataclass
@@ -272,6 +274,9 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
         (r,) = evaluate([entry["config"]], task)
         strat.tell(config_to_mask(resolve(entry["config"])), r.mean)
         design.append(_design_row(entry["label"], r, len(design)))
+    for name in _HISTORIES:  # the GP diagnostics of the interrupted run, if any
+        if hasattr(strat, name) and name in state.get("active_learning", {}):
+            setattr(strat, name, [tuple(x) for x in state["active_learning"][name]])
     while not strat.should_stop():
         masks = strat.ask(batch_size)
         if not masks:
@@ -281,12 +286,12 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
         state["design"] = [{"label": d["label"], "config": d["config"]} for d in design] + [
             {"label": lab, "config": n} for lab, n in zip(labels, names)
         ]
+        state["active_learning"] = {k: [list(x) for x in getattr(strat, k)] for k in _HISTORIES if hasattr(strat, k)}
         store.put_meta("pipeline_state", pid, state)  # before evaluating: resume re-asks nothing
         for m, lab, r in zip(masks, labels, evaluate(names, task)):
             strat.tell(m, r.mean)
             design.append(_design_row(lab, r, len(design)))
-    al = {"max_std_history": [list(x) for x in getattr(strat, "max_std_history", [])],
-          "length_scale_history": [list(x) for x in getattr(strat, "length_scale_history", [])]}
+    al = {k: [list(x) for x in getattr(strat, k, [])] for k in _HISTORIES}
 
     # -- importance (Sec. IV-C, Eq. 4) ----------------------------------------------------
     stage("importance")

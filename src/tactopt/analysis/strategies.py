@@ -189,6 +189,7 @@ class UncertaintyStrategy(Strategy):
         self.gp_params = gp_params
         self.max_std_history: list[tuple[int, float]] = []
         self.length_scale_history: list[tuple[int, float]] = []
+        self.mean_std_history: list[tuple[int, float]] = []
         self._gp = None
         self._gp_n = -1
         super().__init__(max_evals, random_state)
@@ -220,9 +221,13 @@ class UncertaintyStrategy(Strategy):
             return True
         if self.n_told < len(self._initial) or self.n_told < 3:
             return False
-        ms = self.surrogate().max_std()
+        gp = self.surrogate()
+        var = gp.variance_all()
+        ms = float(np.sqrt(var.max()))
         if not self.max_std_history or self.max_std_history[-1][0] != self.n_told:
             self.max_std_history.append((self.n_told, ms))
+            # the paper reports the mean predictive std (0.0392 after B, 0.0302 after C)
+            self.mean_std_history.append((self.n_told, float(np.sqrt(var).mean())))
         return ms < self.std_threshold
 
 
