@@ -107,8 +107,18 @@ def _empty(ax, text: str) -> None:
 
 
 def plot_learning_curves(data: LearningCurveData) -> Figure:
-    """Fig. 6a: mean test success per epoch with a +-1 std seed band per configuration."""
-    fig = _figure(7.2, 4.2)
+    """Fig. 6a: mean test success per epoch with a +-1 std seed band per configuration.
+
+    Parameters
+    ----------
+    data : LearningCurveData
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Stamped "SYNTHETIC" when ``data.synthetic``.
+    """
+    fig = _figure(8.4, 4.2)
     ax = fig.add_subplot()
     if not data.curves:
         _empty(ax, "no per-epoch metrics in the store")
@@ -130,12 +140,29 @@ def plot_learning_curves(data: LearningCurveData) -> Figure:
     ax.set_title(title + (f" — {data.task}" if data.task else ""), fontsize=10)
     ax.grid(alpha=0.3)
     ax.set_ylim(bottom=0)
-    ax.legend(fontsize=8, title="config (final mean, seeds)", title_fontsize=8, loc="lower right")
+    ax.legend(
+        fontsize=8,
+        title="config (final mean, seeds)",
+        title_fontsize=8,
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        borderaxespad=0,
+    )
     return mark_synthetic(fig, data.synthetic)
 
 
 def plot_importance(data: ImportanceData) -> Figure:
-    """Fig. 6b: normalized importance per channel, coloured by sign, with intervals."""
+    """Fig. 6b: normalized importance per channel, coloured by sign, with intervals.
+
+    Parameters
+    ----------
+    data : ImportanceData
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Stamped "SYNTHETIC" when ``data.synthetic``.
+    """
     fig = _figure(7.6, 3.9)
     ax = fig.add_subplot()
     if not data.channels:
@@ -201,7 +228,19 @@ def plot_importance(data: ImportanceData) -> Figure:
 
 
 def plot_hand(data: HandLayoutData, *, labels: bool = True) -> Figure:
-    """Fig. 6c: each channel as the rounded hull of its sensors' sites, coloured by value."""
+    """Fig. 6c: each channel as the rounded hull of its sensors' sites, coloured by value.
+
+    Parameters
+    ----------
+    data : HandLayoutData
+    labels : bool
+        Write each channel's name on it.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Stamped "SYNTHETIC" when ``data.synthetic``.
+    """
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
     from matplotlib.patches import Polygon
@@ -299,7 +338,17 @@ def plot_hand(data: HandLayoutData, *, labels: bool = True) -> Figure:
 
 
 def plot_config_matrix(data: ConfigMatrixData) -> Figure:
-    """Fig. 5a: rows = configurations, columns = channels; 1 on white, 0 on grey."""
+    """Fig. 5a: rows = configurations, columns = channels; 1 on white, 0 on grey.
+
+    Parameters
+    ----------
+    data : ConfigMatrixData
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Stamped "SYNTHETIC" when ``data.synthetic``.
+    """
     from matplotlib.colors import ListedColormap
 
     n_rows, n_cols = data.matrix.shape if data.matrix.size else (0, len(data.channels))
@@ -340,7 +389,17 @@ def plot_config_matrix(data: ConfigMatrixData) -> Figure:
 
 
 def plot_performance(data: PerformanceData) -> Figure:
-    """Fig. 5b: normalized performance (%) per task (rows) and configuration (columns)."""
+    """Fig. 5b: normalized performance (%) per task (rows) and configuration (columns).
+
+    Parameters
+    ----------
+    data : PerformanceData
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Stamped "SYNTHETIC" when ``data.synthetic``.
+    """
     n_t, n_c = data.normalized.shape if data.normalized.size else (0, 0)
     fig = _figure(max(5.5, 0.62 * n_c + 2.2), max(2.2, 0.5 * n_t + 1.6))
     ax = fig.add_subplot()
@@ -367,7 +426,17 @@ def plot_performance(data: PerformanceData) -> Figure:
 
 
 def plot_cross_robot(data: CrossRobotData) -> Figure:
-    """Fig. 7: normalized performance per robot and configuration, +-1 std error bars."""
+    """Fig. 7: normalized performance per robot and configuration, +-1 std error bars.
+
+    Parameters
+    ----------
+    data : CrossRobotData
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Stamped "SYNTHETIC" when ``data.synthetic``.
+    """
     fig = _figure(6.8, 3.6)
     ax = fig.add_subplot()
     if data.empty:
@@ -407,7 +476,17 @@ def plot_cross_robot(data: CrossRobotData) -> Figure:
 
 
 def plot_cost_gap(data: CostGapData) -> Figure:
-    """Fig. 8: performance and cost per sensor budget, their gap, the recommended budget."""
+    """Fig. 8: performance and cost per sensor budget, their gap, the recommended budget.
+
+    Parameters
+    ----------
+    data : CostGapData
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Stamped "SYNTHETIC" when ``data.synthetic``.
+    """
     fig = _figure(8.0, 4.0)
     ax = fig.add_subplot()
     ax.plot(data.budgets, data.performance, "-", color="#1f77b4", label="performance")
