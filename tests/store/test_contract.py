@@ -87,6 +87,9 @@ def test_filters_meta_and_exports(store, tmp_path):
     store.put_meta("pipeline", "p1", {"stage": 2, "done": ["B1"]})
     assert store.get_meta("pipeline", "p1") == {"stage": 2, "done": ["B1"]}
     assert store.get_meta("pipeline", "nope", 7) == 7
+    store.put_meta("pipeline", "p0", {})
+    store.put_meta("other", "p9", {})
+    assert store.meta_keys("pipeline") == ["p0", "p1"]
     df = store.dataframe()
     assert len(df) == 3 and set(df.state) == {"complete", "pending"}
     store.export(tmp_path / "r.csv")

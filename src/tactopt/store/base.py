@@ -156,6 +156,9 @@ class Store(abc.ABC):
     @abc.abstractmethod
     def get_meta(self, namespace: str, key: str, default: Any = None) -> Any: ...
 
+    @abc.abstractmethod
+    def meta_keys(self, namespace: str) -> list[str]: ...
+
     # -- conveniences shared by all backends -------------------------------------------
 
     def dataframe(self, **filters):

@@ -252,6 +252,14 @@ class SQLiteStore(Store):
         )
         return json.loads(row["value"]) if row else default
 
+    def meta_keys(self, namespace):
+        rows = (
+            self._connect()
+            .execute("SELECT key FROM meta WHERE namespace=? ORDER BY key", (namespace,))
+            .fetchall()
+        )
+        return [r["key"] for r in rows]
+
 
 def open_store(url: str | Path) -> Store:
     """Open a store from a path (``results.db``) or URL (``sqlite:///results.db``)."""
