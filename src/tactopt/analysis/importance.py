@@ -84,9 +84,20 @@ class LassoImportance(BaseEstimator):
         self.ci = ci
         self.random_state = random_state
 
-    def _lasso(self, X, y) -> Lasso:
+    def _lasso(self, X, y, record: bool = False) -> Lasso:
         # Eq. (4): sklearn's Lasso minimizes 1/(2n)||y - b0 - Xb||^2 + alpha ||b||_1
-        return Lasso(alpha=self.alpha, max_iter=self.max_iter, tol=self.tol).fit(X, y)
+        import warnings
+
+        from sklearn.exceptions import ConvergenceWarning
+
+        # The paper's max_iter=1000 sometimes stops short of tol on ~20 rows; that is a
+        # property of the protocol, recorded in ``converged_`` rather than printed.
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ConvergenceWarning)
+            model = Lasso(alpha=self.alpha, max_iter=self.max_iter, tol=self.tol).fit(X, y)
+        if record:
+            self.converged_ = not any(issubclass(w.category, ConvergenceWarning) for w in caught)
+        return model
 
     def fit(self, X, y, groups=None):
         """Fit on observations.
@@ -114,7 +125,7 @@ class LassoImportance(BaseEstimator):
         rows = [np.flatnonzero(g == i) for i in ids]
         Xc = np.array([X[r[0]] for r in rows])
         yc = np.array([y[r].mean() for r in rows])
-        model = self._lasso(Xc, yc)
+        model = self._lasso(Xc, yc, record=True)
         self.coef_ = model.coef_.copy()
         self.intercept_ = float(model.intercept_)
         self.n_configs_, self.n_observations_ = len(rows), len(X)
