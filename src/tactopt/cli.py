@@ -24,8 +24,9 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode="markdown",
 )
-configs_app = typer.Typer(help="List and inspect sensor configurations.", no_args_is_help=True)
+configs_app = typer.Typer(help="List and inspect sensor configurations.", no_args_is_help=True, rich_markup_mode="markdown")
 app.add_typer(configs_app, name="configs")
 
 out = Console()
@@ -257,13 +258,15 @@ def run_cmd(
 ):
     """Run a plan (tasks x configurations x seeds at one budget) into the store.
 
-    Complete runs are skipped, interrupted ones resumed, a failing run is recorded with its
-    traceback while the others go on. Example plan:
+    Complete runs are skipped, interrupted ones resumed; a failing run is recorded with its
+    traceback while the others go on. A plan file looks like:
 
-        tasks = ["block"]\n
-        configs = ["A92", "A21", "A0"]\n
-        seeds = [0, 1]\n
-        budget = "smoke"
+    ```
+    tasks = ["block"]
+    configs = ["A92", "A21", "A0"]
+    seeds = [0, 1]
+    budget = "smoke"
+    ```
     """
     from tactopt.runner import load_plan, run_plan
     from tactopt.store import open_store
@@ -455,6 +458,39 @@ def _pipeline(
 
         out.print(f"report: {build_report(st, report, pipeline_id=res.id)}")
     return res
+
+
+#: What `tactopt demo` (and so `make demo`) runs: the whole pipeline on real MuJoCo
+#: training, reduced so it finishes within an hour on 2 cores (README, "Demo").
+DEMO = dict(
+    task="block-rotate-z",  # the hand task that learns fastest, so 30k steps show some signal
+    budget="demo",
+    evaluator="rl",
+    seeds="0",
+    strategy=None,
+    max_evals=12,
+    batch_size=1,
+    verify_tasks="block-rotate-z",
+    landscape=0,
+    cost_file=None,
+    cost_exponent=1.0,
+    executor="pool",
+)
+
+
+@app.command()
+def demo(
+    store: str = typer.Option("results/demo.db", help="Results store of the demo."),
+    out_dir: Path = typer.Option(Path("results/demo-report"), "--out", help="Folder of the HTML report."),
+    jobs: int | None = typer.Option(None, "--jobs", "-j", min=1, help="Runs at once (default: cores)."),
+):
+    """The main job: the selection pipeline on real training at the demo budget, then the report.
+
+    block-rotate-z, A92..A0, a 12-configuration design, Lasso importance, D-groups,
+    t-tests and the cost gap, 1 seed, 30k env steps per run; resumable (rerun to continue).
+    For the paper's protocol: `tactopt pipeline --task block --budget paper --seeds 0,1,2
+    --executor ray --address auto`."""
+    _pipeline(**DEMO, jobs=jobs, store=store, report=out_dir)
 
 
 def _line_progress(event: str, info: dict) -> None:
