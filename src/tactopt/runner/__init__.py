@@ -48,7 +48,7 @@ def train_one(
     artifacts_root: str | Path | None = None,
     args: DDPGHerArgs | None = None,
     env_procs: int | None = None,
-    torch_threads: int | None = None,
+    torch_threads: int | None = 1,
     callbacks: Sequence[TrainingCallback] = (),
     progress: bool | ProgressCallback | None = None,
     steal: bool = False,
@@ -58,7 +58,8 @@ def train_one(
 
     A complete run is returned without training. A run that fails is returned with state
     ``failed`` and its traceback in ``error`` (as :func:`run_specs` does). ``env_procs``
-    defaults to the machine's cores; ``progress`` as in :func:`run_specs`.
+    defaults to the machine's cores, ``torch_threads`` to 1 (see :func:`run_specs`);
+    ``progress`` as in :func:`run_specs`.
     """
     import os
 

@@ -225,7 +225,10 @@ def run_specs(
         False/None for nothing.
     artifacts_root : where runs write checkpoints and TensorBoard logs (default
         ``<store folder>/runs``).
-    env_procs, torch_threads : per run; default: the cores divided among the jobs.
+    env_procs : processes stepping each run's envs; default: the cores divided among the jobs.
+    torch_threads : torch threads per run; default 1. On a shared or busy machine two
+        OpenMP threads wait on each other at every barrier: a batch of 512 took 242 ms with 2
+        threads against 30 ms with 1 while other work ran (docs/training.md).
     steal : also take over runs that other live workers hold. Runs held by a dead process on
         this host are taken over anyway (that is how a killed plan resumes).
     tensorboard : write TensorBoard logs.
@@ -250,7 +253,7 @@ def run_specs(
     opts = JobOptions(
         artifacts_root=str(Path(artifacts_root) if artifacts_root else default_artifacts_root(store)),
         env_procs=env_procs or share,
-        torch_threads=torch_threads or share,
+        torch_threads=torch_threads or 1,
         steal=steal,
         tensorboard=tensorboard,
     )

@@ -11,7 +11,8 @@ last epoch the paper's evaluation (Section IV-D) runs ``eval_epochs`` evaluation
 preset    epochs  cycles  workers  use
 ========  ======  ======  =======  ========================================================
 paper     200     100     12       the paper's protocol (Section III-C), ~24 h per run
-quick     see below               a laptop budget on which A92 ``block-rotate-z`` learns
+quick     40      25      2       2 cores, ~25 min: A92 ``block-rotate-z`` learns (0.05->0.3+)
+demo      6       25      1       ``make demo``: every stage on real training in < 1 h
 smoke     2       2       1       seconds; 10-step episodes; for tests
 ========  ======  ======  =======  ========================================================
 """
@@ -102,7 +103,18 @@ BUDGETS: dict[str, Budget] = {
         # rollout_batch_size 2, n_test_rollouts 10. Evaluation: 50 epochs x 10 episodes x 12.
         Budget("paper", epochs=200, cycles=100, workers=12, eval_episodes=120),
         # Calibrated on 2 cores so A92 block-rotate-z clearly learns (docs/training.md).
-        Budget("quick", epochs=30, cycles=25, workers=2, eval_episodes=10, buffer_size=500_000),
+        Budget("quick", epochs=40, cycles=25, workers=2, eval_episodes=10, buffer_size=500_000),
+        # `make demo`: the whole pipeline on real training within ~1 h on 2 cores. 30k env
+        # steps a run: enough to exercise every stage, far too little for a trustworthy ranking.
+        Budget(
+            "demo",
+            epochs=6,
+            cycles=25,
+            workers=1,
+            test_episodes_per_worker=5,
+            eval_episodes=2,
+            buffer_size=50_000,
+        ),
         # Seconds: 10-step episodes, a handful of batches; for tests.
         Budget(
             "smoke",

@@ -50,7 +50,7 @@ def _step(envs, actions):
         o, _, _, _, info = env.step(a)
         obs.append(o)
         success.append(float(info.get("is_success", 0.0)))
-    return (*_stack(obs), np.asarray(success, np.float32))
+    return (*_stack(obs), np.asarray(success, np.float64))
 
 
 def _worker(conn, task, config, touch, max_episode_steps, n):
@@ -159,7 +159,7 @@ class EnvPool:
         g = np.empty((n, T, self.goal_dim), np.float32)
         u = np.empty((n, T, self.act_dim), np.float32)
         o[:, 0], ag[:, 0], g0 = self._call("reset", np.asarray(seeds))
-        success = np.zeros(n, np.float32)
+        success = np.zeros(n, np.float64)
         for t in range(T):
             u[:, t] = policy(o[:, t], g0)
             o[:, t + 1], ag[:, t + 1], g[:, t], success = self._call("step", u[:, t])

@@ -272,8 +272,8 @@ class DDPGHer:
         self.critic_target.load_state_dict(self.critic.state_dict())
         for p in [*self.actor_target.parameters(), *self.critic_target.parameters()]:
             p.requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=args.lr_actor)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=args.lr_critic)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=args.lr_actor, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=args.lr_critic, fused=True)
         self.o_norm = Normalizer(obs_dim, args.norm_eps, args.norm_clip)
         self.g_norm = Normalizer(goal_dim, args.norm_eps, args.norm_clip)
         self.buffer = EpisodeReplay(buffer_size, horizon, obs_dim, goal_dim, act_dim)

@@ -1,0 +1,380 @@
+"""Throughput and learning of tactopt's DDPG+HER against SB3's DDPG + HerReplayBuffer.
+
+Run from the repository root::
+
+    .venv/bin/python benchmarks/bench_training.py                    # speed + collection
+    .venv/bin/python benchmarks/bench_training.py --curve-epochs 10  # + learning curves
+
+What it measures, all in one process, ours and SB3 interleaved round by round (the machine's
+2 cores are shared with other work, so a single block of either would be skewed by whatever
+else ran at that moment):
+
+* ``speed``: one Baselines-HER *cycle at the paper's protocol* (12 workers x 2 episodes = 24
+  episodes of 100 steps, then 40 batches of 256 x 12 = 3072 samples). SB3 does the same env
+  steps and the same sample-gradients: 24 episodes on one env (``train_freq=(24, "episode")``)
+  then 480 gradient steps of 256. An epoch is 100 cycles plus 120 deterministic test
+  episodes; its time is extrapolated from the measured cycle and test times.
+* ``collection``: env steps/s of one env stepped alone (what SB3 and ``DummyVecEnv`` do), of
+  24 envs batched in one process, and of 24 envs batched over 2 processes (ours).
+* ``curve`` (``--curve-epochs N``): test success vs env steps for both at the quick budget's
+  shape (2 workers: 4 episodes, then 40 x 512 = 80 x 256 sample-gradients per cycle; 25
+  cycles per epoch; 20 test episodes per epoch), on the same seeds.
+
+SB3 runs at our hyperparameters where it has them: 3x256 nets, Adam 1e-3, batch 256,
+tau 0.05 (= polyak 0.95), gamma 0.99, Gaussian action noise 0.2, HER future k=4, observation
+normalisation through ``VecNormalize`` (clip 5). It has no action L2 penalty, no target
+clipping and no random-action exploration; that changes what it learns, not its speed.
+
+Results go to ``benchmarks/results/training.json`` (or ``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from tactopt.training import DDPGHer, DDPGHerArgs, EnvPool
+
+T = 100
+
+
+# ------------------------------------------------------------------------------------------
+# ours
+# ------------------------------------------------------------------------------------------
+
+
+class Ours:
+    def __init__(self, task, config, workers, procs, bf16=True, seed=0):
+        self.workers = workers
+        self.pool = EnvPool(task, config, n_envs=2 * workers, procs=procs)
+        p = self.pool
+        self.agent = DDPGHer(
+            p.obs_dim,
+            p.goal_dim,
+            p.act_dim,
+            p.horizon,
+            DDPGHerArgs(bf16=bf16),
+            batch_size=256 * workers,
+            buffer_size=200_000,
+            reward_fn=p.compute_reward,
+            seed=seed,
+            max_u=p.max_u,
+        )
+        self.rng = np.random.default_rng(seed)
+
+    def cycle(self):
+        t0 = time.perf_counter()
+        eps = self.pool.rollout(
+            lambda o, g: self.agent.act(o, g, True), self.rng.integers(2**31, size=2 * self.workers)
+        )
+        self.agent.store_episodes(eps.o, eps.ag, eps.g, eps.u)
+        t1 = time.perf_counter()
+        for _ in range(40):
+            self.agent.train_batch()
+        self.agent.update_targets()
+        t2 = time.perf_counter()
+        return t1 - t0, t2 - t1
+
+    def test(self, n):
+        t0 = time.perf_counter()
+        s = self.pool.episodes(lambda o, g: self.agent.act(o, g, False), self.rng.integers(2**31, size=n))
+        return time.perf_counter() - t0, float(s.mean())
+
+    def close(self):
+        self.pool.close()
+
+
+# ------------------------------------------------------------------------------------------
+# SB3
+# ------------------------------------------------------------------------------------------
+
+
+class SB3:
+    def __init__(self, task, config, episodes_per_cycle, gradient_steps, seed=0, buffer_size=200_000):
+        from stable_baselines3 import DDPG, HerReplayBuffer
+        from stable_baselines3.common.noise import NormalActionNoise
+        from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+        from tactopt.envs import make_env
+
+        self.venv = VecNormalize(
+            DummyVecEnv([lambda: make_env(task, config)]), norm_obs=True, norm_reward=False, clip_obs=5.0
+        )
+        self.test_env = make_env(task, config)
+        n_act = self.venv.action_space.shape[0]
+        self.model = DDPG(
+            "MultiInputPolicy",
+            self.venv,
+            learning_rate=1e-3,
+            buffer_size=buffer_size,
+            learning_starts=0,
+            batch_size=256,
+            tau=0.05,
+            gamma=0.99,
+            train_freq=(episodes_per_cycle, "episode"),
+            gradient_steps=gradient_steps,
+            action_noise=NormalActionNoise(np.zeros(n_act), 0.2 * np.ones(n_act)),
+            replay_buffer_class=HerReplayBuffer,
+            replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+            policy_kwargs=dict(net_arch=[256, 256, 256]),
+            seed=seed,
+            device="cpu",
+        )
+        self.steps_per_cycle = episodes_per_cycle * T
+        self.train_time = 0.0
+        orig = self.model.train
+
+        def timed(gradient_steps, batch_size=100):
+            t = time.perf_counter()
+            orig(gradient_steps=gradient_steps, batch_size=batch_size)
+            self.train_time += time.perf_counter() - t
+
+        self.model.train = timed
+        self.seed = seed
+
+    def cycles(self, n):
+        """(collection seconds, training seconds) for n cycles."""
+        tr0, t0 = self.train_time, time.perf_counter()
+        self.model.learn(total_timesteps=n * self.steps_per_cycle, reset_num_timesteps=False)
+        wall, tr = time.perf_counter() - t0, self.train_time - tr0
+        return wall - tr, tr
+
+    def test(self, n):
+        t0 = time.perf_counter()
+        wins = []
+        for i in range(n):
+            obs, _ = self.test_env.reset(seed=10_000 + self.seed * 1000 + i)
+            for _ in range(T):
+                o = self.venv.normalize_obs({k: v[None] for k, v in obs.items()})
+                a, _ = self.model.predict(o, deterministic=True)
+                obs, _, _, _, info = self.test_env.step(a[0])
+            wins.append(float(info["is_success"]))
+        return time.perf_counter() - t0, float(np.mean(wins))
+
+
+# ------------------------------------------------------------------------------------------
+# parts
+# ------------------------------------------------------------------------------------------
+
+
+def bench_speed(task, config, rounds, cycles, workers, log):
+    """Paper-protocol cycles, ours (2 procs, bf16), ours (1 proc) and SB3, interleaved."""
+    ours2 = Ours(task, config, workers, procs=2)
+    ours1 = Ours(task, config, workers, procs=1)
+    sb3 = SB3(task, config, episodes_per_cycle=2 * workers, gradient_steps=40 * workers)
+    ours2.cycle(), ours1.cycle(), sb3.cycles(1)  # warm-up: buffers, allocator, first batches
+    rows = {"ours_2proc": [], "ours_1proc": [], "sb3": []}
+    tests = {"ours_2proc": [], "sb3": []}
+    n_test = 24  # timed, then scaled to the paper's 120 test episodes per epoch
+    for r in range(rounds):
+        for name, sys_ in (("ours_2proc", ours2), ("sb3", sb3), ("ours_1proc", ours1)):
+            if name == "sb3":
+                c, g = sys_.cycles(cycles)
+            else:
+                c = g = 0.0
+                for _ in range(cycles):
+                    ci, gi = sys_.cycle()
+                    c, g = c + ci, g + gi
+            rows[name].append({"collect_s": c / cycles, "train_s": g / cycles})
+            log(f"round {r} {name}: collect {c / cycles:.2f} s, train {g / cycles:.2f} s per cycle")
+        tests["ours_2proc"].append(ours2.test(n_test)[0])
+        tests["sb3"].append(sb3.test(n_test)[0])
+    for o in (ours1, ours2):
+        o.close()
+    steps, samples = 2 * workers * T, 40 * 256 * workers
+
+    def summary(name, grad_steps_per_cycle, test_key):
+        c = float(np.median([x["collect_s"] for x in rows[name]]))
+        g = float(np.median([x["train_s"] for x in rows[name]]))
+        test_s = float(np.median(tests[test_key])) * (10 * workers) / n_test
+        return {
+            "collect_s_per_cycle": c,
+            "train_s_per_cycle": g,
+            "cycle_s": c + g,
+            "env_steps_per_s": steps / c,
+            "grad_steps_per_s": grad_steps_per_cycle / g,
+            "samples_per_s": samples / g,
+            "test_s_per_epoch": test_s,
+            "epoch_s_estimate": 100 * (c + g) + test_s,
+            "rounds": rows[name],
+        }
+
+    out = {
+        "protocol": {
+            "envs_per_cycle": 2 * workers,
+            "env_steps_per_cycle": steps,
+            "samples_per_cycle": samples,
+            "ours_batch": 256 * workers,
+            "ours_batches_per_cycle": 40,
+            "sb3_batch": 256,
+            "sb3_gradient_steps_per_cycle": 40 * workers,
+            "cycles_per_epoch": 100,
+            "test_episodes_per_epoch": 10 * workers,
+        },
+        "ours_2proc": summary("ours_2proc", 40, "ours_2proc"),
+        "ours_1proc": summary("ours_1proc", 40, "ours_2proc"),
+        "sb3": summary("sb3", 40 * workers, "sb3"),
+    }
+    out["epoch_speedup_vs_sb3"] = out["sb3"]["epoch_s_estimate"] / out["ours_2proc"]["epoch_s_estimate"]
+    out["epoch_speedup_vs_sb3_1proc"] = out["sb3"]["epoch_s_estimate"] / out["ours_1proc"]["epoch_s_estimate"]
+    out["train_speedup_vs_sb3"] = out["sb3"]["train_s_per_cycle"] / out["ours_2proc"]["train_s_per_cycle"]
+    return out
+
+
+def bench_collection(task, config, rounds, n_envs, log):
+    """Env steps/s: 1 env alone; n_envs batched in 1 process; n_envs batched over 2 processes."""
+    pools = {
+        "single_env": EnvPool(task, config, 1, 1),
+        "batched_1proc": EnvPool(task, config, n_envs, 1),
+        "batched_2proc": EnvPool(task, config, n_envs, 2),
+    }
+    p = pools["single_env"]
+    agent = DDPGHer(
+        p.obs_dim, p.goal_dim, p.act_dim, p.horizon, DDPGHerArgs(), 256, 1000, p.compute_reward, 0
+    )
+    policy = lambda o, g: agent.act(o, g, True)  # noqa: E731  (the policy's cost is part of collection)
+    rng = np.random.default_rng(0)
+    res = {k: [] for k in pools}
+    for r in range(rounds):
+        for name, pool in pools.items():
+            n_eps = n_envs if name != "single_env" else 2  # 2 episodes: ~the same wall time
+            t0 = time.perf_counter()
+            for i in range(0, n_eps, pool.n_envs):
+                pool.rollout(policy, rng.integers(2**31, size=pool.n_envs))
+            res[name].append(n_eps * T / (time.perf_counter() - t0))
+            log(f"round {r} {name}: {res[name][-1]:.0f} env steps/s")
+    for pool in pools.values():
+        pool.close()
+    med = {k: float(np.median(v)) for k, v in res.items()}
+    return {
+        "env_steps_per_s": med,
+        "rounds": res,
+        "n_envs": n_envs,
+        "speedup_2proc_vs_single_env": med["batched_2proc"] / med["single_env"],
+        "speedup_2proc_vs_batched_1proc": med["batched_2proc"] / med["batched_1proc"],
+    }
+
+
+def bench_curve(task, config, epochs, seeds, log):
+    """Test success vs env steps at the quick budget's shape, ours then SB3, per seed."""
+    from tactopt.runner import make_spec
+    from tactopt.store import open_store
+    from tactopt.training import get_budget, train_spec
+
+    budget = get_budget("quick").with_(name="bench-curve", epochs=epochs, eval_epochs=1, eval_episodes=1)
+    out = {"budget": budget.to_dict(), "ours": {}, "sb3": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        store = open_store(Path(tmp) / "bench.db")
+        for seed in seeds:
+            spec = make_spec(task, config, seed, budget)
+            t0 = time.perf_counter()
+            train_spec(spec, store, Path(tmp) / spec.key, env_procs=2, tensorboard=False)
+            eps = store.epochs(spec.key)
+            out["ours"][str(seed)] = [
+                {
+                    "epoch": e["epoch"],
+                    "env_steps": e["env_steps"],
+                    "test_success": e["test_success"],
+                    "wall_time": e["wall_time"],
+                }
+                for e in eps
+            ]
+            log(
+                f"ours seed {seed}: {[round(e['test_success'], 2) for e in eps]} in {time.perf_counter() - t0:.0f} s"
+            )
+
+            eps_per_cycle = budget.episodes_per_cycle
+            sb3 = SB3(
+                task,
+                config,
+                episodes_per_cycle=eps_per_cycle,
+                gradient_steps=budget.batches * budget.workers,
+                seed=seed,
+                buffer_size=min(budget.buffer_size, budget.train_env_steps()),
+            )
+            curve, wall, steps = [], 0.0, 0
+            for epoch in range(epochs):
+                t1 = time.perf_counter()
+                sb3.cycles(budget.cycles)
+                steps += budget.cycles * eps_per_cycle * T
+                _, s = sb3.test(budget.test_episodes)
+                wall += time.perf_counter() - t1
+                curve.append({"epoch": epoch, "env_steps": steps, "test_success": s, "wall_time": wall})
+            out["sb3"][str(seed)] = curve
+            log(f"sb3 seed {seed}: {[round(e['test_success'], 2) for e in curve]} in {wall:.0f} s")
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--task", default="block-rotate-z")
+    ap.add_argument("--config", default="A92")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds per part")
+    ap.add_argument("--cycles", type=int, default=1, help="paper-protocol cycles per round and system")
+    ap.add_argument("--workers", type=int, default=12, help="Baselines workers of the paper protocol")
+    ap.add_argument("--curve-epochs", type=int, default=0, help="learning-curve epochs (0: skip)")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (same for both)")
+    ap.add_argument("--parts", nargs="+", default=["speed", "collection", "curve"])
+    ap.add_argument("--out", default="benchmarks/results/training.json")
+    a = ap.parse_args(argv)
+    torch.set_num_threads(a.threads)
+    log = lambda msg: print(msg, flush=True)  # noqa: E731  (a script: printing is its job)
+    res = {
+        "machine": {
+            "cpus": os.cpu_count(),
+            "platform": platform.platform(),
+            "torch": torch.__version__,
+            "torch_threads": a.threads,
+            "load_avg_start": os.getloadavg(),
+        },
+        "task": a.task,
+        "config": a.config,
+        "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    if "speed" in a.parts:
+        res["speed"] = bench_speed(a.task, a.config, a.rounds, a.cycles, a.workers, log)
+    if "collection" in a.parts:
+        res["collection"] = bench_collection(a.task, a.config, a.rounds, 2 * a.workers, log)
+    if "curve" in a.parts and a.curve_epochs > 0:
+        res["curve"] = bench_curve(a.task, a.config, a.curve_epochs, a.seeds, log)
+    res["machine"]["load_avg_end"] = os.getloadavg()
+    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(a.out).write_text(json.dumps(res, indent=1))
+    if "speed" in res:
+        s = res["speed"]
+        pr = s["protocol"]
+        print(
+            f"\nper paper-protocol cycle ({pr['envs_per_cycle']} episodes, {pr['samples_per_cycle']:,} sample-gradients), medians:"
+        )
+        print(
+            f"{'':12s} {'collect s':>10s} {'train s':>9s} {'env st/s':>9s} {'grad st/s':>10s} {'epoch s':>9s}"
+        )
+        for k in ("ours_2proc", "ours_1proc", "sb3"):
+            r = s[k]
+            print(
+                f"{k:12s} {r['collect_s_per_cycle']:10.2f} {r['train_s_per_cycle']:9.2f} {r['env_steps_per_s']:9.0f}"
+                f" {r['grad_steps_per_s']:10.1f} {r['epoch_s_estimate']:9.0f}"
+            )
+        print(
+            f"epoch speed-up vs SB3: {s['epoch_speedup_vs_sb3']:.2f}x (2 procs), {s['epoch_speedup_vs_sb3_1proc']:.2f}x (1 proc)"
+        )
+    if "collection" in res:
+        c = res["collection"]
+        print(
+            f"\ncollection env steps/s: {c['env_steps_per_s']}; 2 procs vs 1 env: {c['speedup_2proc_vs_single_env']:.2f}x,"
+            f" vs batched 1 proc: {c['speedup_2proc_vs_batched_1proc']:.2f}x"
+        )
+    print(f"\nwrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
