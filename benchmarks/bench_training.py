@@ -172,7 +172,7 @@ def bench_speed(task, config, rounds, cycles, workers, log):
     sb3 = SB3(task, config, episodes_per_cycle=2 * workers, gradient_steps=40 * workers)
     ours2.cycle(), ours1.cycle(), sb3.cycles(1)  # warm-up: buffers, allocator, first batches
     rows = {"ours_2proc": [], "ours_1proc": [], "sb3": []}
-    tests = {"ours_2proc": [], "sb3": []}
+    tests = {"ours_2proc": [], "ours_1proc": [], "sb3": []}
     n_test = 24  # timed, then scaled to the paper's 120 test episodes per epoch
     for r in range(rounds):
         for name, sys_ in (("ours_2proc", ours2), ("sb3", sb3), ("ours_1proc", ours1)):
@@ -186,6 +186,7 @@ def bench_speed(task, config, rounds, cycles, workers, log):
             rows[name].append({"collect_s": c / cycles, "train_s": g / cycles})
             log(f"round {r} {name}: collect {c / cycles:.2f} s, train {g / cycles:.2f} s per cycle")
         tests["ours_2proc"].append(ours2.test(n_test)[0])
+        tests["ours_1proc"].append(ours1.test(n_test)[0])
         tests["sb3"].append(sb3.test(n_test)[0])
     for o in (ours1, ours2):
         o.close()
@@ -220,7 +221,7 @@ def bench_speed(task, config, rounds, cycles, workers, log):
             "test_episodes_per_epoch": 10 * workers,
         },
         "ours_2proc": summary("ours_2proc", 40, "ours_2proc"),
-        "ours_1proc": summary("ours_1proc", 40, "ours_2proc"),
+        "ours_1proc": summary("ours_1proc", 40, "ours_1proc"),
         "sb3": summary("sb3", 40 * workers, "sb3"),
     }
     out["epoch_speedup_vs_sb3"] = out["sb3"]["epoch_s_estimate"] / out["ours_2proc"]["epoch_s_estimate"]
@@ -247,7 +248,7 @@ def bench_collection(task, config, rounds, n_envs, log):
         for name, pool in pools.items():
             n_eps = n_envs if name != "single_env" else 2  # 2 episodes: ~the same wall time
             t0 = time.perf_counter()
-            for i in range(0, n_eps, pool.n_envs):
+            for _ in range(0, n_eps, pool.n_envs):
                 pool.rollout(policy, rng.integers(2**31, size=pool.n_envs))
             res[name].append(n_eps * T / (time.perf_counter() - t0))
             log(f"round {r} {name}: {res[name][-1]:.0f} env steps/s")

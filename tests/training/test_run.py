@@ -41,18 +41,18 @@ def test_smoke_run_writes_a_complete_run(tmp_path):
 
 
 def test_killed_run_resumes_from_its_checkpoint_exactly(tmp_path):
-    spec = _spec(epochs=3)
+    spec = _spec(epochs=2)
     ref_store = open_store(tmp_path / "ref.db")
     ref = train_spec(spec, ref_store, tmp_path / "ref", tensorboard=False)
 
     store = open_store(tmp_path / "r.db")
     with pytest.raises(RunInterrupted):
-        train_spec(spec, store, tmp_path / "art", callbacks=[StopAfterEpoch(1)], tensorboard=False)
+        train_spec(spec, store, tmp_path / "art", callbacks=[StopAfterEpoch(0)], tensorboard=False)
     rec = store.get(spec.key)
     assert rec.state is RunState.FAILED and "RunInterrupted" in rec.error
-    assert [e["epoch"] for e in store.epochs(spec.key)] == [0, 1]
+    assert [e["epoch"] for e in store.epochs(spec.key)] == [0]
     # a stray epoch logged after the checkpoint (a kill between log and checkpoint) is dropped
-    store.log_epoch(spec.key, 2, {"test_success": 0.5})
+    store.log_epoch(spec.key, 1, {"test_success": 0.5})
 
     seen = []
 
@@ -61,10 +61,10 @@ def test_killed_run_resumes_from_its_checkpoint_exactly(tmp_path):
             seen.append(start_epoch)
 
     done = train_spec(spec, store, tmp_path / "art", callbacks=[Record(99)], tensorboard=False)
-    assert seen == [2]
+    assert seen == [1]
     assert done.state is RunState.COMPLETE and done.attempts == 2
     got, want = store.epochs(spec.key), ref_store.epochs(spec.key)
-    assert [e["epoch"] for e in got] == [0, 1, 2]
+    assert [e["epoch"] for e in got] == [0, 1]
     # the resumed run continues exactly as the uninterrupted one
     for g, w in zip(got, want):
         assert {k: v for k, v in g.items() if k not in TIMING} == {

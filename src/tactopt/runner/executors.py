@@ -162,7 +162,6 @@ def _ray(
     todo: list[RunSpec],
     store,
     opts,
-    jobs: int | None,
     address: str | None,
     cpus_per_job: float,
     poll: _Poller,
@@ -173,11 +172,13 @@ def _ray(
     started = False
     if not ray.is_initialized():
         if address is None:
-            ray.init(num_cpus=jobs or os.cpu_count(), include_dashboard=False, log_to_driver=False)
+            ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
         else:
             ray.init(address=address, log_to_driver=False)
         started = True
     try:
+        # a task asking for more CPUs than the cluster has would never be scheduled
+        cpus_per_job = min(cpus_per_job, float(ray.cluster_resources().get("CPU", 1.0)))
         remote = ray.remote(num_cpus=cpus_per_job, max_retries=0)(run_job)
         refs = {remote.remote(spec.to_dict(), store, opts): spec for spec in todo}
         while refs:
@@ -274,9 +275,7 @@ def run_specs(
             elif ex is Executor.POOL:
                 _pool(todo, store, opts, jobs, poll, poll_s)
             else:
-                _ray(
-                    todo, store, opts, jobs if address is None else None, address, float(share), poll, poll_s
-                )
+                _ray(todo, store, opts, address, float(opts.env_procs), poll, poll_s)
         poll()
     finally:
         if own is not None:

@@ -41,7 +41,8 @@ ProgressCallback = Callable[[Sequence[JobStatus]], None]
 def job_status(store: Store, rec: RunRecord) -> JobStatus:
     """The :class:`JobStatus` of a run from its record and its logged epochs."""
     eps = store.epochs(rec.key)
-    total = int(rec.spec.params.get("budget", {}).get("epochs", 0))
+    budget = rec.spec.params.get("budget")
+    total = int(budget.get("epochs", 0)) if isinstance(budget, dict) else 0
     last = eps[-1].get("test_success") if eps else None
     res = rec.result or {}
     err = rec.error.strip().splitlines()[-1] if rec.error else None

@@ -10,7 +10,7 @@ last epoch the paper's evaluation (Section IV-D) runs ``eval_epochs`` evaluation
 ========  ======  ======  =======  ========================================================
 preset    epochs  cycles  workers  use
 ========  ======  ======  =======  ========================================================
-paper     200     100     12       the paper's protocol (Section III-C), ~24 h per run
+paper     200     100     12       the paper's protocol (Section III-C); ~20 h on 2 cores
 quick     40      25      2       2 cores, ~25 min: A92 ``block-rotate-z`` learns (0.05->0.3+)
 demo      6       25      1       ``make demo``: every stage on real training in < 1 h
 smoke     2       2       1       seconds; 10-step episodes; for tests
