@@ -13,6 +13,7 @@ preset    epochs  cycles  workers  use
 paper     200     100     12       the paper's protocol (Section III-C); ~20 h on 2 cores
 quick     40      25      2       2 cores, ~25 min: A92 ``block-rotate-z`` learns (0.05->0.3+)
 demo      6       25      1       ``make demo``: every stage on real training in < 1 h
+demo      3       25      2       ``tactopt demo``: 30k env steps, ~3-4 min per run on one core
 smoke     2       2       1       seconds; 10-step episodes; for tests
 ========  ======  ======  =======  ========================================================
 """
@@ -115,6 +116,9 @@ BUDGETS: dict[str, Budget] = {
             eval_episodes=2,
             buffer_size=50_000,
         ),
+        # `tactopt demo`: 30k env steps per run (the quick shape, 3 epochs), 50 x 2 evaluation
+        # episodes; ~3-4 min per run on one core. Learning barely starts by 30k (quick curve).
+        Budget("demo", epochs=3, cycles=25, workers=2, eval_episodes=2, buffer_size=30_000),
         # Seconds: 10-step episodes, a handful of batches; for tests.
         Budget(
             "smoke",
