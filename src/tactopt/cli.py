@@ -26,7 +26,9 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     rich_markup_mode="markdown",
 )
-configs_app = typer.Typer(help="List and inspect sensor configurations.", no_args_is_help=True, rich_markup_mode="markdown")
+configs_app = typer.Typer(
+    help="List and inspect sensor configurations.", no_args_is_help=True, rich_markup_mode="markdown"
+)
 app.add_typer(configs_app, name="configs")
 
 out = Console()
@@ -358,6 +360,12 @@ def pipeline(
         1, min=1, help="Configurations per stage-2 round (q), to keep parallel workers busy."
     ),
     verify_tasks: str = typer.Option("block,egg,pen", help="Tasks of the D-group verification and t-tests."),
+    transfer: str = typer.Option(
+        "", help="Zero-shot transfer pairs SOURCE:TARGET, e.g. block:pentagonal-prism,egg:capsule (Sec. V-B)."
+    ),
+    transfer_episodes: int = typer.Option(
+        1000, min=50, help="rl only: trials per transferred policy (a multiple of 50)."
+    ),
     landscape: int = typer.Option(0, help="Synthetic evaluator only: the landscape's seed."),
     cost_file: Path | None = typer.Option(
         None, help="Per-channel costs (TOML/JSON: costs = {Thumb1 = 2.0, ...}, exponent = 1.5)."
@@ -383,6 +391,8 @@ def pipeline(
         max_evals=max_evals,
         batch_size=batch_size,
         verify_tasks=verify_tasks,
+        transfer=transfer,
+        transfer_episodes=transfer_episodes,
         landscape=landscape,
         cost_file=cost_file,
         cost_exponent=cost_exponent,
@@ -405,6 +415,8 @@ def _pipeline(
     verify_tasks,
     landscape,
     cost_file,
+    transfer="",
+    transfer_episodes=1000,
     cost_exponent,
     executor,
     jobs,
@@ -426,7 +438,17 @@ def _pipeline(
         raise UsageError(f"--evaluator {evaluator!r}: choose rl or synthetic")
     seed_list = _seeds(seeds)
     verify = _split(verify_tasks)
-    for t in [task, *verify]:
+    pairs = []
+    for item in _split(transfer):
+        src, sep, tgt = item.partition(":")
+        if not sep or not src or not tgt:
+            raise UsageError(f"--transfer {item!r}: write SOURCE:TARGET, e.g. block:pentagonal-prism")
+        pairs.append((src.strip(), tgt.strip()))
+    if transfer_episodes % 50:
+        raise UsageError(
+            f"--transfer-episodes {transfer_episodes}: use a multiple of 50 (the t-tests' 50 blocks)"
+        )
+    for t in [task, *verify, *(x for p in pairs for x in p)]:
         resolve_task(t)
     get_budget(budget)
     make_strategy(strategy or DEFAULT_STRATEGY)
@@ -442,11 +464,12 @@ def _pipeline(
         max_evals=max_evals,
         batch_size=batch_size,
         verify_tasks=verify,
+        transfer=pairs,
         cost_model=cm,
     )
     if evaluator == "rl":
         # run_specs draws a live table of each batch's jobs; stage changes print as lines
-        ev = RLEvaluator(st, executor=executor, jobs=jobs, progress=True)
+        ev = RLEvaluator(st, executor=executor, jobs=jobs, progress=True, transfer_episodes=transfer_episodes)
         res = run_pipeline(st, evaluator=ev, progress=_line_progress, **kwargs)
     else:
         with _stage_progress() as progress:

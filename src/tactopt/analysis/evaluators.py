@@ -43,12 +43,17 @@ class EvaluationError(RuntimeError):
 
 @dataclass(frozen=True)
 class EvalRequest:
-    """Evaluate ``config`` (canonical name) on ``task`` with ``seeds`` at ``budget``."""
+    """Evaluate ``config`` (canonical name) on ``task`` with ``seeds`` at ``budget``.
+
+    With ``source_task``, the policies are trained on ``source_task`` and deployed on
+    ``task`` without training (zero-shot transfer, Sec. V-B).
+    """
 
     config: str
     task: str
     seeds: tuple[int, ...]
     budget: str
+    source_task: str | None = None
 
 
 @dataclass(frozen=True)
@@ -141,16 +146,19 @@ class SyntheticEvaluator:
         self.n_computed = 0
         self._meta_done = False
 
-    def spec(self, config: str, task: str, seed: int, budget: str) -> RunSpec:
-        """The run spec of one synthetic evaluation (labelled synthetic in evaluator and params)."""
+    def spec(self, config: str, task: str, seed: int, budget: str, source_task: str | None = None) -> RunSpec:
+        """The run spec of one synthetic evaluation (labelled synthetic in evaluator and params).
+
+        A transfer (``source_task`` set) is simulated on the target task's profile."""
         if budget not in SYNTHETIC_EPOCHS:
             raise ValueError(f"unknown budget {budget!r} for the synthetic evaluator; "
                              f"choose one of {sorted(SYNTHETIC_EPOCHS)}")
         name = _canonical(config)
-        return RunSpec(task=task, config=name, seed=int(seed), budget=budget, evaluator="synthetic",
-                       params={"synthetic": True, "landscape": self.landscape.id,
-                               "landscape_seed": self.landscape.seed,
-                               "n_epochs": SYNTHETIC_EPOCHS[budget]})
+        params = {"synthetic": True, "landscape": self.landscape.id, "landscape_seed": self.landscape.seed,
+                  "n_epochs": SYNTHETIC_EPOCHS[budget]}
+        if source_task is not None:
+            params["source_task"] = source_task
+        return RunSpec(task=task, config=name, seed=int(seed), budget=budget, evaluator="synthetic", params=params)
 
     def _mask(self, name: str):
         if name in COARSE_CHANNELS:
@@ -184,7 +192,7 @@ class SyntheticEvaluator:
             self._meta_done = True
         out = []
         for r in requests:
-            per = tuple(self._run_one(self.spec(r.config, r.task, s, r.budget)) for s in r.seeds)
+            per = tuple(self._run_one(self.spec(r.config, r.task, s, r.budget, r.source_task)) for s in r.seeds)
             out.append(ConfigResult(config=_canonical(r.config), task=r.task, budget=r.budget, per_seed=per))
         return out
 
@@ -204,35 +212,50 @@ class RLEvaluator:
     name = "rl"
     synthetic = False
 
-    def __init__(self, store: Store, executor: str = "pool", jobs: int | None = None, progress: bool = False):
+    def __init__(self, store: Store, executor: str = "pool", jobs: int | None = None, progress: bool = False,
+                 transfer_episodes: int = 1000):
         self.store = store
         self.executor = executor
         self.jobs = jobs
         self.progress = progress
+        self.transfer_episodes = transfer_episodes
 
     def evaluate(self, requests: Sequence[EvalRequest]) -> list[ConfigResult]:
-        """Run every (config, seed) not yet complete in one batch, then read all results."""
+        """Run every (config, seed) not yet complete in one batch, then read all results.
+
+        Transfer requests first train (or read back) their source runs in the same batch,
+        then deploy each source policy on the target task (:mod:`tactopt.training.transfer`).
+        """
         from tactopt.runner import make_spec, run_specs
 
         specs = {}
         for r in requests:
             for s in r.seeds:
-                sp = make_spec(r.task, _canonical(r.config), int(s), r.budget)
+                sp = make_spec(r.source_task or r.task, _canonical(r.config), int(s), r.budget)
                 specs[sp.key] = sp
         records = run_specs(list(specs.values()), self.store, executor=self.executor, jobs=self.jobs,
                             progress=self.progress)
         failed = [rec for rec in records if rec.state is not RunState.COMPLETE]
-        if failed:
-            msg = "; ".join(f"{f.spec.config}/{f.spec.task}/seed {f.spec.seed}: {f.error}" for f in failed[:5])
-            raise EvaluationError(f"{len(failed)} run(s) did not complete: {msg}")
+        self._raise_if_failed(failed)
         out = []
         for r in requests:
             per = []
             for s in r.seeds:
-                rec = self.store.get(make_spec(r.task, _canonical(r.config), int(s), r.budget).key)
+                rec = self.store.get(make_spec(r.source_task or r.task, _canonical(r.config), int(s), r.budget).key)
+                if r.source_task is not None:
+                    from tactopt.training.transfer import run_zero_shot
+
+                    rec = run_zero_shot(self.store, rec.key, r.task, episodes=self.transfer_episodes)
+                    self._raise_if_failed([rec] if rec.state is not RunState.COMPLETE else [])
                 per.append(_record_to_seed_result(rec))
             out.append(ConfigResult(config=_canonical(r.config), task=r.task, budget=r.budget, per_seed=tuple(per)))
         return out
+
+    @staticmethod
+    def _raise_if_failed(failed) -> None:
+        if failed:
+            msg = "; ".join(f"{f.spec.config}/{f.spec.task}/seed {f.spec.seed}: {f.error}" for f in failed[:5])
+            raise EvaluationError(f"{len(failed)} run(s) did not complete: {msg}")
 
 
 def evaluate_config(evaluator: Evaluator, config, task: str, seeds: Sequence[int], budget: str) -> ConfigResult:

@@ -78,7 +78,7 @@ DEFAULT_TASK_PROFILES: dict[str, TaskProfile] = {
     "block": TaskProfile(floor=0.30, cap=0.30, beta_scale=1.0),
     "egg": TaskProfile(floor=0.70, cap=0.15, beta_scale=0.6),
     "pen": TaskProfile(floor=0.15, cap=0.15, beta_scale=0.5),
-    "pp": TaskProfile(floor=0.25, cap=0.25, beta_scale=0.8),
+    "pentagonal-prism": TaskProfile(floor=0.25, cap=0.25, beta_scale=0.8),
     "capsule": TaskProfile(floor=0.35, cap=0.25, beta_scale=0.8),
 }
 

@@ -8,7 +8,9 @@ redoes nothing that completed; the design chosen so far is kept in store meta
 2. **stage 2** (Sec. IV-B): the sampling strategy's initial design and acquisitions.
 3. **importance** (Sec. IV-C, Eq. 4): Lasso on every A21 subset measured on ``task``
    (A21, A0 and the design: the paper's A21, A0, B1-B10, C1-C10).
-4. **verification groups** D1..D6 (Sec. V-A), evaluated with A92, A21, A0 on ``verify_tasks``.
+4. **verification groups** D1..D6 (Sec. V-A), evaluated with A92, A21, A0 on ``verify_tasks``;
+   with ``transfer``, the same configurations trained on a source task are deployed on a new
+   object without training (zero-shot, Sec. V-B).
 5. **statistics** (Sec. IV-D): paired t-tests A92 vs A21, A21 vs D1, D1 vs D6 per task.
 6. **cost gap** (Sec. VI-G) on ``task``.
 
@@ -27,6 +29,7 @@ strings in ``tactopt.configs.A21_CHANNELS`` order; ``config`` fields are canonic
       "task": str, "budget": str, "evaluator": "synthetic" | "rl",
       "seeds": [int], "strategy": str, "max_evals": int, "batch_size": int,
       "verify_tasks": [str],
+      "transfer": [[source_task, target_task]],   # zero-shot pairs (Sec. V-B); may be []
       "stage1": {
         "configs": [{
           "config": "A92" | ..., "n_channels": int,
@@ -55,7 +58,9 @@ strings in ``tactopt.configs.A21_CHANNELS`` order; ``config`` fields are canonic
         <task>: {<label>: {"config": str, "mean_success": float, "std_success": float,
                            "normalized": float,    # S / S(A92) (the paper's Fig. 5b)
                            "P": float,             # S / max over this task's labels
-                           "per_seed": [float]}}},  # labels: A92, A21, A0, D1..D6
+                           "per_seed": [float],
+                           "source_task": str}}},  # transfer targets only: trained where
+                                                    # labels: A92, A21, A0, D1..D6
       "stats": [{"task", "a", "b", "comparison", "mean_a", "mean_b", "diff",
                  "t", "p", "stars", "n"}],
       "cost_gap": {"budgets": [0..21], "success", "performance", "cost", "gap": [float],
@@ -170,7 +175,7 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
                  batch_size: int = 1, verify_tasks: Sequence[str] = ("block", "egg", "pen"),
                  landscape: SyntheticLandscape | int | None = None, cost_model: CostModel | None = None,
                  alpha: float = 0.001, n_bootstrap: int = 200, random_state: int = 0,
-                 strategy_params: dict | None = None, evaluator_params: dict | None = None,
+                 strategy_params: dict | None = None, transfer: Sequence[Sequence[str]] = (), evaluator_params: dict | None = None,
                  pipeline_key: str | None = None,
                  progress: ProgressFn | None = None) -> PipelineResult:
     """Run every stage of the selection pipeline (see the module docstring).
@@ -195,6 +200,11 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
         Configurations asked per stage-2 round (``q``).
     verify_tasks : sequence of str
         Tasks of the D-group verification and the t-tests.
+    transfer : sequence of (source_task, target_task)
+        Zero-shot transfer (Sec. V-B): the verification configurations trained on
+        ``source_task`` are deployed on ``target_task`` without training, e.g.
+        ``[("block", "pentagonal-prism"), ("egg", "capsule")]``. Results join
+        ``verification`` and ``stats`` under the target task.
     landscape : SyntheticLandscape or int, optional
         The synthetic landscape (or its seed); synthetic evaluator only.
     cost_model : CostModel, optional
@@ -220,6 +230,9 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
     seeds = tuple(int(s) for s in seeds)
     if not seeds:
         raise ValueError("at least one seed is needed")
+    transfer = [tuple(p) for p in transfer]
+    if any(len(p) != 2 for p in transfer):
+        raise ValueError(f"transfer must be (source_task, target_task) pairs, got {transfer}")
     t0 = time.time()
     ev = _make_evaluator(evaluator, store, landscape, evaluator_params)
     is_synth = bool(getattr(ev, "synthetic", False))
@@ -230,6 +243,7 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
         batch_size=batch_size, verify_tasks=list(verify_tasks), landscape=land.id if land else None,
         alpha=alpha, n_bootstrap=n_bootstrap, random_state=random_state, strategy_params=strategy_params or {},
         cost_model=(cost_model or CostModel()).to_dict(),
+        **({"transfer": [list(p) for p in transfer]} if transfer else {}),
     )
     state = store.get_meta("pipeline_state", pid, None) or {"design": [], "stage": "start", "started_at": t0}
     n_eval = {"n": 0}
@@ -244,8 +258,8 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
         log.info("pipeline %s: %s", pid, name)
         emit("stage", name=name, pipeline=pid)
 
-    def evaluate(configs, on_task) -> list[ConfigResult]:
-        reqs = [EvalRequest(c, on_task, seeds, budget) for c in configs]
+    def evaluate(configs, on_task, source_task=None) -> list[ConfigResult]:
+        reqs = [EvalRequest(c, on_task, seeds, budget, source_task) for c in configs]
         res = ev.evaluate(reqs)
         n_eval["n"] += len(res)
         for r in res:
@@ -321,14 +335,18 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
     labels = list(VERIFY_BASELINES) + list(groups)
     configs = list(VERIFY_BASELINES) + [mask_to_config(m).name for m in groups.values()]
     verification, samples, measured_main = {}, {}, {}
-    for vt in verify_tasks:
-        res = evaluate(configs, vt)
+    runs_of = [(vt, None) for vt in verify_tasks]
+    if transfer:
+        stage("transfer")
+        runs_of += [(tgt, src) for src, tgt in transfer]
+    for vt, src in runs_of:
+        res = evaluate(configs, vt, src)
         ref = res[0].mean
         top = max(r.mean for r in res)
         verification[vt] = {
             lab: {"config": r.config, "mean_success": r.mean, "std_success": float(r.successes.std()),
                   "normalized": r.mean / ref if ref > 0 else None, "P": r.mean / top if top > 0 else None,
-                  "per_seed": r.successes.tolist()}
+                  "per_seed": r.successes.tolist(), **({"source_task": src} if src else {})}
             for lab, r in zip(labels, res)
         }
         samples[vt] = {lab: r.eval_matrix for lab, r in zip(labels, res)}
@@ -347,6 +365,7 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
     data = {
         "schema": SCHEMA, "id": pid, "task": task, "budget": budget, "evaluator": ev_name, "seeds": list(seeds),
         "strategy": strategy, "max_evals": max_evals, "batch_size": batch_size, "verify_tasks": list(verify_tasks),
+        "transfer": [list(p) for p in transfer],
         "stage1": stage1,
         "design": [{k: v for k, v in d.items() if k != "_result"} for d in design],
         "active_learning": al, "importance": importance, "verification": verification, "stats": stats_rows,
