@@ -486,7 +486,7 @@ def _pipeline(
 #: What `tactopt demo` (and so `make demo`) runs: the whole pipeline on real MuJoCo
 #: training, reduced so it finishes within an hour on 2 cores (README, "Demo").
 DEMO = dict(
-    task="block-rotate-z",  # the hand task that learns fastest, so 30k steps show some signal
+    task="block-rotate-z",  # the hand task that learns fastest, so a short run shows some signal
     budget="demo",
     evaluator="rl",
     seeds="0",
@@ -510,7 +510,7 @@ def demo(
     """The main job: the selection pipeline on real training at the demo budget, then the report.
 
     block-rotate-z, A92..A0, a 12-configuration design, Lasso importance, D-groups,
-    t-tests and the cost gap, 1 seed, 30k env steps per run; resumable (rerun to continue).
+    t-tests and the cost gap, 1 seed, 16k env steps per run; resumable (rerun to continue).
     For the paper's protocol: `tactopt pipeline --task block --budget paper --seeds 0,1,2
     --executor ray --address auto`."""
     _pipeline(**DEMO, jobs=jobs, store=store, report=out_dir)

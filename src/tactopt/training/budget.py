@@ -12,8 +12,7 @@ preset    epochs  cycles  workers  use
 ========  ======  ======  =======  ========================================================
 paper     200     100     12       the paper's protocol (Section III-C); ~20 h on 2 cores
 quick     40      25      2       2 cores, ~25 min: A92 ``block-rotate-z`` learns (0.05->0.3+)
-demo      6       25      1       ``make demo``: every stage on real training in < 1 h
-demo      3       25      2       ``tactopt demo``: 30k env steps, ~3-4 min per run on one core
+demo      4       20      1       ``make demo``: every stage on real training, 16k env steps a run
 smoke     2       2       1       seconds; 10-step episodes; for tests
 ========  ======  ======  =======  ========================================================
 """
@@ -105,20 +104,11 @@ BUDGETS: dict[str, Budget] = {
         Budget("paper", epochs=200, cycles=100, workers=12, eval_episodes=120),
         # Calibrated on 2 cores so A92 block-rotate-z clearly learns (docs/training.md).
         Budget("quick", epochs=40, cycles=25, workers=2, eval_episodes=10, buffer_size=500_000),
-        # `make demo`: the whole pipeline on real training within ~1 h on 2 cores. 30k env
-        # steps a run: enough to exercise every stage, far too little for a trustworthy ranking.
-        Budget(
-            "demo",
-            epochs=6,
-            cycles=25,
-            workers=1,
-            test_episodes_per_worker=5,
-            eval_episodes=2,
-            buffer_size=50_000,
-        ),
-        # `tactopt demo`: 30k env steps per run (the quick shape, 3 epochs), 50 x 2 evaluation
-        # episodes; ~3-4 min per run on one core. Learning barely starts by 30k (quick curve).
-        Budget("demo", epochs=3, cycles=25, workers=2, eval_episodes=2, buffer_size=30_000),
+        # `tactopt demo` (`make demo`): every stage of the pipeline on real training within
+        # the hour on 2 cores. 16k env steps a run: enough to exercise every stage, far too
+        # little for a trustworthy ranking (learning barely starts, see the quick curve).
+        Budget("demo", epochs=4, cycles=20, workers=1, test_episodes_per_worker=2, eval_episodes=1,
+               buffer_size=20_000),
         # Seconds: 10-step episodes, a handful of batches; for tests.
         Budget(
             "smoke",
