@@ -627,6 +627,69 @@ def importance(
 
 
 @app.command()
+def guide(
+    sensors: int | None = typer.Option(
+        None, "--sensors", "-k", help="Your sensor budget (0-21): the best configuration within it."
+    ),
+    store: str = StoreOpt,
+    pipeline_id: str | None = typer.Option(
+        None, "--pipeline", help="Which pipeline result (default: the latest)."
+    ),
+    cost_file: Path | None = typer.Option(None, help="Per-channel costs (TOML/JSON) to re-rank under."),
+    cost_exponent: float = typer.Option(1.0, help="Super-linear cost exponent (1 = linear)."),
+    fmt: Format = typer.Option(Format.table, "--format", help="table or json"),
+):
+    """Deployment guide (Sec. VI-G): performance, cost and gap for every sensor budget 0-21.
+
+    Marks the cost-effective optimum (largest gap) and, with --sensors K, the best
+    configuration within K sensors. A cost model given here re-ranks the stored result
+    without retraining."""
+    from tactopt.analysis.costgap import check_budget, cost_gap_from_dict
+    from tactopt.report.data import find_pipeline_result
+
+    if sensors is not None:
+        check_budget(sensors)
+    cm = _cost_model(cost_file, cost_exponent) if (cost_file or cost_exponent != 1.0) else None
+    pid, data = find_pipeline_result(_open_existing_store(store), pipeline_id)
+    cg = cost_gap_from_dict(data["cost_gap"], cm)
+    d = cg.to_dict()
+    pick = cg.recommend(sensors) if sensors is not None else None
+    if fmt is Format.json:
+        print(
+            json.dumps(
+                {"pipeline": pid, "evaluator": data.get("evaluator"), "cost_gap": d, "recommendation": pick},
+                indent=2,
+            )
+        )
+        return
+    syn = " [bold yellow](SYNTHETIC evaluator)[/]" if data.get("evaluator") == "synthetic" else ""
+    t = Table(title=f"performance-cost gap, pipeline {pid}{syn}")
+    for c in ("sensors", "configuration", "performance", "cost", "gap", "from"):
+        t.add_column(c)
+    for k in d["budgets"]:
+        mark = " *" if k == d["recommended_budget"] else ""
+        t.add_row(
+            f"{k}{mark}",
+            d["configs"][k],
+            f"{d['performance'][k]:.3f}",
+            f"{d['cost'][k]:.3f}",
+            f"{d['gap'][k]:+.3f}",
+            d["source"][k],
+        )
+    out.print(t)
+    out.print(
+        f"cost-effective optimum (*): {d['recommended_budget']} sensors -> {d['recommended_config']}",
+        highlight=False,
+    )
+    if pick is not None:
+        out.print(
+            f"best within {sensors} sensors: {pick['budget']} sensors -> {pick['config']} "
+            f"(performance {pick['performance']:.3f})",
+            highlight=False,
+        )
+
+
+@app.command()
 def report(
     out_dir: Path = typer.Option(Path("report"), "--out", help="Folder for index.html and its figures."),
     store: str = StoreOpt,

@@ -135,3 +135,34 @@ def test_bad_pipeline_input(capsys, tmp_path, monkeypatch, args, message):
     rc, out, err = run(capsys, *args)
     assert rc == 2 and message in err
     assert not (tmp_path / "results").exists() or not any((tmp_path / "results").iterdir())
+
+
+def test_guide_recommends_per_budget_and_rejects_impossible_ones(capsys, tmp_path):
+    from tactopt.analysis.pipeline import run_pipeline
+    from tactopt.store import SQLiteStore
+
+    db = tmp_path / "g.db"
+    run_pipeline(SQLiteStore(db), evaluator="synthetic", seeds=(0,), verify_tasks=("block",), n_bootstrap=10)
+    rc, out, _ = run(capsys, "guide", "--store", db, "--sensors", "5", "--format", "json")
+    d = json.loads(out)
+    cg, pick = d["cost_gap"], d["recommendation"]
+    assert rc == 0 and d["evaluator"] == "synthetic"
+    assert cg["cost"][:3] == pytest.approx([0.0, 1 / 21, 2 / 21])  # linear cost by default
+    assert pick["budget"] <= 5
+    assert pick["performance"] == max(cg["performance"][:6])
+    k = cg["recommended_budget"]
+    assert cg["gap"][k] == max(cg["gap"])
+    # a super-linear cost model re-ranks the stored result without retraining
+    rc, out, _ = run(capsys, "guide", "--store", db, "--cost-exponent", "2", "--format", "json")
+    d2 = json.loads(out)["cost_gap"]
+    assert d2["cost"][7] == pytest.approx((7 / 21) ** 2) and d2["performance"] == cg["performance"]
+    costs = tmp_path / "costs.toml"
+    costs.write_text("costs = { Palm = 5.0, default = 1.0 }\n")
+    rc, out, _ = run(capsys, "guide", "--store", db, "--cost-file", costs, "--format", "json")
+    assert rc == 0
+    for bad in (["--sensors", "22"], ["--sensors", "-1"]):
+        rc, out, err = run(capsys, "guide", "--store", db, *bad)
+        assert rc == 2 and ("impossible" in err or "must be" in err or "Invalid value" in err)
+    costs.write_text("costs = { Pinky = 5.0 }\n")
+    rc, _, err = run(capsys, "guide", "--store", db, "--cost-file", costs)
+    assert rc == 2 and "unknown channel" in err

@@ -96,6 +96,11 @@ class CostModel:
         return {"costs": dict(self.costs), "exponent": self.exponent, "default": self.default}
 
     @classmethod
+    def from_dict(cls, d: dict) -> CostModel:
+        return cls(costs=dict(d.get("costs", {})), exponent=float(d.get("exponent", 1.0)),
+                   default=float(d.get("default", 1.0)))
+
+    @classmethod
     def from_file(cls, path: str | Path) -> CostModel:
         """Read a TOML or JSON cost model (see the module docstring)."""
         p = Path(path)
@@ -217,3 +222,20 @@ def cost_gap(ranking, predict: Callable[[np.ndarray], np.ndarray], measured: dic
     cost = np.array([cm.cost(m) for m in masks])
     return CostGap(budgets=np.arange(N_A21 + 1), masks=masks, success=success, performance=perf, cost=cost,
                    gap=perf - cost, source=source, normalization=normalization, cost_model=cm)
+
+
+def cost_gap_from_dict(d: dict, cost_model: CostModel | None = None) -> CostGap:
+    """Rebuild a stored :meth:`CostGap.to_dict`, optionally under another cost model.
+
+    Performance per budget does not depend on cost, so a user's cost model (per-channel
+    costs, a super-linear exponent) re-ranks the stored configurations without retraining.
+    """
+    from tactopt.configs import parse_mask
+
+    cm = cost_model or CostModel.from_dict(d.get("cost_model") or {})
+    masks = np.array([parse_mask(m) for m in d["masks"]])
+    perf = np.array(d["performance"], dtype=float)
+    cost = np.array([cm.cost(m) for m in masks])
+    return CostGap(budgets=np.array(d["budgets"]), masks=masks, success=np.array(d["success"], dtype=float),
+                   performance=perf, cost=cost, gap=perf - cost, source=tuple(d["source"]),
+                   normalization=d.get("normalization", "minmax"), cost_model=cm)
