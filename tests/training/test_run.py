@@ -38,6 +38,11 @@ def test_smoke_run_writes_a_complete_run(tmp_path):
     # a complete run is returned as is, not retrained
     again = train_spec(spec, store, tmp_path / "art")
     assert again.finished_at == rec.finished_at
+    # another run never resumes from this run's checkpoint
+    other = _spec(epochs=2, seed=1)
+    with pytest.raises(ValueError, match="belongs to run"):
+        train_spec(other, store, tmp_path / "art")
+    assert store.get(other.key).state is RunState.FAILED and store.epochs(other.key) == []
 
 
 def test_killed_run_resumes_from_its_checkpoint_exactly(tmp_path):

@@ -138,24 +138,33 @@ def _pool(todo: list[RunSpec], store, opts, jobs: int, poll: _Poller, poll_s: fl
     ctx = mp.get_context("spawn")
     pending, running = list(todo), {}
     host = socket.gethostname()
-    while pending or running:
-        while pending and len(running) < jobs:
-            spec = pending.pop(0)
-            p = ctx.Process(
-                target=_process_main, args=(spec.to_dict(), store, opts), name=f"tactopt-{spec.key}"
-            )
-            p.start()
-            running[p] = spec
-        time.sleep(poll_s)
-        for p in [p for p in running if not p.is_alive()]:
-            p.join()
-            spec = running.pop(p)
-            if p.exitcode != 0:
-                log.warning("worker for run %s exited with code %s", spec.key, p.exitcode)
-            _fail_if_orphaned(
-                store, spec.key, f"{host}:{p.pid}", f"worker process {p.pid} exited with code {p.exitcode}"
-            )
-        poll()
+    try:
+        while pending or running:
+            while pending and len(running) < jobs:
+                spec = pending.pop(0)
+                p = ctx.Process(
+                    target=_process_main, args=(spec.to_dict(), store, opts), name=f"tactopt-{spec.key}"
+                )
+                p.start()
+                running[p] = spec
+            time.sleep(poll_s)
+            for p in [p for p in running if not p.is_alive()]:
+                p.join()
+                spec = running.pop(p)
+                if p.exitcode != 0:
+                    log.warning("worker for run %s exited with code %s", spec.key, p.exitcode)
+                _fail_if_orphaned(
+                    store,
+                    spec.key,
+                    f"{host}:{p.pid}",
+                    f"worker process {p.pid} exited with code {p.exitcode}",
+                )
+            poll()
+    finally:  # interrupted (Ctrl-C, an exception in a progress callback): no orphans left training
+        for p, spec in running.items():
+            p.terminate()
+            p.join(timeout=10)
+            _fail_if_orphaned(store, spec.key, f"{host}:{p.pid}", "interrupted: the executor stopped")
 
 
 def _ray(

@@ -211,6 +211,10 @@ def _train(spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, t
         start_epoch, env_steps, grad_steps, wall_before = 0, 0, 0, 0.0
         if ckpt_path.exists():
             ck = torch.load(ckpt_path, weights_only=False)
+            if RunSpec.from_dict(ck["spec"]).key != spec.key:
+                raise ValueError(
+                    f"{ckpt_path} belongs to run {RunSpec.from_dict(ck['spec']).key}, not {spec.key}"
+                )
             agent.load_state_dict(ck["agent"])
             for name in ("train", "test"):
                 getattr(streams, name).bit_generator.state = ck["streams"][name]
