@@ -181,6 +181,8 @@ def _train(spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, t
         torch.set_num_threads(int(torch_threads))
     out.mkdir(parents=True, exist_ok=True)
     ckpt_path = out / CHECKPOINT
+    for stale in out.glob(f".{CHECKPOINT}.*.tmp"):  # a save cut short by a kill; we hold the claim
+        stale.unlink(missing_ok=True)
     streams = _Streams.from_seed(int(spec.seed))
 
     pool = EnvPool(
