@@ -264,7 +264,7 @@ def bench_collection(task, config, rounds, n_envs, log):
     }
 
 
-def bench_curve(task, config, epochs, seeds, log):
+def bench_curve(task, config, epochs, seeds, log, save=lambda partial: None):
     """Test success vs env steps at the quick budget's shape, ours then SB3, per seed."""
     from tactopt.runner import make_spec
     from tactopt.store import open_store
@@ -291,6 +291,7 @@ def bench_curve(task, config, epochs, seeds, log):
             log(
                 f"ours seed {seed}: {[round(e['test_success'], 2) for e in eps]} in {time.perf_counter() - t0:.0f} s"
             )
+            save(out)
 
             eps_per_cycle = budget.episodes_per_cycle
             sb3 = SB3(
@@ -309,6 +310,8 @@ def bench_curve(task, config, epochs, seeds, log):
                 _, s = sb3.test(budget.test_episodes)
                 wall += time.perf_counter() - t1
                 curve.append({"epoch": epoch, "env_steps": steps, "test_success": s, "wall_time": wall})
+                out["sb3"][str(seed)] = curve
+                save(out)
             out["sb3"][str(seed)] = curve
             log(f"sb3 seed {seed}: {[round(e['test_success'], 2) for e in curve]} in {wall:.0f} s")
     return out
@@ -346,7 +349,12 @@ def main(argv=None):
     if "collection" in a.parts:
         res["collection"] = bench_collection(a.task, a.config, a.rounds, 2 * a.workers, log)
     if "curve" in a.parts and a.curve_epochs > 0:
-        res["curve"] = bench_curve(a.task, a.config, a.curve_epochs, a.seeds, log)
+
+        def save(partial):  # a long curve run keeps what it has if it is stopped
+            Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+            Path(a.out).write_text(json.dumps({**res, "curve": partial, "partial": True}, indent=1))
+
+        res["curve"] = bench_curve(a.task, a.config, a.curve_epochs, a.seeds, log, save)
     res["machine"]["load_avg_end"] = os.getloadavg()
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text(json.dumps(res, indent=1))
