@@ -23,6 +23,7 @@ from typing import Any
 
 from tactopt.configs import ConfigError, resolve
 from tactopt.envs import resolve_task
+from tactopt.runner.progress import ProgressCallback
 from tactopt.runner.specs import make_spec
 from tactopt.store import RunRecord, RunSpec, Store
 from tactopt.training import BudgetError, get_budget
@@ -118,10 +119,38 @@ def load_plan(path: str | Path) -> Plan:
     return Plan.from_dict(raw, source=str(p))
 
 
-def run_plan(plan: Plan | str | Path, store: Store, **run_kwargs) -> list[RunRecord]:
-    """Run every spec of ``plan`` (a :class:`Plan` or a TOML path) with :func:`run_specs`."""
+def run_plan(
+    plan: Plan | str | Path,
+    store: Store,
+    executor: str = "pool",
+    jobs: int | None = None,
+    address: str | None = None,
+    progress: bool | ProgressCallback | None = True,
+    artifacts_root: str | Path | None = None,
+    env_procs: int | None = None,
+    torch_threads: int | None = None,
+    steal: bool = False,
+    tensorboard: bool = True,
+) -> list[RunRecord]:
+    """Run every spec of ``plan`` (a :class:`Plan` or a TOML path); arguments as :func:`run_specs`.
+
+    A plan path is loaded and validated first, so a bad plan raises :class:`PlanError` before
+    the store is touched.
+    """
     from tactopt.runner.executors import run_specs
 
     if not isinstance(plan, Plan):
         plan = load_plan(plan)
-    return run_specs(plan.specs(), store, **run_kwargs)
+    return run_specs(
+        plan.specs(),
+        store,
+        executor=executor,
+        jobs=jobs,
+        address=address,
+        progress=progress,
+        artifacts_root=artifacts_root,
+        env_procs=env_procs,
+        torch_threads=torch_threads,
+        steal=steal,
+        tensorboard=tensorboard,
+    )
