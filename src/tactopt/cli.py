@@ -372,6 +372,7 @@ def pipeline(
     ),
     cost_exponent: float = typer.Option(1.0, help="Super-linear cost exponent (1 = linear)."),
     executor: str = typer.Option("pool", help="rl only: inline | pool | ray."),
+    address: str | None = typer.Option(None, help="rl + ray only: 'auto' or HOST:PORT of a running cluster."),
     jobs: int | None = typer.Option(
         None, "--jobs", "-j", min=1, help="rl only: runs at once (default: cores)."
     ),
@@ -397,6 +398,7 @@ def pipeline(
         cost_file=cost_file,
         cost_exponent=cost_exponent,
         executor=executor,
+        address=address,
         jobs=jobs,
         store=store,
         report=report,
@@ -417,6 +419,7 @@ def _pipeline(
     cost_file,
     transfer="",
     transfer_episodes=1000,
+    address=None,
     cost_exponent,
     executor,
     jobs,
@@ -469,7 +472,14 @@ def _pipeline(
     )
     if evaluator == "rl":
         # run_specs draws a live table of each batch's jobs; stage changes print as lines
-        ev = RLEvaluator(st, executor=executor, jobs=jobs, progress=True, transfer_episodes=transfer_episodes)
+        ev = RLEvaluator(
+            st,
+            executor=executor,
+            jobs=jobs,
+            progress=True,
+            transfer_episodes=transfer_episodes,
+            address=address,
+        )
         res = run_pipeline(st, evaluator=ev, progress=_line_progress, **kwargs)
     else:
         with _stage_progress() as progress:

@@ -207,14 +207,19 @@ class RLEvaluator:
         Passed to ``tactopt.runner.run_specs`` (``"pool"``, ``"inline"``, ``"ray"`` ...).
     jobs : int, optional
     progress : bool
+    transfer_episodes : int
+        Trials per transferred policy (zero-shot requests).
+    address : str, optional
+        Ray only: ``"auto"`` or ``HOST:PORT`` of a running cluster.
     """
 
     name = "rl"
     synthetic = False
 
     def __init__(self, store: Store, executor: str = "pool", jobs: int | None = None, progress: bool = False,
-                 transfer_episodes: int = 1000):
+                 transfer_episodes: int = 1000, address: str | None = None):
         self.store = store
+        self.address = address
         self.executor = executor
         self.jobs = jobs
         self.progress = progress
@@ -234,7 +239,7 @@ class RLEvaluator:
                 sp = make_spec(r.source_task or r.task, _canonical(r.config), int(s), r.budget)
                 specs[sp.key] = sp
         records = run_specs(list(specs.values()), self.store, executor=self.executor, jobs=self.jobs,
-                            progress=self.progress)
+                            address=self.address, progress=self.progress)
         failed = [rec for rec in records if rec.state is not RunState.COMPLETE]
         self._raise_if_failed(failed)
         out = []
