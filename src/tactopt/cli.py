@@ -305,10 +305,32 @@ def runs(
         out.print("no runs")
         return
     t = Table(title=f"{len(df)} runs in {store}")
-    for c in df.columns:
-        t.add_column(str(c))
+    cols = [
+        "key",
+        "task",
+        "config",
+        "seed",
+        "budget",
+        "evaluator",
+        "state",
+        "epochs",
+        "test_success",
+        "final_success",
+        "wall_time_s",
+    ]
+    cols = [c for c in cols if c in df.columns]
+    for c in cols:
+        t.add_column(c.replace("_", " "), overflow="fold")
     for _, row in df.iterrows():
-        t.add_row(*[f"{v:.3f}" if isinstance(v, float) else str(v) for v in row])
+        cells = []
+        for c in cols:
+            v = row[c]
+            if c == "key":
+                v = str(v)[:8]
+            elif c == "epochs" and "epochs_total" in df.columns:
+                v = f"{v}/{row['epochs_total']}"
+            cells.append(f"{v:.3f}" if isinstance(v, float) else str(v))
+        t.add_row(*cells)
     out.print(t)
 
 
