@@ -47,16 +47,11 @@ def sign_color(value: float, tol: float = ZERO_TOL) -> str:
 
 
 def stars_for(p: float) -> str:
-    """Significance stars of a p-value (Sec. IV-D): ``***`` < 0.001, ``**`` < 0.01, ``*`` < 0.05."""
-    if p is None or not np.isfinite(p):
-        return ""
-    if p < 0.001:
-        return "***"
-    if p < 0.01:
-        return "**"
-    if p < 0.05:
-        return "*"
-    return ""
+    """Significance stars of a p-value (Sec. IV-D): ``***`` < 0.001, ``**`` < 0.01, ``*`` < 0.05, else ``""``."""
+    from tactopt.analysis.stats import stars
+
+    s = stars(p)
+    return "" if s == "n.s." else s
 
 
 _STAR_THRESHOLD = {"***": "0.001", "**": "0.01", "*": "0.05"}
