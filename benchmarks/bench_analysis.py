@@ -46,10 +46,14 @@ VARIANTS = [(name, name, {}) for name in STRATEGIES] + [
 def evaluate(land: SyntheticLandscape, mask) -> float:
     m = np.asarray(mask, dtype=float)
     name = "".join("1" if b else "0" for b in mask)
-    return float(np.mean([land.simulate(name, m, int(m.sum()), "block", s, 100)["final_success"] for s in SEEDS]))
+    return float(
+        np.mean([land.simulate(name, m, int(m.sum()), "block", s, 100)["final_success"] for s in SEEDS])
+    )
 
 
-def run_sequence(land, strategy: str, n_max: int, rep: int, params=None) -> tuple[np.ndarray, np.ndarray, dict]:
+def run_sequence(
+    land, strategy: str, n_max: int, rep: int, params=None
+) -> tuple[np.ndarray, np.ndarray, dict]:
     kw = {"max_evals": n_max, "random_state": 1000 * land.seed + rep, **(params or {})}
     if strategy == "uncertainty":
         kw["std_threshold"] = 0.0  # run to n_max; the paper's stop point is recorded below
@@ -140,8 +144,15 @@ def main(argv=None) -> dict:
                     if n > len(y):
                         continue
                     imp = LassoImportance(n_bootstrap=0).fit(X[:n], y[:n])
-                    raw.append({"landscape": ls, "strategy": label, "rep": rep, "n": n,
-                                **metrics(imp.coef_, truth, land.classes)})
+                    raw.append(
+                        {
+                            "landscape": ls,
+                            "strategy": label,
+                            "rep": rep,
+                            "n": n,
+                            **metrics(imp.coef_, truth, land.classes),
+                        }
+                    )
                 raw[-1]["info"] = info
     summary = {}
     for strat, _, _ in VARIANTS:
@@ -156,36 +167,57 @@ def main(argv=None) -> dict:
     gp_info = [r["info"] for r in raw if "info" in r and "final_length_scale" in r["info"]]
     timing = {str(n): time_suggestions(n) for n in (22, 32)}
     result = {
-        "benchmark": "bench_analysis", "version": __version__, "default_strategy": DEFAULT_STRATEGY,
-        "landscapes": args.landscapes, "n_evals": args.n_evals, "seeds_per_config": len(SEEDS),
-        "summary": summary, "uncertainty_gp": gp_info, "timing": timing,
-        "machine": {"python": platform.python_version(), "processor": platform.processor(),
-                    "cpu_count": __import__("os").cpu_count()},
-        "wall_s": time.perf_counter() - t_start, "raw": [{k: v for k, v in r.items() if k != "info"} for r in raw],
+        "benchmark": "bench_analysis",
+        "version": __version__,
+        "default_strategy": DEFAULT_STRATEGY,
+        "landscapes": args.landscapes,
+        "n_evals": args.n_evals,
+        "seeds_per_config": len(SEEDS),
+        "summary": summary,
+        "uncertainty_gp": gp_info,
+        "timing": timing,
+        "machine": {
+            "python": platform.python_version(),
+            "processor": platform.processor(),
+            "cpu_count": __import__("os").cpu_count(),
+        },
+        "wall_s": time.perf_counter() - t_start,
+        "raw": [{k: v for k, v in r.items() if k != "info"} for r in raw],
     }
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(result, indent=1))
     # the table
     print(f"Recovery of true importance over {args.landscapes} synthetic landscapes (mean [min])")
-    head = f"{'strategy':16s} {'n':>3s} {'spearman':>15s} {'kendall':>15s} {'sign acc':>15s} {'class acc':>9s}"
+    head = (
+        f"{'strategy':16s} {'n':>3s} {'spearman':>15s} {'kendall':>15s} {'sign acc':>15s} {'class acc':>9s}"
+    )
     print(head)
     print("-" * len(head))
     for strat, by_n in summary.items():
         for n, m in by_n.items():
-            print(f"{strat:16s} {n:>3s} "
-                  + " ".join(f"{m[k]['mean']:7.3f} [{m[k]['min']:5.2f}]" for k in ("spearman", "kendall", "sign_accuracy"))
-                  + f" {m['class_accuracy']['mean']:9.3f}")
+            print(
+                f"{strat:16s} {n:>3s} "
+                + " ".join(
+                    f"{m[k]['mean']:7.3f} [{m[k]['min']:5.2f}]"
+                    for k in ("spearman", "kendall", "sign_accuracy")
+                )
+                + f" {m['class_accuracy']['mean']:9.3f}"
+            )
     print()
     for n, t in timing.items():
-        print(f"one exact suggestion over 2^21 with {n} training points: GP fit+argmax {t['gp_fit_and_argmax_variance_s']:.3f}s, "
-              f"argmax only {t['gp_argmax_variance_only_s']:.3f}s, D-opt {t['d_optimal_argmax_s']:.3f}s, "
-              f"A-opt {t['a_optimal_argmax_s']:.3f}s")
+        print(
+            f"one exact suggestion over 2^21 with {n} training points: GP fit+argmax {t['gp_fit_and_argmax_variance_s']:.3f}s, "
+            f"argmax only {t['gp_argmax_variance_only_s']:.3f}s, D-opt {t['d_optimal_argmax_s']:.3f}s, "
+            f"A-opt {t['a_optimal_argmax_s']:.3f}s"
+        )
     for variant in sorted({g["variant"] for g in gp_info}):
         gs = [g for g in gp_info if g["variant"] == variant]
         ls = [g["final_length_scale"] for g in gs]
         stops = [g["paper_stop_at"] for g in gs]
-        print(f"{variant}: GP final length scales {np.round(ls, 4).tolist()} (lower bound "
-              f"{gs[0]['length_scale_lower_bound']}); paper stop (max std < 0.05) at n = {stops}")
+        print(
+            f"{variant}: GP final length scales {np.round(ls, 4).tolist()} (lower bound "
+            f"{gs[0]['length_scale_lower_bound']}); paper stop (max std < 0.05) at n = {stops}"
+        )
     print(f"wall time {result['wall_s']:.1f}s -> {args.out}")
     return result
 

@@ -59,6 +59,7 @@ def test_exact_variance_matches_sklearn_and_eq3():
     t = masks_to_ints(X)
     sf2, ell, sn2 = 0.7, 2.5, 0.05
     v = gp_posterior_variance_all(t, sf2, ell, sn2)
+
     def k(a, b):
         return sf2 * np.exp(-((a[:, None, :] != b[None, :, :]).sum(-1)) / (2 * ell * ell))
 

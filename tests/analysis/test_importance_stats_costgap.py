@@ -66,12 +66,25 @@ def test_normalization_and_partition_by_hand():
 def test_verification_groups_from_known_coefficients():
     # 12 positive (3 of them <= 0.005, 1 <= 0.001), 4 negative, 5 zero
     coef = np.zeros(21)
-    pos = {0: 0.05, 1: 0.04, 2: 0.035, 4: 0.03, 5: 0.025, 8: 0.02, 9: 0.015, 12: 0.01, 13: 0.006,
-           14: 0.004, 16: 0.002, 17: 0.0005}
+    pos = {
+        0: 0.05,
+        1: 0.04,
+        2: 0.035,
+        4: 0.03,
+        5: 0.025,
+        8: 0.02,
+        9: 0.015,
+        12: 0.01,
+        13: 0.006,
+        14: 0.004,
+        16: 0.002,
+        17: 0.0005,
+    }
     for j, v in pos.items():
         coef[j] = v
     coef[[3, 6, 7, 10]] = [-0.02, -0.01, -0.001, -0.03]
     g = verification_groups(coef)
+
     def names(m):
         return {A21_CHANNELS[j] for j in np.flatnonzero(m)}
 
@@ -90,8 +103,17 @@ def test_verification_groups_from_known_coefficients():
 def test_recovery_on_synthetic_landscape_with_pb24():
     land = SyntheticLandscape(seed=0)
     X = plackett_burman(24)
-    y = np.array([np.mean([land.simulate("x", m.astype(float), int(m.sum()), "block", s, 100)["final_success"]
-                           for s in (0, 1, 2)]) for m in X])
+    y = np.array(
+        [
+            np.mean(
+                [
+                    land.simulate("x", m.astype(float), int(m.sum()), "block", s, 100)["final_success"]
+                    for s in (0, 1, 2)
+                ]
+            )
+            for m in X
+        ]
+    )
     imp = LassoImportance(n_bootstrap=0).fit(X.astype(float), y)
     rho = spearmanr(imp.coef_, land.true_importance())[0]
     assert rho >= 0.85
@@ -103,7 +125,14 @@ def test_recovery_on_synthetic_landscape_with_pb24():
 
 def test_stars_thresholds():
     assert [stars(p) for p in (0.0009, 0.001, 0.009, 0.04, 0.05, 0.5, float("nan"))] == [
-        "***", "**", "**", "*", "n.s.", "n.s.", "n.s."]
+        "***",
+        "**",
+        "**",
+        "*",
+        "n.s.",
+        "n.s.",
+        "n.s.",
+    ]
 
 
 def test_paired_ttest_by_hand_and_scipy():
@@ -123,7 +152,10 @@ def test_paired_ttest_by_hand_and_scipy():
 
 def test_significance_table():
     rng = np.random.default_rng(1)
-    s = {lab: rng.normal(mu, 0.05, (3, 50)) for lab, mu in [("A92", 0.5), ("A21", 0.45), ("D1", 0.45), ("D6", 0.3)]}
+    s = {
+        lab: rng.normal(mu, 0.05, (3, 50))
+        for lab, mu in [("A92", 0.5), ("A21", 0.45), ("D1", 0.45), ("D6", 0.3)]
+    }
     df, rows = significance_table({"block": s, "egg": {"A21": s["A21"], "D1": s["D1"]}})
     assert list(df["comparison"]) == ["A92 vs A21", "A21 vs D1", "D1 vs D6", "A21 vs D1"]
     assert df.loc[2, "stars"] == "***" and rows[0]["task"] == "block"
@@ -141,6 +173,7 @@ def test_cost_model_and_gap_by_hand(tmp_path):
     assert cp.cost(pm) == pytest.approx(11 / 31)
     # performance: +0.1 for each of the first 3 ranked channels, then flat
     ranking = list(range(21))
+
     def pred(M):
         return 0.3 + 0.1 * M[:, :3].sum(1)
 
@@ -158,7 +191,7 @@ def test_cost_model_and_gap_by_hand(tmp_path):
         with pytest.raises(BudgetError):
             cg.recommend(bad)
     assert check_budget(0) == 0
-    (tmp_path / "c.toml").write_text('exponent = 1.5\n[costs]\nPalm = 3.0\ndefault = 2.0\n')
+    (tmp_path / "c.toml").write_text("exponent = 1.5\n[costs]\nPalm = 3.0\ndefault = 2.0\n")
     c = CostModel.from_file(tmp_path / "c.toml")
     assert c.exponent == 1.5 and c.channel_costs[20] == 3.0 and c.channel_costs[0] == 2.0
     (tmp_path / "c.json").write_text(json.dumps({"costs": {"Pinky": 1.0}}))

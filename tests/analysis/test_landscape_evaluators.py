@@ -32,8 +32,9 @@ def test_landscape_is_seeded_and_partitions_channels():
 
 def test_true_importance_of_linear_landscape_is_the_main_effect():
     # no interactions and a huge cap: tanh is ~linear, so the Banzhaf value is b_j
-    land = SyntheticLandscape(seed=1, n_overlap_pairs=0, n_random_pairs=0,
-                              task_profiles={"block": TaskProfile(floor=0.3, cap=50.0)})
+    land = SyntheticLandscape(
+        seed=1, n_overlap_pairs=0, n_random_pairs=0, task_profiles={"block": TaskProfile(floor=0.3, cap=50.0)}
+    )
     b = land.task_beta("block")
     np.testing.assert_allclose(land.true_importance("block"), b, atol=1e-4)
     x = np.zeros(21)
@@ -63,12 +64,17 @@ def test_simulated_run_has_curve_and_50_eval_epochs():
 
 def test_synthetic_evaluator_stores_labelled_runs_and_does_not_redo(store):
     ev = SyntheticEvaluator(store, SyntheticLandscape(seed=0))
-    req = [EvalRequest("A21[Thumb2,Ring2]", "block", (0, 1), "smoke"), EvalRequest("A92", "egg", (0,), "smoke")]
+    req = [
+        EvalRequest("A21[Thumb2,Ring2]", "block", (0, 1), "smoke"),
+        EvalRequest("A92", "egg", (0,), "smoke"),
+    ]
     res = ev.evaluate(req)
     assert ev.n_computed == 3
     assert [len(r.per_seed) for r in res] == [2, 1]
     runs = store.runs(state="complete")
-    assert len(runs) == 3 and all(r.spec.evaluator == "synthetic" and r.spec.params["synthetic"] for r in runs)
+    assert len(runs) == 3 and all(
+        r.spec.evaluator == "synthetic" and r.spec.params["synthetic"] for r in runs
+    )
     key = res[0].per_seed[0].key
     eps = store.epochs(key)
     assert len(eps) == 60 and "test_success" in eps[0]

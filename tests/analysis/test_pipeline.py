@@ -31,7 +31,10 @@ def test_pipeline_runs_every_stage_and_stores_json(store):
     assert set(d["verification"]) == {"block", "egg", "pen"}
     assert d["verification"]["block"]["A92"]["normalized"] == pytest.approx(1.0)
     assert [(row["task"], row["comparison"]) for row in d["stats"]][:3] == [
-        ("block", "A92 vs A21"), ("block", "A21 vs D1"), ("block", "D1 vs D6")]
+        ("block", "A92 vs A21"),
+        ("block", "A21 vs D1"),
+        ("block", "D1 vs D6"),
+    ]
     assert len(d["cost_gap"]["budgets"]) == 22 and 0 <= d["cost_gap"]["recommended_budget"] <= 21
     assert all(run.spec.evaluator == "synthetic" for run in store.runs())
     # the synthetic landscape's beneficial set: D1 should beat D6 clearly
@@ -56,8 +59,14 @@ def test_batched_uncertainty_pipeline_resumes(store, store_factory):
             raise Interrupted
 
     with pytest.raises(Interrupted):
-        run_pipeline(store, evaluator=SyntheticEvaluator(store, land, on_evaluate=boom), strategy="uncertainty",
-                     max_evals=16, batch_size=2, **kw)
+        run_pipeline(
+            store,
+            evaluator=SyntheticEvaluator(store, land, on_evaluate=boom),
+            strategy="uncertainty",
+            max_evals=16,
+            batch_size=2,
+            **kw,
+        )
     ev = SyntheticEvaluator(store, land)
     r = run_pipeline(store, evaluator=ev, strategy="uncertainty", max_evals=16, batch_size=2, **kw)
     clean_store = store_factory("clean")
@@ -122,7 +131,9 @@ def test_suggest_from_missing_or_empty_csv_gives_initial_design(tmp_path):
         assert [s["label"] for s in out["suggestions"]] == labels
         assert [s["mask"] for s in out["suggestions"]] == [mask_to_string(m) for m in X]
         assert out["stop"] is False and out["n_observations"] == 0
-    assert len(suggest_from_csv(tmp_path / "missing.csv", strategy="plackett_burman")["suggestions"]) == 24  # capped by max_evals
+    assert (
+        len(suggest_from_csv(tmp_path / "missing.csv", strategy="plackett_burman")["suggestions"]) == 24
+    )  # capped by max_evals
 
 
 def test_suggest_continues_after_observations(tmp_path):
@@ -154,16 +165,19 @@ def test_importance_from_csv(tmp_path):
     json.dumps(out)
 
 
-@pytest.mark.parametrize("body,match", [
-    ("config,success\nA21,0.5\nA21[Thumb2,Nope],0.4\n", r"row 2 \(line 3\).*bad 'config'"),
-    ("config,success\nA21,abc\n", r"row 1 .*not a number"),
-    ("config,success\nA21,1.5\n", r"row 1 .*outside \[0, 1\]"),
-    ("config,success\n,0.5\n", r"row 1 .*empty 'config'"),
-    ("config,success,seed\nA0,0.3,x\n", r"row 1 .*'seed'"),
-    ("config,success\n0101,0.3\n", r"row 1 .*bad 'config'"),
-    ("config,success\nA0,0.3,9\n", r"row 1 .*more fields"),
-    ("cfg,success\nA0,0.3\n", r"missing column 'config'"),
-])
+@pytest.mark.parametrize(
+    "body,match",
+    [
+        ("config,success\nA21,0.5\nA21[Thumb2,Nope],0.4\n", r"row 2 \(line 3\).*bad 'config'"),
+        ("config,success\nA21,abc\n", r"row 1 .*not a number"),
+        ("config,success\nA21,1.5\n", r"row 1 .*outside \[0, 1\]"),
+        ("config,success\n,0.5\n", r"row 1 .*empty 'config'"),
+        ("config,success,seed\nA0,0.3,x\n", r"row 1 .*'seed'"),
+        ("config,success\n0101,0.3\n", r"row 1 .*bad 'config'"),
+        ("config,success\nA0,0.3,9\n", r"row 1 .*more fields"),
+        ("cfg,success\nA0,0.3\n", r"missing column 'config'"),
+    ],
+)
 def test_malformed_csv_rows(tmp_path, body, match):
     p = tmp_path / "runs.csv"
     p.write_text(body)

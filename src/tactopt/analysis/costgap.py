@@ -52,7 +52,9 @@ def check_budget(budget) -> int:
     if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)):
         raise BudgetError(f"sensor budget must be an integer in [0, {N_A21}], got {budget!r}")
     if not 0 <= int(budget) <= N_A21:
-        raise BudgetError(f"sensor budget {budget} is impossible: A21 has {N_A21} channels, choose 0..{N_A21}")
+        raise BudgetError(
+            f"sensor budget {budget} is impossible: A21 has {N_A21} channels, choose 0..{N_A21}"
+        )
     return int(budget)
 
 
@@ -79,7 +81,9 @@ class CostModel:
             raise ValueError(f"cost model: unknown channel(s) {unknown}; channels are {list(A21_CHANNELS)}")
         bad = {k: v for k, v in self.costs.items() if not (isinstance(v, (int, float)) and v > 0)}
         if bad or self.default <= 0:
-            raise ValueError(f"cost model: costs must be positive numbers, got {bad or {'default': self.default}}")
+            raise ValueError(
+                f"cost model: costs must be positive numbers, got {bad or {'default': self.default}}"
+            )
         if not self.exponent > 0:
             raise ValueError(f"cost model: exponent must be > 0, got {self.exponent}")
 
@@ -97,8 +101,11 @@ class CostModel:
 
     @classmethod
     def from_dict(cls, d: dict) -> CostModel:
-        return cls(costs=dict(d.get("costs", {})), exponent=float(d.get("exponent", 1.0)),
-                   default=float(d.get("default", 1.0)))
+        return cls(
+            costs=dict(d.get("costs", {})),
+            exponent=float(d.get("exponent", 1.0)),
+            default=float(d.get("default", 1.0)),
+        )
 
     @classmethod
     def from_file(cls, path: str | Path) -> CostModel:
@@ -119,7 +126,9 @@ class CostModel:
             raise ValueError(f"cost model file {str(p)!r} is malformed: {e}") from e
         unknown = set(raw) - {"costs", "exponent"}
         if unknown:
-            raise ValueError(f"cost model file {str(p)!r}: unknown key(s) {sorted(unknown)}; allowed: costs, exponent")
+            raise ValueError(
+                f"cost model file {str(p)!r}: unknown key(s) {sorted(unknown)}; allowed: costs, exponent"
+            )
         costs = dict(raw.get("costs", {}))
         default = float(costs.pop("default", 1.0))
         return cls(costs=costs, exponent=float(raw.get("exponent", 1.0)), default=default)
@@ -158,9 +167,16 @@ class CostGap:
 
     def _row(self, k: int) -> dict:
         m = self.masks[k]
-        return {"budget": int(k), "config": mask_to_config(m).name, "mask": mask_to_string(m),
-                "success": float(self.success[k]), "performance": float(self.performance[k]),
-                "cost": float(self.cost[k]), "gap": float(self.gap[k]), "source": self.source[k]}
+        return {
+            "budget": int(k),
+            "config": mask_to_config(m).name,
+            "mask": mask_to_string(m),
+            "success": float(self.success[k]),
+            "performance": float(self.performance[k]),
+            "cost": float(self.cost[k]),
+            "gap": float(self.gap[k]),
+            "source": self.source[k],
+        }
 
     def to_dict(self) -> dict:
         """JSON form: per-budget lists, the recommended budget and configuration."""
@@ -182,8 +198,13 @@ class CostGap:
         }
 
 
-def cost_gap(ranking, predict: Callable[[np.ndarray], np.ndarray], measured: dict | None = None,
-             cost_model: CostModel | None = None, normalization: str = "minmax") -> CostGap:
+def cost_gap(
+    ranking,
+    predict: Callable[[np.ndarray], np.ndarray],
+    measured: dict | None = None,
+    cost_model: CostModel | None = None,
+    normalization: str = "minmax",
+) -> CostGap:
     """Compute the performance-cost gap along an importance ranking.
 
     Parameters
@@ -220,8 +241,17 @@ def cost_gap(ranking, predict: Callable[[np.ndarray], np.ndarray], measured: dic
         span = smax - success[0]
         perf = (success - success[0]) / span if span > 0 else np.zeros_like(success)
     cost = np.array([cm.cost(m) for m in masks])
-    return CostGap(budgets=np.arange(N_A21 + 1), masks=masks, success=success, performance=perf, cost=cost,
-                   gap=perf - cost, source=source, normalization=normalization, cost_model=cm)
+    return CostGap(
+        budgets=np.arange(N_A21 + 1),
+        masks=masks,
+        success=success,
+        performance=perf,
+        cost=cost,
+        gap=perf - cost,
+        source=source,
+        normalization=normalization,
+        cost_model=cm,
+    )
 
 
 def cost_gap_from_dict(d: dict, cost_model: CostModel | None = None) -> CostGap:
@@ -236,6 +266,14 @@ def cost_gap_from_dict(d: dict, cost_model: CostModel | None = None) -> CostGap:
     masks = np.array([parse_mask(m) for m in d["masks"]])
     perf = np.array(d["performance"], dtype=float)
     cost = np.array([cm.cost(m) for m in masks])
-    return CostGap(budgets=np.array(d["budgets"]), masks=masks, success=np.array(d["success"], dtype=float),
-                   performance=perf, cost=cost, gap=perf - cost, source=tuple(d["source"]),
-                   normalization=d.get("normalization", "minmax"), cost_model=cm)
+    return CostGap(
+        budgets=np.array(d["budgets"]),
+        masks=masks,
+        success=np.array(d["success"], dtype=float),
+        performance=perf,
+        cost=cost,
+        gap=perf - cost,
+        source=tuple(d["source"]),
+        normalization=d.get("normalization", "minmax"),
+        cost_model=cm,
+    )

@@ -83,7 +83,9 @@ def read_runs_csv(path: str | Path, task: str | None = None) -> RunsTable:
         fields = _rejoin_config(fields, ci, len(header))
         if len(fields) != len(header):
             what = "more" if len(fields) > len(header) else "fewer"
-            raise RunsCSVError(f"{where}: {what} fields ({len(fields)}) than the header has columns ({len(header)})")
+            raise RunsCSVError(
+                f"{where}: {what} fields ({len(fields)}) than the header has columns ({len(header)})"
+            )
         r = {k: v.strip() for k, v in zip(header, fields)}
         cfg, s = r.get("config"), r.get("success")
         if not cfg:

@@ -111,7 +111,9 @@ def _canonical(config) -> str:
 def _record_to_seed_result(rec) -> SeedResult:
     res = rec.result or {}
     return SeedResult(
-        config=rec.spec.config, task=rec.spec.task, seed=int(rec.spec.seed),
+        config=rec.spec.config,
+        task=rec.spec.task,
+        seed=int(rec.spec.seed),
         final_success=float(res["final_success"]),
         eval_successes=tuple(float(v) for v in res.get("eval_successes", [res["final_success"]])),
         key=rec.key,
@@ -137,8 +139,13 @@ class SyntheticEvaluator:
     name = "synthetic"
     synthetic = True
 
-    def __init__(self, store: Store, landscape: SyntheticLandscape | None = None, log_epochs: bool = True,
-                 on_evaluate: Callable[[RunSpec], None] | None = None):
+    def __init__(
+        self,
+        store: Store,
+        landscape: SyntheticLandscape | None = None,
+        log_epochs: bool = True,
+        on_evaluate: Callable[[RunSpec], None] | None = None,
+    ):
         self.store = store
         self.landscape = landscape if landscape is not None else SyntheticLandscape(seed=0)
         self.log_epochs = log_epochs
@@ -151,14 +158,22 @@ class SyntheticEvaluator:
 
         A transfer (``source_task`` set) is simulated on the target task's profile."""
         if budget not in SYNTHETIC_EPOCHS:
-            raise ValueError(f"unknown budget {budget!r} for the synthetic evaluator; "
-                             f"choose one of {sorted(SYNTHETIC_EPOCHS)}")
+            raise ValueError(
+                f"unknown budget {budget!r} for the synthetic evaluator; "
+                f"choose one of {sorted(SYNTHETIC_EPOCHS)}"
+            )
         name = _canonical(config)
-        params = {"synthetic": True, "landscape": self.landscape.id, "landscape_seed": self.landscape.seed,
-                  "n_epochs": SYNTHETIC_EPOCHS[budget]}
+        params = {
+            "synthetic": True,
+            "landscape": self.landscape.id,
+            "landscape_seed": self.landscape.seed,
+            "n_epochs": SYNTHETIC_EPOCHS[budget],
+        }
         if source_task is not None:
             params["source_task"] = source_task
-        return RunSpec(task=task, config=name, seed=int(seed), budget=budget, evaluator="synthetic", params=params)
+        return RunSpec(
+            task=task, config=name, seed=int(seed), budget=budget, evaluator="synthetic", params=params
+        )
 
     def _mask(self, name: str):
         if name in COARSE_CHANNELS:
@@ -179,8 +194,12 @@ class SyntheticEvaluator:
         if self.log_epochs:
             for e, v in enumerate(out["curve"]):
                 self.store.log_epoch(spec.key, e, {"test_success": v})
-        result = {"final_success": out["final_success"], "eval_successes": out["eval_successes"],
-                  "synthetic": True, "true_success": out["true_success"]}
+        result = {
+            "final_success": out["final_success"],
+            "eval_successes": out["eval_successes"],
+            "synthetic": True,
+            "true_success": out["true_success"],
+        }
         self.store.complete(spec.key, result, {})
         self.n_computed += 1
         return _record_to_seed_result(self.store.get(spec.key))
@@ -192,7 +211,9 @@ class SyntheticEvaluator:
             self._meta_done = True
         out = []
         for r in requests:
-            per = tuple(self._run_one(self.spec(r.config, r.task, s, r.budget, r.source_task)) for s in r.seeds)
+            per = tuple(
+                self._run_one(self.spec(r.config, r.task, s, r.budget, r.source_task)) for s in r.seeds
+            )
             out.append(ConfigResult(config=_canonical(r.config), task=r.task, budget=r.budget, per_seed=per))
         return out
 
@@ -216,8 +237,15 @@ class RLEvaluator:
     name = "rl"
     synthetic = False
 
-    def __init__(self, store: Store, executor: str = "pool", jobs: int | None = None, progress: bool = False,
-                 transfer_episodes: int = 1000, address: str | None = None):
+    def __init__(
+        self,
+        store: Store,
+        executor: str = "pool",
+        jobs: int | None = None,
+        progress: bool = False,
+        transfer_episodes: int = 1000,
+        address: str | None = None,
+    ):
         self.store = store
         self.address = address
         self.executor = executor
@@ -238,32 +266,46 @@ class RLEvaluator:
             for s in r.seeds:
                 sp = make_spec(r.source_task or r.task, _canonical(r.config), int(s), r.budget)
                 specs[sp.key] = sp
-        records = run_specs(list(specs.values()), self.store, executor=self.executor, jobs=self.jobs,
-                            address=self.address, progress=self.progress)
+        records = run_specs(
+            list(specs.values()),
+            self.store,
+            executor=self.executor,
+            jobs=self.jobs,
+            address=self.address,
+            progress=self.progress,
+        )
         failed = [rec for rec in records if rec.state is not RunState.COMPLETE]
         self._raise_if_failed(failed)
         out = []
         for r in requests:
             per = []
             for s in r.seeds:
-                rec = self.store.get(make_spec(r.source_task or r.task, _canonical(r.config), int(s), r.budget).key)
+                rec = self.store.get(
+                    make_spec(r.source_task or r.task, _canonical(r.config), int(s), r.budget).key
+                )
                 if r.source_task is not None:
                     from tactopt.training.transfer import run_zero_shot
 
                     rec = run_zero_shot(self.store, rec.key, r.task, episodes=self.transfer_episodes)
                     self._raise_if_failed([rec] if rec.state is not RunState.COMPLETE else [])
                 per.append(_record_to_seed_result(rec))
-            out.append(ConfigResult(config=_canonical(r.config), task=r.task, budget=r.budget, per_seed=tuple(per)))
+            out.append(
+                ConfigResult(config=_canonical(r.config), task=r.task, budget=r.budget, per_seed=tuple(per))
+            )
         return out
 
     @staticmethod
     def _raise_if_failed(failed) -> None:
         if failed:
-            msg = "; ".join(f"{f.spec.config}/{f.spec.task}/seed {f.spec.seed}: {f.error}" for f in failed[:5])
+            msg = "; ".join(
+                f"{f.spec.config}/{f.spec.task}/seed {f.spec.seed}: {f.error}" for f in failed[:5]
+            )
             raise EvaluationError(f"{len(failed)} run(s) did not complete: {msg}")
 
 
-def evaluate_config(evaluator: Evaluator, config, task: str, seeds: Sequence[int], budget: str) -> ConfigResult:
+def evaluate_config(
+    evaluator: Evaluator, config, task: str, seeds: Sequence[int], budget: str
+) -> ConfigResult:
     """Evaluate configuration ``config`` (name or A21 mask) on ``task`` with ``seeds`` at ``budget``."""
     name = _canonical(config)
     (res,) = evaluator.evaluate([EvalRequest(name, task, tuple(int(s) for s in seeds), budget)])
@@ -283,5 +325,17 @@ def make_evaluator(name: str, store: Store, **kwargs) -> Evaluator:
     raise ValueError(f"unknown evaluator {name!r}; choose one of {list(EVALUATORS)}")
 
 
-__all__ = ["EvalRequest", "SeedResult", "ConfigResult", "Evaluator", "EvaluationError",
-           "SyntheticEvaluator", "RLEvaluator", "EVALUATORS", "make_evaluator", "evaluate_config", "SYNTHETIC_EPOCHS", "N_A21"]
+__all__ = [
+    "EvalRequest",
+    "SeedResult",
+    "ConfigResult",
+    "Evaluator",
+    "EvaluationError",
+    "SyntheticEvaluator",
+    "RLEvaluator",
+    "EVALUATORS",
+    "make_evaluator",
+    "evaluate_config",
+    "SYNTHETIC_EPOCHS",
+    "N_A21",
+]

@@ -75,8 +75,15 @@ class LassoImportance(BaseEstimator):
     n_configs_, n_observations_ : int
     """
 
-    def __init__(self, alpha: float = 0.001, max_iter: int = 1000, tol: float = 1e-4, n_bootstrap: int = 200,
-                 ci: float = 0.95, random_state=None):
+    def __init__(
+        self,
+        alpha: float = 0.001,
+        max_iter: int = 1000,
+        tol: float = 1e-4,
+        n_bootstrap: int = 200,
+        ci: float = 0.95,
+        random_state=None,
+    ):
         self.alpha = alpha
         self.max_iter = max_iter
         self.tol = tol
@@ -120,7 +127,11 @@ class LassoImportance(BaseEstimator):
             raise ValueError(f"X has {len(X)} rows but y has {len(y)}")
         if len(X) == 0:
             raise ValueError("no observations to fit")
-        g = _group_rows(X) if groups is None else np.unique(np.asarray(groups), return_inverse=True)[1].ravel()
+        g = (
+            _group_rows(X)
+            if groups is None
+            else np.unique(np.asarray(groups), return_inverse=True)[1].ravel()
+        )
         ids = np.unique(g)
         rows = [np.flatnonzero(g == i) for i in ids]
         Xc = np.array([X[r[0]] for r in rows])
@@ -155,8 +166,7 @@ class LassoImportance(BaseEstimator):
         """``[{"name", "coef", "normalized", "class", "ci": [lo, hi]}]`` in channel order."""
         check_is_fitted(self, "coef_")
         return [
-            {"name": n, "coef": float(c), "normalized": float(z), "class": str(k),
-             "ci": [_f(lo), _f(hi)]}
+            {"name": n, "coef": float(c), "normalized": float(z), "class": str(k), "ci": [_f(lo), _f(hi)]}
             for n, c, z, k, (lo, hi) in zip(names, self.coef_, self.normalized_, self.partition_, self.ci_)
         ]
 
@@ -211,7 +221,11 @@ def verification_groups(coef, thresholds=(0.0, 0.001, 0.005), n_final: int = 5) 
 def groups_to_dict(groups: dict[str, np.ndarray]) -> dict[str, dict]:
     """``{"D1": {"config", "mask", "channels", "n"}}`` for JSON."""
     return {
-        k: {"config": mask_to_config(m).name, "mask": mask_to_string(m),
-            "channels": [A21_CHANNELS[j] for j in np.flatnonzero(m)], "n": int(m.sum())}
+        k: {
+            "config": mask_to_config(m).name,
+            "mask": mask_to_string(m),
+            "channels": [A21_CHANNELS[j] for j in np.flatnonzero(m)],
+            "n": int(m.sum()),
+        }
         for k, m in groups.items()
     }

@@ -118,9 +118,7 @@ class SyntheticLandscape:
     n_random_pairs: int = 4
     sigma_seed: float = 0.015
     sigma_epoch: float = 0.04
-    info_bonus: dict = field(
-        default_factory=lambda: {"A92": 0.25, "A62": 0.02, "A39": 0.02, "A29": 0.0}
-    )
+    info_bonus: dict = field(default_factory=lambda: {"A92": 0.25, "A62": 0.02, "A39": 0.02, "A29": 0.0})
     rho: float = 0.0012
     task_profiles: dict = field(default_factory=lambda: dict(DEFAULT_TASK_PROFILES))
 
@@ -180,7 +178,9 @@ class SyntheticLandscape:
     @property
     def id(self) -> str:
         """A short hash of all parameters (goes into run specs)."""
-        return hashlib.sha256(json.dumps(self.to_dict(include_truth=False), sort_keys=True).encode()).hexdigest()[:12]
+        return hashlib.sha256(
+            json.dumps(self.to_dict(include_truth=False), sort_keys=True).encode()
+        ).hexdigest()[:12]
 
     def profile(self, task: str) -> TaskProfile:
         try:
@@ -222,11 +222,21 @@ class SyntheticLandscape:
         if name not in COARSE_CHANNELS:
             raise ValueError(f"{name!r} is not a coarse configuration; choose one of {list(COARSE_CHANNELS)}")
         u = self.latent(np.ones((1, N_A21)), task)[0]
-        u += self.profile(task).beta_scale * (float(self.info_bonus[name]) - self.rho * (COARSE_CHANNELS[name] - N_A21))
+        u += self.profile(task).beta_scale * (
+            float(self.info_bonus[name]) - self.rho * (COARSE_CHANNELS[name] - N_A21)
+        )
         return float(self._saturate(np.array([u]), task)[0])
 
-    def simulate(self, config: str, x: np.ndarray | None, n_channels: int, task: str, seed: int,
-                 n_epochs: int, n_eval: int = 50) -> dict:
+    def simulate(
+        self,
+        config: str,
+        x: np.ndarray | None,
+        n_channels: int,
+        task: str,
+        seed: int,
+        n_epochs: int,
+        n_eval: int = 50,
+    ) -> dict:
         """One synthetic "training run": learning curve and the post-convergence evaluations.
 
         Parameters
@@ -295,7 +305,8 @@ class SyntheticLandscape:
             "info_bonus": dict(self.info_bonus),
             "rho": self.rho,
             "task_profiles": {
-                k: (asdict(v) if isinstance(v, TaskProfile) else dict(v)) for k, v in self.task_profiles.items()
+                k: (asdict(v) if isinstance(v, TaskProfile) else dict(v))
+                for k, v in self.task_profiles.items()
             },
         }
         if include_truth:
@@ -318,10 +329,18 @@ class SyntheticLandscape:
 
     @classmethod
     def from_dict(cls, d: dict) -> SyntheticLandscape:
-        keys = ("seed", "n_beneficial", "n_detrimental", "n_overlap_pairs", "n_random_pairs",
-                "sigma_seed", "sigma_epoch", "info_bonus", "rho")
+        keys = (
+            "seed",
+            "n_beneficial",
+            "n_detrimental",
+            "n_overlap_pairs",
+            "n_random_pairs",
+            "sigma_seed",
+            "sigma_epoch",
+            "info_bonus",
+            "rho",
+        )
         kw = {k: d[k] for k in keys if k in d}
         if "task_profiles" in d:
             kw["task_profiles"] = {k: TaskProfile(**v) for k, v in d["task_profiles"].items()}
         return cls(**kw)
-

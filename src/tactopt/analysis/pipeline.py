@@ -170,14 +170,27 @@ def _make_evaluator(evaluator, store, landscape, params=None) -> Evaluator:
     raise ValueError(f"unknown evaluator {evaluator!r}; choose one of ['synthetic', 'rl']")
 
 
-def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evaluator: str | Evaluator = "synthetic",
-                 seeds: Sequence[int] = (0, 1, 2), strategy: str = DEFAULT_STRATEGY, max_evals: int = 24,
-                 batch_size: int = 1, verify_tasks: Sequence[str] = ("block", "egg", "pen"),
-                 landscape: SyntheticLandscape | int | None = None, cost_model: CostModel | None = None,
-                 alpha: float = 0.001, n_bootstrap: int = 200, random_state: int = 0,
-                 strategy_params: dict | None = None, transfer: Sequence[Sequence[str]] = (), evaluator_params: dict | None = None,
-                 pipeline_key: str | None = None,
-                 progress: ProgressFn | None = None) -> PipelineResult:
+def run_pipeline(
+    store: Store,
+    task: str = "block",
+    budget: str = "quick",
+    evaluator: str | Evaluator = "synthetic",
+    seeds: Sequence[int] = (0, 1, 2),
+    strategy: str = DEFAULT_STRATEGY,
+    max_evals: int = 24,
+    batch_size: int = 1,
+    verify_tasks: Sequence[str] = ("block", "egg", "pen"),
+    landscape: SyntheticLandscape | int | None = None,
+    cost_model: CostModel | None = None,
+    alpha: float = 0.001,
+    n_bootstrap: int = 200,
+    random_state: int = 0,
+    strategy_params: dict | None = None,
+    transfer: Sequence[Sequence[str]] = (),
+    evaluator_params: dict | None = None,
+    pipeline_key: str | None = None,
+    progress: ProgressFn | None = None,
+) -> PipelineResult:
     """Run every stage of the selection pipeline (see the module docstring).
 
     Parameters
@@ -239,9 +252,19 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
     land = getattr(ev, "landscape", None)
     ev_name = getattr(ev, "name", str(evaluator))
     pid = pipeline_key or pipeline_id(
-        task=task, budget=budget, evaluator=ev_name, seeds=list(seeds), strategy=strategy, max_evals=max_evals,
-        batch_size=batch_size, verify_tasks=list(verify_tasks), landscape=land.id if land else None,
-        alpha=alpha, n_bootstrap=n_bootstrap, random_state=random_state, strategy_params=strategy_params or {},
+        task=task,
+        budget=budget,
+        evaluator=ev_name,
+        seeds=list(seeds),
+        strategy=strategy,
+        max_evals=max_evals,
+        batch_size=batch_size,
+        verify_tasks=list(verify_tasks),
+        landscape=land.id if land else None,
+        alpha=alpha,
+        n_bootstrap=n_bootstrap,
+        random_state=random_state,
+        strategy_params=strategy_params or {},
         cost_model=(cost_model or CostModel()).to_dict(),
         **({"transfer": [list(p) for p in transfer]} if transfer else {}),
     )
@@ -273,12 +296,20 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
     stage1 = {"configs": [], "s_max": s_max}
     for r in s1:
         keys = [p.key for p in r.per_seed]
-        stage1["configs"].append({
-            "config": r.config, "n_channels": _n_channels(r.config), "mean_success": r.mean,
-            "std_success": float(r.successes.std()), "P": r.mean / s_max if s_max > 0 else 0.0,  # Eq. (1)
-            "per_seed": [{"seed": p.seed, "final_success": p.final_success, "key": p.key} for p in r.per_seed],
-            "curve": _curve(store, keys), "keys": keys,
-        })
+        stage1["configs"].append(
+            {
+                "config": r.config,
+                "n_channels": _n_channels(r.config),
+                "mean_success": r.mean,
+                "std_success": float(r.successes.std()),
+                "P": r.mean / s_max if s_max > 0 else 0.0,  # Eq. (1)
+                "per_seed": [
+                    {"seed": p.seed, "final_success": p.final_success, "key": p.key} for p in r.per_seed
+                ],
+                "curve": _curve(store, keys),
+                "keys": keys,
+            }
+        )
 
     # -- stage 2 (Sec. IV-B): ask/tell, with the design so far replayed from meta ------
     stage("design")
@@ -300,7 +331,9 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
         state["design"] = [{"label": d["label"], "config": d["config"]} for d in design] + [
             {"label": lab, "config": n} for lab, n in zip(labels, names)
         ]
-        state["active_learning"] = {k: [list(x) for x in getattr(strat, k)] for k in _HISTORIES if hasattr(strat, k)}
+        state["active_learning"] = {
+            k: [list(x) for x in getattr(strat, k)] for k in _HISTORIES if hasattr(strat, k)
+        }
         store.put_meta("pipeline_state", pid, state)  # before evaluating: resume re-asks nothing
         for m, lab, r in zip(masks, labels, evaluate(names, task)):
             strat.tell(m, r.mean)
@@ -319,15 +352,21 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
             y.append(p.final_success)
             g.append(i)
     imp = LassoImportance(alpha=alpha, n_bootstrap=n_bootstrap, random_state=random_state).fit(
-        np.array(X, float), np.array(y), groups=np.array(g))
+        np.array(X, float), np.array(y), groups=np.array(g)
+    )
     groups = verification_groups(imp.coef_)
     rank_of = {int(j): k + 1 for k, j in enumerate(imp.ranking_)}
     channels = imp.channels()
     for j, c in enumerate(channels):
         c["rank"] = rank_of[j]
     importance = {
-        "alpha": alpha, "intercept": imp.intercept_, "n_configs": imp.n_configs_, "n_observations": imp.n_observations_,
-        "channels": channels, "ranking": [A21_CHANNELS[j] for j in imp.ranking_], "groups": groups_to_dict(groups),
+        "alpha": alpha,
+        "intercept": imp.intercept_,
+        "n_configs": imp.n_configs_,
+        "n_observations": imp.n_observations_,
+        "channels": channels,
+        "ranking": [A21_CHANNELS[j] for j in imp.ranking_],
+        "groups": groups_to_dict(groups),
     }
 
     # -- verification (Sec. V-A) and statistics (Sec. IV-D) -------------------------------
@@ -344,9 +383,15 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
         ref = res[0].mean
         top = max(r.mean for r in res)
         verification[vt] = {
-            lab: {"config": r.config, "mean_success": r.mean, "std_success": float(r.successes.std()),
-                  "normalized": r.mean / ref if ref > 0 else None, "P": r.mean / top if top > 0 else None,
-                  "per_seed": r.successes.tolist(), **({"source_task": src} if src else {})}
+            lab: {
+                "config": r.config,
+                "mean_success": r.mean,
+                "std_success": float(r.successes.std()),
+                "normalized": r.mean / ref if ref > 0 else None,
+                "P": r.mean / top if top > 0 else None,
+                "per_seed": r.successes.tolist(),
+                **({"source_task": src} if src else {}),
+            }
             for lab, r in zip(labels, res)
         }
         samples[vt] = {lab: r.eval_matrix for lab, r in zip(labels, res)}
@@ -363,17 +408,31 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
 
     t1 = time.time()
     data = {
-        "schema": SCHEMA, "id": pid, "task": task, "budget": budget, "evaluator": ev_name, "seeds": list(seeds),
-        "strategy": strategy, "max_evals": max_evals, "batch_size": batch_size, "verify_tasks": list(verify_tasks),
+        "schema": SCHEMA,
+        "id": pid,
+        "task": task,
+        "budget": budget,
+        "evaluator": ev_name,
+        "seeds": list(seeds),
+        "strategy": strategy,
+        "max_evals": max_evals,
+        "batch_size": batch_size,
+        "verify_tasks": list(verify_tasks),
         "transfer": [list(p) for p in transfer],
         "stage1": stage1,
         "design": [{k: v for k, v in d.items() if k != "_result"} for d in design],
-        "active_learning": al, "importance": importance, "verification": verification, "stats": stats_rows,
+        "active_learning": al,
+        "importance": importance,
+        "verification": verification,
+        "stats": stats_rows,
         "cost_gap": cg.to_dict(),
         "provenance": {
-            "version": _version(), "synthetic": is_synth,
+            "version": _version(),
+            "synthetic": is_synth,
             "landscape": land.to_dict(include_truth=True, task=task) if land is not None else None,
-            "wall_time_s": t1 - t0, "n_evaluations": n_eval["n"], "started_at": state.get("started_at", t0),
+            "wall_time_s": t1 - t0,
+            "n_evaluations": n_eval["n"],
+            "started_at": state.get("started_at", t0),
             "finished_at": t1,
         },
     }
@@ -387,8 +446,16 @@ def run_pipeline(store: Store, task: str = "block", budget: str = "quick", evalu
 
 def _design_row(label: str, r: ConfigResult, order: int) -> dict:
     m = config_to_mask(resolve(r.config))
-    return {"label": label, "config": r.config, "mask": mask_to_string(m), "n_channels": int(m.sum()),
-            "mean_success": r.mean, "per_seed": r.successes.tolist(), "order": order, "_result": r}
+    return {
+        "label": label,
+        "config": r.config,
+        "mask": mask_to_string(m),
+        "n_channels": int(m.sum()),
+        "mean_success": r.mean,
+        "per_seed": r.successes.tolist(),
+        "order": order,
+        "_result": r,
+    }
 
 
 def _version() -> str:
@@ -414,8 +481,14 @@ def _observations(table) -> tuple[list[np.ndarray], list[float]]:
     return [m for _, m in order], [float(np.mean(vals[z])) for z, _ in order]
 
 
-def suggest_from_csv(path: str | Path, n: int = 1, strategy: str = DEFAULT_STRATEGY, max_evals: int | None = None,
-                     task: str | None = None, random_state: int = 0) -> dict:
+def suggest_from_csv(
+    path: str | Path,
+    n: int = 1,
+    strategy: str = DEFAULT_STRATEGY,
+    max_evals: int | None = None,
+    task: str | None = None,
+    random_state: int = 0,
+) -> dict:
     """Next configuration(s) to train, given the runs so far in ``runs.csv``.
 
     Parameters
@@ -454,16 +527,29 @@ def suggest_from_csv(path: str | Path, n: int = 1, strategy: str = DEFAULT_STRAT
     max_std = None
     if isinstance(strat, UncertaintyStrategy) and strat.max_std_history:
         max_std = strat.max_std_history[-1][1]
-    return _clean({
-        "suggestions": [{"config": mask_to_config(m).name, "mask": mask_to_string(m), "label": strat.label(m)}
-                        for m in out],
-        "stop": bool(stop), "strategy": strategy, "n_observations": len(table), "n_configs": len(masks),
-        "ignored_rows": list(table.ignored), "max_std": max_std,
-    })
+    return _clean(
+        {
+            "suggestions": [
+                {"config": mask_to_config(m).name, "mask": mask_to_string(m), "label": strat.label(m)}
+                for m in out
+            ],
+            "stop": bool(stop),
+            "strategy": strategy,
+            "n_observations": len(table),
+            "n_configs": len(masks),
+            "ignored_rows": list(table.ignored),
+            "max_std": max_std,
+        }
+    )
 
 
-def importance_from_csv(path: str | Path, alpha: float = 0.001, n_bootstrap: int = 200, task: str | None = None,
-                        random_state: int = 0) -> dict:
+def importance_from_csv(
+    path: str | Path,
+    alpha: float = 0.001,
+    n_bootstrap: int = 200,
+    task: str | None = None,
+    random_state: int = 0,
+) -> dict:
     """Lasso importance (Eq. 4) and the D-groups from ``runs.csv``.
 
     Returns
@@ -488,16 +574,22 @@ def importance_from_csv(path: str | Path, alpha: float = 0.001, n_bootstrap: int
     if task is None and len(tasks) > 1:
         raise ValueError(f"{path}: rows of several tasks {tasks}; choose one with task=")
     imp = LassoImportance(alpha=alpha, n_bootstrap=n_bootstrap, random_state=random_state).fit(
-        table.masks.astype(float), table.success)
+        table.masks.astype(float), table.success
+    )
     groups = verification_groups(imp.coef_)
     rank_of = {int(j): k + 1 for k, j in enumerate(imp.ranking_)}
     channels = imp.channels()
     for j, c in enumerate(channels):
         c["rank"] = rank_of[j]
-    return _clean({
-        "channels": channels,
-        "groups": {k: [A21_CHANNELS[j] for j in np.flatnonzero(m)] for k, m in groups.items()},
-        "group_configs": {k: mask_to_config(m).name for k, m in groups.items()},
-        "ranking": [A21_CHANNELS[j] for j in imp.ranking_], "intercept": imp.intercept_,
-        "n_configs": imp.n_configs_, "n_observations": imp.n_observations_, "ignored_rows": list(table.ignored),
-    })
+    return _clean(
+        {
+            "channels": channels,
+            "groups": {k: [A21_CHANNELS[j] for j in np.flatnonzero(m)] for k, m in groups.items()},
+            "group_configs": {k: mask_to_config(m).name for k, m in groups.items()},
+            "ranking": [A21_CHANNELS[j] for j in imp.ranking_],
+            "intercept": imp.intercept_,
+            "n_configs": imp.n_configs_,
+            "n_observations": imp.n_observations_,
+            "ignored_rows": list(table.ignored),
+        }
+    )

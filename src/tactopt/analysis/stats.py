@@ -50,8 +50,15 @@ def paired_ttest(a, b) -> dict:
         t, p = float(res.statistic), float(res.pvalue)
         if not np.isfinite(p):  # constant non-zero difference: certain
             t, p = float(np.sign(d[0]) * np.inf), 0.0
-    return {"t": t, "p": p, "stars": stars(p), "n": int(len(a)), "mean_a": float(a.mean()),
-            "mean_b": float(b.mean()), "diff": float(d.mean())}
+    return {
+        "t": t,
+        "p": p,
+        "stars": stars(p),
+        "n": int(len(a)),
+        "mean_a": float(a.mean()),
+        "mean_b": float(b.mean()),
+        "diff": float(d.mean()),
+    }
 
 
 def significance_table(samples: dict[str, dict[str, np.ndarray]], comparisons=DEFAULT_COMPARISONS):

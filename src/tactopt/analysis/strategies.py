@@ -85,7 +85,9 @@ class Strategy(abc.ABC):
         self._labels: dict[int, str] = {}
         self._n_acquired = 0
         init_labels, init_X = self.initial_design()
-        self._initial = [(int(z), lab) for z, lab in zip(masks_to_ints(init_X), init_labels)] if len(init_X) else []
+        self._initial = (
+            [(int(z), lab) for z, lab in zip(masks_to_ints(init_X), init_labels)] if len(init_X) else []
+        )
 
     # -- to implement ----------------------------------------------------------------------
 
@@ -183,8 +185,13 @@ class UncertaintyStrategy(Strategy):
 
     name = "uncertainty"
 
-    def __init__(self, max_evals: int = 22, std_threshold: float = 0.05, gp_params: dict | None = None,
-                 random_state=None):
+    def __init__(
+        self,
+        max_evals: int = 22,
+        std_threshold: float = 0.05,
+        gp_params: dict | None = None,
+        random_state=None,
+    ):
         self.std_threshold = std_threshold
         self.gp_params = gp_params
         self.max_std_history: list[tuple[int, float]] = []
@@ -201,11 +208,18 @@ class UncertaintyStrategy(Strategy):
         """The GP fitted on all told observations (refitted when new ones arrive)."""
         if self._gp is None or self._gp_n != self.n_told:
             X, y = self.observations
-            self._gp = GPSurrogate(random_state=(self._base_seed + self.n_told) % 2**31, **(self.gp_params or {})).fit(X, y)
+            self._gp = GPSurrogate(
+                random_state=(self._base_seed + self.n_told) % 2**31, **(self.gp_params or {})
+            ).fit(X, y)
             self._gp_n = self.n_told
             self.length_scale_history.append((self.n_told, self._gp.length_scale_))
-            log.debug("GP fit on %d points: l=%.3g sf2=%.3g sn2=%.3g", self.n_told, self._gp.length_scale_,
-                      self._gp.sigma_f2_, self._gp.sigma_n2_)
+            log.debug(
+                "GP fit on %d points: l=%.3g sf2=%.3g sn2=%.3g",
+                self.n_told,
+                self._gp.length_scale_,
+                self._gp.sigma_f2_,
+                self._gp.sigma_n2_,
+            )
         return self._gp
 
     def _acquire(self, taken):
@@ -278,7 +292,11 @@ class _LinearOptimalStrategy(Strategy):
         return anchors()
 
     def _acquire(self, taken):
-        Phi = np.c_[np.ones(len(taken)), ints_to_masks(taken).astype(float)] if len(taken) else np.zeros((0, N_A21 + 1))
+        Phi = (
+            np.c_[np.ones(len(taken)), ints_to_masks(taken).astype(float)]
+            if len(taken)
+            else np.zeros((0, N_A21 + 1))
+        )
         Sigma = np.linalg.inv(Phi.T @ Phi + self.ridge * np.eye(N_A21 + 1))
         scores = linear_scores(Sigma, 1.0, self.criterion)
         return _argmax_with_ties(_exclude(scores, taken), self._rng)

@@ -72,7 +72,9 @@ def _bits(n_bits: int) -> np.ndarray:
     return ((z[:, None] >> np.arange(n_bits)) & 1).astype(np.float32)
 
 
-def gp_posterior_variance_all(train_ints, sigma_f2: float, length_scale: float, sigma_n2: float) -> np.ndarray:
+def gp_posterior_variance_all(
+    train_ints, sigma_f2: float, length_scale: float, sigma_n2: float
+) -> np.ndarray:
     """Latent posterior variance (Eq. 3, in the kernel's units) of every candidate.
 
     ``var(z) = sigma_f^2 - k(z, Z) (K + sigma_n^2 I)^{-1} k(Z, z)``, float32, shape (2^21,).
@@ -123,8 +125,8 @@ def linear_scores(Sigma: np.ndarray, noise: float, criterion: str) -> np.ndarray
     Vl = L @ S[il, :].astype(np.float32)  # (2048, 22)
     Vh = Hb @ S[ih, :].astype(np.float32)  # (1024, 22)
     # quad = phi' S phi = S00 + 2 s0.(x) + x' S x, separated into lo, hi and cross terms
-    ql = (2 * (L @ s0[il].astype(np.float32)) + np.einsum("ij,ij->i", Vl[:, il], L))
-    qh = (2 * (Hb @ s0[ih].astype(np.float32)) + np.einsum("ij,ij->i", Vh[:, ih], Hb))
+    ql = 2 * (L @ s0[il].astype(np.float32)) + np.einsum("ij,ij->i", Vl[:, il], L)
+    qh = 2 * (Hb @ s0[ih].astype(np.float32)) + np.einsum("ij,ij->i", Vh[:, ih], Hb)
     cross = 2 * (Hb @ Vl[:, ih].T)  # (1024, 2048): x_hi' S_hl x_lo
     quad = (S[0, 0] + qh[:, None] + ql[None, :] + cross).ravel()
     if criterion == "d":
@@ -132,7 +134,9 @@ def linear_scores(Sigma: np.ndarray, noise: float, criterion: str) -> np.ndarray
     # ||(Sigma phi)_b||^2 over the sensor rows b = 1..21
     u0 = s0[1:].astype(np.float32)
     Ul, Uh = Vl[:, 1:] + u0 / 2, Vh[:, 1:] + u0 / 2
-    num = (np.einsum("ij,ij->i", Uh, Uh)[:, None] + np.einsum("ij,ij->i", Ul, Ul)[None, :] + 2 * (Uh @ Ul.T)).ravel()
+    num = (
+        np.einsum("ij,ij->i", Uh, Uh)[:, None] + np.einsum("ij,ij->i", Ul, Ul)[None, :] + 2 * (Uh @ Ul.T)
+    ).ravel()
     return (num / (noise + quad)).astype(np.float32)
 
 
@@ -164,9 +168,16 @@ class GPSurrogate(RegressorMixin, BaseEstimator):
     X_train_ : ndarray of bool
     """
 
-    def __init__(self, length_scale: float = 3.0, length_scale_bounds=(0.1, 1e3), noise_level: float = 0.1,
-                 noise_level_bounds=(1e-6, 1.0), n_restarts_optimizer: int = 2, normalize_y: bool = True,
-                 random_state=None):
+    def __init__(
+        self,
+        length_scale: float = 3.0,
+        length_scale_bounds=(0.1, 1e3),
+        noise_level: float = 0.1,
+        noise_level_bounds=(1e-6, 1.0),
+        n_restarts_optimizer: int = 2,
+        normalize_y: bool = True,
+        random_state=None,
+    ):
         self.length_scale = length_scale
         self.length_scale_bounds = length_scale_bounds
         self.noise_level = noise_level
@@ -179,14 +190,18 @@ class GPSurrogate(RegressorMixin, BaseEstimator):
         X = np.asarray(X, dtype=float)
         y = np.asarray(y, dtype=float)
         # Eq. (2): sigma_f^2 * RBF(l) + sigma_n^2 (WhiteKernel)
-        kernel = ConstantKernel(1.0, (1e-3, 1e3)) * RBF(self.length_scale, self.length_scale_bounds) + WhiteKernel(
-            self.noise_level, self.noise_level_bounds
-        )
+        kernel = ConstantKernel(1.0, (1e-3, 1e3)) * RBF(
+            self.length_scale, self.length_scale_bounds
+        ) + WhiteKernel(self.noise_level, self.noise_level_bounds)
         rs = self.random_state
         if isinstance(rs, np.random.Generator):
             rs = int(rs.integers(2**31))
-        self.gpr_ = GaussianProcessRegressor(kernel, normalize_y=self.normalize_y,
-                                             n_restarts_optimizer=self.n_restarts_optimizer, random_state=rs)
+        self.gpr_ = GaussianProcessRegressor(
+            kernel,
+            normalize_y=self.normalize_y,
+            n_restarts_optimizer=self.n_restarts_optimizer,
+            random_state=rs,
+        )
         self.gpr_.fit(X, y)
         k = self.gpr_.kernel_
         self.sigma_f2_ = float(k.k1.k1.constant_value)

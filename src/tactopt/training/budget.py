@@ -107,8 +107,15 @@ BUDGETS: dict[str, Budget] = {
         # `tactopt demo` (`make demo`): every stage of the pipeline on real training within
         # the hour on 2 cores. 16k env steps a run: enough to exercise every stage, far too
         # little for a trustworthy ranking (learning barely starts, see the quick curve).
-        Budget("demo", epochs=4, cycles=20, workers=1, test_episodes_per_worker=2, eval_episodes=1,
-               buffer_size=20_000),
+        Budget(
+            "demo",
+            epochs=4,
+            cycles=20,
+            workers=1,
+            test_episodes_per_worker=2,
+            eval_episodes=1,
+            buffer_size=20_000,
+        ),
         # Seconds: 10-step episodes, a handful of batches; for tests.
         Budget(
             "smoke",
