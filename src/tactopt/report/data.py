@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import logging
 import math
-import sqlite3
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -90,27 +89,8 @@ class ReportData:
 
 
 def pipeline_ids(store) -> list[str]:
-    """Keys of the pipeline results stored in meta namespace ``"pipeline"``.
-
-    Uses the store's own listing method if it has one (``meta_keys``), else reads the
-    SQLite ``meta`` table directly (read-only).
-    """
-    lister = getattr(store, "meta_keys", None)
-    if callable(lister):
-        return sorted(lister(PIPELINE_NAMESPACE))
-    path = getattr(store, "path", None)
-    if path is None:
-        raise ReportError(f"cannot list pipeline results of a {type(store).__name__}; pass pipeline_id")
-    conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=30.0)
-    try:
-        rows = conn.execute(
-            "SELECT key FROM meta WHERE namespace=? ORDER BY key", (PIPELINE_NAMESPACE,)
-        ).fetchall()
-    except sqlite3.OperationalError:
-        rows = []
-    finally:
-        conn.close()
-    return [r[0] for r in rows]
+    """Keys of the pipeline results stored in meta namespace ``"pipeline"``."""
+    return sorted(store.meta_keys(PIPELINE_NAMESPACE))
 
 
 def _finished_at(result: Mapping) -> float:
