@@ -645,6 +645,11 @@ def importance(
     fmt: Format = typer.Option(Format.json, "--format", help="json or table"),
     n_bootstrap: int = typer.Option(200, min=0, help="Bootstrap replicates for the confidence intervals."),
     task: str | None = typer.Option(None, help="Only use rows of this task."),
+    four_finger: bool = typer.Option(
+        False,
+        "--four-finger",
+        help="Also map the ranking to a four-fingered hand (Allegro/LEAP rule, Sec. V-C).",
+    ),
 ):
     """Tell: per-sensor Lasso importance (Eq. 4), the three-way partition and D1..D6 from a CSV."""
     from tactopt.analysis.pipeline import importance_from_csv
@@ -652,6 +657,10 @@ def importance(
     if not runs_csv.is_file():
         raise UsageError(f"runs file {str(runs_csv)!r} does not exist")
     res = importance_from_csv(runs_csv, n_bootstrap=n_bootstrap, task=task)
+    if four_finger:
+        from tactopt.analysis.crossrobot import four_finger_importance
+
+        res["four_finger"] = four_finger_importance([c["coef"] for c in res["channels"]])
     if fmt is Format.json:
         print(json.dumps(res, indent=2))
         return

@@ -54,6 +54,14 @@ def test_suggest_and_importance_on_hand_written_csv(capsys, tmp_path):
     # the CSV was written with the middle finger hurting: A21 minus Mid beats A21
     assert by["Mid1"]["coef"] <= 0 or by["Mid2"]["coef"] <= 0
     assert set(data["groups"]) == {"D1", "D2", "D3", "D4", "D5", "D6"}
+    assert "four_finger" not in data
+    rc, out, _ = run(capsys, "importance", "--runs", p, "--n-bootstrap", "5", "--four-finger")
+    ff = json.loads(out)["four_finger"]
+    ring2 = next(c for c in ff["channels"] if c["name"] == "Ring2")
+    assert ring2["coef"] == max(by["Ring2"]["coef"], by["Little2"]["coef"]) and ring2["from"] == [
+        "Ring2",
+        "Little2",
+    ]
     for c in data["channels"]:
         assert c["class"] in ("beneficial", "detrimental", "redundant")
         assert c["ci"][0] <= c["coef"] + 1e-12 and c["coef"] - 1e-12 <= c["ci"][1]

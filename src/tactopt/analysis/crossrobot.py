@@ -1,0 +1,67 @@
+"""Carry a Shadow Hand importance ranking to a four-fingered hand (paper, Section V-C).
+
+The paper validates its ranking on the Allegro and LEAP hands with this mapping: "the third
+finger from the thumb is designated as the middle finger, and the fourth finger assumes the
+combined role of ring and little fingers, inheriting the higher importance value of the two".
+Here that rule is applied channel by channel (position 1..4 of each finger, and the palm),
+giving 17 channels ``Thumb1..4, Index1..4, Mid1..4, Ring1..4, Palm``, and the ablation groups
+D1..D6 are derived on them by the same thresholds as on the Shadow Hand
+(:func:`tactopt.analysis.importance.verification_groups`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tactopt.configs import A21_CHANNELS
+
+POSITIONS = (1, 2, 3, 4)
+#: Four-finger channel -> the Shadow Hand channels it inherits from (max of their coefficients).
+FOUR_FINGER_SOURCES: dict[str, tuple[str, ...]] = {
+    **{f"Thumb{k}": (f"Thumb{k}",) for k in POSITIONS},
+    **{f"Index{k}": (f"Fore{k}",) for k in POSITIONS},
+    **{f"Mid{k}": (f"Mid{k}",) for k in POSITIONS},
+    **{f"Ring{k}": (f"Ring{k}", f"Little{k}") for k in POSITIONS},
+    "Palm": ("Palm",),
+}
+FOUR_FINGER_CHANNELS = tuple(FOUR_FINGER_SOURCES)
+
+
+def four_finger_coefficients(coef) -> np.ndarray:
+    """Coefficients of the 17 four-finger channels from the 21 Shadow Hand (A21) ones."""
+    coef = np.asarray(coef, dtype=float)
+    if coef.shape != (len(A21_CHANNELS),):
+        raise ValueError(f"coef must have shape ({len(A21_CHANNELS)},), got {coef.shape}")
+    idx = {n: i for i, n in enumerate(A21_CHANNELS)}
+    return np.array([max(coef[idx[s]] for s in src) for src in FOUR_FINGER_SOURCES.values()])
+
+
+def four_finger_groups(coef, thresholds=(0.0, 0.001, 0.005), n_final: int = 5) -> dict[str, list[str]]:
+    """D1..D6 on the four-finger channels, by the rules of Sec. V-A (ties broken by order)."""
+    c = four_finger_coefficients(coef)
+    order = [int(j) for j in np.argsort(-c, kind="stable")]
+    names = FOUR_FINGER_CHANNELS
+    groups = {
+        g: [names[j] for j in range(len(c)) if c[j] > t] for g, t in zip(("D1", "D2", "D3"), thresholds)
+    }
+    d3 = [j for j in order if c[j] > thresholds[2]]
+    n5 = min(n_final, len(d3))
+    keep = lambda k: sorted(d3[:k])  # noqa: E731  (in channel order, like the A21 groups)
+    groups["D4"] = [names[j] for j in keep(math.ceil((len(d3) + n5) / 2))]
+    groups["D5"] = [names[j] for j in keep(n5)]
+    groups["D6"] = [names[j] for j in range(len(c)) if c[j] <= 0]
+    return groups
+
+
+def four_finger_importance(coef) -> dict:
+    """``{"channels": [{"name", "coef", "from"}], "groups": {"D1": [...], ...}}`` for JSON."""
+    c = four_finger_coefficients(coef)
+    return {
+        "channels": [
+            {"name": n, "coef": float(v), "from": list(FOUR_FINGER_SOURCES[n])}
+            for n, v in zip(FOUR_FINGER_CHANNELS, c)
+        ],
+        "groups": four_finger_groups(coef),
+    }
