@@ -56,7 +56,7 @@ StoreOpt = typer.Option(DEFAULT_STORE, "--store", help="SQLite results store (cr
 @app.command()
 def sensors(fmt: Format = typer.Option(Format.table, "--format", help="table or json")):
     """The Shadow Hand's 92 touch sensors with finger, segment, face, category, observation
-    index and site position (palm frame, metres), discovered from the MuJoCo model."""
+    index and site position (palm frame; metres in JSON, mm in the table), discovered from the MuJoCo model."""
     from tactopt.sensors import shadow_hand_sensors
 
     s = shadow_hand_sensors()
@@ -64,7 +64,7 @@ def sensors(fmt: Format = typer.Option(Format.table, "--format", help="table or 
         print(json.dumps([x.to_dict() for x in s], indent=2))
         return
     t = Table(title=f"{len(s)} touch sensors (robot0:TS_*)")
-    for col in ("#", "name", "finger", "segment", "face", "category", "obs", "position (m)"):
+    for col in ("#", "name", "finger", "segment", "face", "category", "obs", "position (mm)"):
         t.add_column(col)
     for x in s:
         t.add_row(
@@ -75,7 +75,7 @@ def sensors(fmt: Format = typer.Option(Format.table, "--format", help="table or 
             x.face.value,
             x.category.value,
             str(x.obs_index),
-            " ".join(f"{v:+.3f}" for v in x.position),
+            ",".join(f"{1000 * v:.0f}" for v in x.position),
         )
     out.print(t)
 
