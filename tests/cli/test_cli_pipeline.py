@@ -85,22 +85,9 @@ def test_malformed_csv_rows_exit_2(capsys, tmp_path, body, message):
 
 def test_synthetic_pipeline_and_report(capsys, tmp_path):
     db = tmp_path / "s.db"
-    rc, out, err = run(
-        capsys,
-        "pipeline",
-        "--evaluator",
-        "synthetic",
-        "--store",
-        db,
-        "--seeds",
-        "0,1",
-        "--max-evals",
-        "16",
-        "--verify-tasks",
-        "block",
-        "--report",
-        tmp_path / "rep",
-    )
+    args = ["pipeline", "--evaluator", "synthetic", "--store", db, "--seeds", "0,1", "--max-evals", "16",
+            "--verify-tasks", "block"]  # fmt: skip
+    rc, out, err = run(capsys, *args, "--report", tmp_path / "rep")
     assert rc == 0, err
     assert "SYNTHETIC" in out and "D1:" in out
     index = tmp_path / "rep" / "index.html"
@@ -109,20 +96,7 @@ def test_synthetic_pipeline_and_report(capsys, tmp_path):
     rows = json.loads(out)
     assert rc == 0 and len(rows) > 20 and all(r["state"] == "complete" for r in rows)
     # rerunning resumes: nothing new is evaluated
-    rc, _, _ = run(
-        capsys,
-        "pipeline",
-        "--evaluator",
-        "synthetic",
-        "--store",
-        db,
-        "--seeds",
-        "0,1",
-        "--max-evals",
-        "16",
-        "--verify-tasks",
-        "block",
-    )
+    rc, _, _ = run(capsys, *args)
     rc2, out2, _ = run(capsys, "runs", "--store", db, "--format", "json")
     assert rc == 0 and len(json.loads(out2)) == len(rows)
 
