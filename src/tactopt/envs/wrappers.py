@@ -31,7 +31,8 @@ class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstru
 
     Observation layout after wrapping: ``[robot qpos (24), robot qvel (24), object qvel (6),
     achieved goal (7), channels (n)]``, length ``61 + n``. ``achieved_goal``,
-    ``desired_goal`` and ``compute_reward`` pass through untouched, so HER relabels as usual.
+    ``desired_goal`` pass through untouched; ``compute_reward`` is the env's reward, batched
+    correctly on every task (:mod:`tactopt.envs.reward`), so HER relabels as usual.
 
     Boolean envs: channel = OR of its sensors (1.0 / 0.0). Continuous envs: channel = max of
     its sensors' readings (the continuous analogue of OR).
@@ -77,7 +78,14 @@ class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstru
         return obs
 
     def compute_reward(self, achieved_goal, desired_goal, info):
-        return self.env.unwrapped.compute_reward(achieved_goal, desired_goal, info)
+        """The goal reward, batched over leading axes (HER relabels through this).
+
+        Not the upstream method: Gymnasium-Robotics 1.4.2 gets batches wrong on the pen tasks
+        (see :mod:`tactopt.envs.reward`).
+        """
+        from tactopt.envs.reward import compute_reward
+
+        return compute_reward(self.env.unwrapped, achieved_goal, desired_goal, info)
 
 
 def make_env(

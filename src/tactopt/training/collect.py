@@ -132,7 +132,9 @@ class EnvPool:
         self.goal_dim = env.observation_space["desired_goal"].shape[0]
         self.act_dim = env.action_space.shape[0]
         self.max_u = float(env.action_space.high[0])
-        self.compute_reward = env.unwrapped.compute_reward
+        # the wrapper's reward, not env.unwrapped's: Gymnasium-Robotics 1.4.2 batches the pen
+        # tasks' reward wrongly (tactopt.envs.reward)
+        self.compute_reward = env.get_wrapper_attr("compute_reward")
 
     def _call(self, cmd: str, args: np.ndarray):
         """Run ``cmd`` on the first ``len(args)`` envs: remotes first, then the local slice."""
