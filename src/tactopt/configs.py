@@ -33,10 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
+from tactopt.errors import InputError
 from tactopt.sensors import Face, Finger, Segment, SensorSet, shadow_hand_sensors
 
 
-class ConfigError(ValueError):
+class ConfigError(InputError):
     """A configuration, channel, mask or config file is invalid; the message says why."""
 
 

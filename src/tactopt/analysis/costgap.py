@@ -31,20 +31,28 @@ A :class:`CostModel` has per-channel costs (default 1 each) and an exponent ``ga
 from __future__ import annotations
 
 import json
+import math
+import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from tactopt.analysis.signal import SignalVerdict
 from tactopt.analysis.surrogate import masks_to_ints
 from tactopt.configs import A21_CHANNELS, N_A21, mask_to_config, mask_to_string
+from tactopt.errors import InputError, read_text
 
 NORMALIZATIONS = ("minmax", "max")
 
 
-class BudgetError(ValueError):
+class BudgetError(InputError):
     """A sensor budget outside 0..21 (or not an integer)."""
+
+
+class CostModelError(InputError):
+    """An invalid cost model or cost-model file; the message names the file or the value."""
 
 
 def check_budget(budget) -> int:
@@ -78,14 +86,16 @@ class CostModel:
     def __post_init__(self):
         unknown = sorted(set(self.costs) - set(A21_CHANNELS))
         if unknown:
-            raise ValueError(f"cost model: unknown channel(s) {unknown}; channels are {list(A21_CHANNELS)}")
+            raise CostModelError(
+                f"cost model: unknown channel(s) {unknown}; channels are {list(A21_CHANNELS)}"
+            )
         bad = {k: v for k, v in self.costs.items() if not (isinstance(v, (int, float)) and v > 0)}
         if bad or self.default <= 0:
-            raise ValueError(
+            raise CostModelError(
                 f"cost model: costs must be positive numbers, got {bad or {'default': self.default}}"
             )
         if not self.exponent > 0:
-            raise ValueError(f"cost model: exponent must be > 0, got {self.exponent}")
+            raise CostModelError(f"cost model: exponent must be > 0, got {self.exponent}")
 
     @property
     def channel_costs(self) -> np.ndarray:
@@ -111,27 +121,32 @@ class CostModel:
     def from_file(cls, path: str | Path) -> CostModel:
         """Read a TOML or JSON cost model (see the module docstring)."""
         p = Path(path)
-        if not p.is_file():
-            raise ValueError(f"cost model file {str(p)!r} does not exist")
+        where = f"cost model file {str(p)!r}"
+        if p.suffix.lower() not in (".toml", ".json"):
+            raise CostModelError(f"{where}: use a .toml or .json extension")
+        text = read_text(p, "cost model file", CostModelError)
         try:
-            if p.suffix.lower() == ".toml":
-                import tomllib
-
-                raw = tomllib.loads(p.read_text())
-            elif p.suffix.lower() == ".json":
-                raw = json.loads(p.read_text())
-            else:
-                raise ValueError(f"cost model file {str(p)!r}: use a .toml or .json extension")
-        except (json.JSONDecodeError, __import__("tomllib").TOMLDecodeError) as e:
-            raise ValueError(f"cost model file {str(p)!r} is malformed: {e}") from e
+            raw = tomllib.loads(text) if p.suffix.lower() == ".toml" else json.loads(text)
+        except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
+            raise CostModelError(f"{where} is malformed: {e}") from None
+        if not isinstance(raw, dict):
+            raise CostModelError(f"{where}: expected a table/object at top level")
         unknown = set(raw) - {"costs", "exponent"}
         if unknown:
-            raise ValueError(
-                f"cost model file {str(p)!r}: unknown key(s) {sorted(unknown)}; allowed: costs, exponent"
-            )
-        costs = dict(raw.get("costs", {}))
+            raise CostModelError(f"{where}: unknown key(s) {sorted(unknown)}; allowed: costs, exponent")
+        costs = raw.get("costs", {})
+        if not isinstance(costs, dict):
+            raise CostModelError(f"{where}: 'costs' must be a table of channel = cost")
+        for k, v in [*costs.items(), ("exponent", raw.get("exponent", 1.0))]:
+            # bool is an int in Python; a cost of `true` is a typo, not 1
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise CostModelError(f"{where}: {k!r} must be a finite number, got {v!r}")
+        costs = dict(costs)
         default = float(costs.pop("default", 1.0))
-        return cls(costs=costs, exponent=float(raw.get("exponent", 1.0)), default=default)
+        try:
+            return cls(costs=costs, exponent=float(raw.get("exponent", 1.0)), default=default)
+        except CostModelError as e:
+            raise CostModelError(f"{where}: {e}") from None
 
 
 @dataclass(frozen=True)
@@ -147,14 +162,28 @@ class CostGap:
     source: tuple[str, ...]
     normalization: str
     cost_model: CostModel
+    #: Whether the data behind it separate configurations at all; ``None``: not assessed.
+    signal: SignalVerdict | None = None
 
     @property
-    def recommended_budget(self) -> int:
-        """The budget with the largest gap (smallest on ties)."""
+    def withheld(self) -> bool:
+        """No recommendation: the data cannot separate configurations (:attr:`signal`)."""
+        return self.signal is not None and not self.signal.separable
+
+    @property
+    def optimum_budget(self) -> int:
+        """The budget with the largest gap (smallest on ties), whether or not it means anything."""
         return int(self.budgets[int(np.argmax(self.gap))])
 
-    def recommend(self, budget: int) -> dict:
+    @property
+    def recommended_budget(self) -> int | None:
+        """:attr:`optimum_budget`, or ``None`` when the recommendation is :attr:`withheld`."""
+        return None if self.withheld else self.optimum_budget
+
+    def recommend(self, budget: int) -> dict | None:
         """The best configuration using at most ``budget`` sensors (by performance).
+
+        Returns ``None`` when the recommendation is :attr:`withheld`.
 
         Raises
         ------
@@ -162,6 +191,8 @@ class CostGap:
             If ``budget`` is not an integer in ``[0, 21]``.
         """
         b = check_budget(budget)
+        if self.withheld:
+            return None
         k = int(np.argmax(self.performance[: b + 1]))
         return self._row(k)
 
@@ -179,7 +210,11 @@ class CostGap:
         }
 
     def to_dict(self) -> dict:
-        """JSON form: per-budget lists, the recommended budget and configuration."""
+        """JSON form: per-budget lists, the recommended budget and configuration.
+
+        ``recommended_budget`` and ``recommended_config`` are ``None`` when withheld (the
+        verdict itself is stored once, beside the cost gap, not in it).
+        """
         rows = [self._row(k) for k in range(len(self.budgets))]
         rb = self.recommended_budget
         return {
@@ -192,7 +227,7 @@ class CostGap:
             "configs": [r["config"] for r in rows],
             "masks": [r["mask"] for r in rows],
             "recommended_budget": rb,
-            "recommended_config": rows[rb]["config"],
+            "recommended_config": None if rb is None else rows[rb]["config"],
             "normalization": self.normalization,
             "cost_model": self.cost_model.to_dict(),
         }
@@ -204,6 +239,7 @@ def cost_gap(
     measured: dict | None = None,
     cost_model: CostModel | None = None,
     normalization: str = "minmax",
+    signal: SignalVerdict | None = None,
 ) -> CostGap:
     """Compute the performance-cost gap along an importance ranking.
 
@@ -219,6 +255,9 @@ def cost_gap(
     cost_model : CostModel, optional
         Linear, unit costs by default.
     normalization : {"minmax", "max"}
+    signal : SignalVerdict, optional
+        :func:`~tactopt.analysis.signal.assess_signal` of the data behind ``ranking`` and
+        ``measured``; when it says "not separable" no budget is recommended.
     """
     if normalization not in NORMALIZATIONS:
         raise ValueError(f"unknown normalization {normalization!r}; choose one of {list(NORMALIZATIONS)}")
@@ -251,14 +290,19 @@ def cost_gap(
         source=source,
         normalization=normalization,
         cost_model=cm,
+        signal=signal,
     )
 
 
-def cost_gap_from_dict(d: dict, cost_model: CostModel | None = None) -> CostGap:
+def cost_gap_from_dict(
+    d: dict, cost_model: CostModel | None = None, signal: SignalVerdict | None = None
+) -> CostGap:
     """Rebuild a stored :meth:`CostGap.to_dict`, optionally under another cost model.
 
     Performance per budget does not depend on cost, so a user's cost model (per-channel
     costs, a super-linear exponent) re-ranks the stored configurations without retraining.
+    ``signal`` is the stored result's verdict
+    (:func:`~tactopt.analysis.signal.signal_from_result`); without it nothing is withheld.
     """
     from tactopt.configs import parse_mask
 
@@ -276,4 +320,5 @@ def cost_gap_from_dict(d: dict, cost_model: CostModel | None = None) -> CostGap:
         source=tuple(d["source"]),
         normalization=d.get("normalization", "minmax"),
         cost_model=cm,
+        signal=signal,
     )

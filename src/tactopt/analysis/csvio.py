@@ -18,9 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from tactopt.configs import ConfigError, config_to_mask, resolve
+from tactopt.errors import InputError
 
 
-class RunsCSVError(ValueError):
+class RunsCSVError(InputError):
     """A malformed ``runs.csv``; the message names the row and the reason."""
 
 

@@ -29,6 +29,7 @@ import numpy as np
 
 from tactopt.analysis.landscape import COARSE_CHANNELS, SyntheticLandscape
 from tactopt.configs import N_A21, config_to_mask, mask_to_config, resolve
+from tactopt.errors import InputError
 from tactopt.store import RunSpec, RunState, Store
 
 log = logging.getLogger(__name__)
@@ -158,7 +159,7 @@ class SyntheticEvaluator:
 
         A transfer (``source_task`` set) is simulated on the target task's profile."""
         if budget not in SYNTHETIC_EPOCHS:
-            raise ValueError(
+            raise InputError(
                 f"unknown budget {budget!r} for the synthetic evaluator; "
                 f"choose one of {sorted(SYNTHETIC_EPOCHS)}"
             )
@@ -322,7 +323,7 @@ def make_evaluator(name: str, store: Store, **kwargs) -> Evaluator:
         return SyntheticEvaluator(store, **kwargs)
     if name == "rl":
         return RLEvaluator(store, **kwargs)
-    raise ValueError(f"unknown evaluator {name!r}; choose one of {list(EVALUATORS)}")
+    raise InputError(f"unknown evaluator {name!r}; choose one of {list(EVALUATORS)}")
 
 
 __all__ = [

@@ -12,7 +12,9 @@ redoes nothing that completed; the design chosen so far is kept in store meta
    with ``transfer``, the same configurations trained on a source task are deployed on a new
    object without training (zero-shot, Sec. V-B).
 5. **statistics** (Sec. IV-D): paired t-tests A92 vs A21, A21 vs D1, D1 vs D6 per task.
-6. **cost gap** (Sec. VI-G) on ``task``.
+6. **cost gap** (Sec. VI-G) on ``task``, with a recommendation only when
+   :func:`~tactopt.analysis.signal.assess_signal` finds that the data separate
+   configurations (``signal`` in the result says why or why not).
 
 The final result is stored with ``store.put_meta("pipeline", <id>, result)``.
 
@@ -65,8 +67,13 @@ strings in ``tactopt.configs.A21_CHANNELS`` order; ``config`` fields are canonic
                  "t", "p", "stars", "n"}],
       "cost_gap": {"budgets": [0..21], "success", "performance", "cost", "gap": [float],
                    "source": ["measured"|"predicted"], "configs": [str], "masks": [str],
-                   "recommended_budget": int, "recommended_config": str,
+                   "recommended_budget": int | null, "recommended_config": str | null,
                    "normalization": "minmax"|"max", "cost_model": {...}},
+                                   # null: withheld, the data cannot separate configurations
+      "signal": {"separable": bool, "summary": str, "floor": float, "level": float,
+                 "checks": [{"name": "success_floor"|"spread"|"anchors"|"importance",
+                             "passed": bool | null, "detail": str, "values": {...}}]},
+                                   # tactopt.analysis.signal.SignalVerdict.to_dict()
       "provenance": {"version": str, "synthetic": bool, "landscape": {...} | null,
                      "wall_time_s": float, "n_evaluations": int, "started_at": float,
                      "finished_at": float}
@@ -92,10 +99,12 @@ from tactopt.analysis.csvio import read_runs_csv
 from tactopt.analysis.evaluators import ConfigResult, EvalRequest, Evaluator, RLEvaluator, SyntheticEvaluator
 from tactopt.analysis.importance import LassoImportance, groups_to_dict, verification_groups
 from tactopt.analysis.landscape import COARSE_CHANNELS, SyntheticLandscape
+from tactopt.analysis.signal import assess_signal
 from tactopt.analysis.stats import DEFAULT_COMPARISONS, significance_table
 from tactopt.analysis.strategies import DEFAULT_STRATEGY, Strategy, UncertaintyStrategy, make_strategy
 from tactopt.analysis.surrogate import masks_to_ints
 from tactopt.configs import A21_CHANNELS, config_to_mask, mask_to_config, mask_to_string, resolve
+from tactopt.errors import InputError
 from tactopt.store import Store
 
 log = logging.getLogger(__name__)
@@ -167,7 +176,7 @@ def _make_evaluator(evaluator, store, landscape, params=None) -> Evaluator:
         return SyntheticEvaluator(store, landscape, **(params or {}))
     if evaluator == "rl":
         return RLEvaluator(store, **(params or {}))
-    raise ValueError(f"unknown evaluator {evaluator!r}; choose one of ['synthetic', 'rl']")
+    raise InputError(f"unknown evaluator {evaluator!r}; choose one of ['synthetic', 'rl']")
 
 
 def run_pipeline(
@@ -239,13 +248,13 @@ def run_pipeline(
     PipelineResult
     """
     if batch_size < 1:
-        raise ValueError(f"batch_size must be at least 1, got {batch_size}")
+        raise InputError(f"batch_size must be at least 1, got {batch_size}")
     seeds = tuple(int(s) for s in seeds)
     if not seeds:
-        raise ValueError("at least one seed is needed")
+        raise InputError("at least one seed is needed")
     transfer = [tuple(p) for p in transfer]
     if any(len(p) != 2 for p in transfer):
-        raise ValueError(f"transfer must be (source_task, target_task) pairs, got {transfer}")
+        raise InputError(f"transfer must be (source_task, target_task) pairs, got {transfer}")
     t0 = time.time()
     ev = _make_evaluator(evaluator, store, landscape, evaluator_params)
     is_synth = bool(getattr(ev, "synthetic", False))
@@ -404,7 +413,20 @@ def run_pipeline(
     stage("cost_gap")
     measured_main.update({name: r.mean for name, r in by_conf.items()})
     measured = {int(masks_to_ints(config_to_mask(resolve(n)))[0]): v for n, v in measured_main.items()}
-    cg = cost_gap(imp.ranking_, lambda M: np.clip(imp.predict(M), 0.0, 1.0), measured, cost_model)
+    # issue 13 item 7: never report noise as a finding; the verdict gates the recommendation
+    main_results = [*s1, *(d["_result"] for d in design)]
+    signal = assess_signal(
+        {r.config: r.successes for r in main_results},
+        eval_epochs={r.config: r.eval_matrix for r in main_results},
+        importance_ci=imp.ci_,
+        channel_names=A21_CHANNELS,
+        ci_level=imp.ci,
+    )
+    if not signal.separable:
+        log.warning("pipeline %s: %s", pid, signal.summary)
+    cg = cost_gap(
+        imp.ranking_, lambda M: np.clip(imp.predict(M), 0.0, 1.0), measured, cost_model, signal=signal
+    )
 
     t1 = time.time()
     data = {
@@ -425,6 +447,7 @@ def run_pipeline(
         "importance": importance,
         "verification": verification,
         "stats": stats_rows,
+        "signal": signal.to_dict(),
         "cost_gap": cg.to_dict(),
         "provenance": {
             "version": _version(),
@@ -558,7 +581,8 @@ def importance_from_csv(
         ``{"channels": [{"name", "coef", "normalized", "class", "ci": [lo, hi], "rank"}],
         "groups": {"D1": [channel names], ..., "D6": [...]}, "group_configs": {"D1": name},
         "ranking": [names], "intercept": float, "n_configs": int, "n_observations": int,
-        "ignored_rows": [...]}``
+        "ignored_rows": [...], "signal": SignalVerdict.to_dict()}`` (``signal``: whether
+        the rows separate configurations at all; rows of one configuration are its seeds)
 
     Raises
     ------
@@ -569,10 +593,10 @@ def importance_from_csv(
     """
     table = read_runs_csv(path, task=task)
     if len(table) == 0:
-        raise ValueError(f"{path}: no runs of A21 subsets to analyse")
+        raise InputError(f"{path}: no runs of A21 subsets to analyse")
     tasks = sorted({t for t in table.tasks if t is not None})
     if task is None and len(tasks) > 1:
-        raise ValueError(f"{path}: rows of several tasks {tasks}; choose one with task=")
+        raise InputError(f"{path}: rows of several tasks {tasks}; choose one with task=")
     imp = LassoImportance(alpha=alpha, n_bootstrap=n_bootstrap, random_state=random_state).fit(
         table.masks.astype(float), table.success
     )
@@ -581,9 +605,14 @@ def importance_from_csv(
     channels = imp.channels()
     for j, c in enumerate(channels):
         c["rank"] = rank_of[j]
+    per_config: dict[str, list[float]] = {}
+    for m, v in zip(table.masks, table.success):
+        per_config.setdefault(mask_to_config(m).name, []).append(float(v))
+    signal = assess_signal(per_config, importance_ci=imp.ci_, channel_names=A21_CHANNELS, ci_level=imp.ci)
     return _clean(
         {
             "channels": channels,
+            "signal": signal.to_dict(),
             "groups": {k: [A21_CHANNELS[j] for j in np.flatnonzero(m)] for k, m in groups.items()},
             "group_configs": {k: mask_to_config(m).name for k, m in groups.items()},
             "ranking": [A21_CHANNELS[j] for j in imp.ranking_],

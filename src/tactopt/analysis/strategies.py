@@ -48,6 +48,7 @@ from tactopt.analysis.surrogate import (
     masks_to_ints,
 )
 from tactopt.configs import N_A21, parse_mask
+from tactopt.errors import InputError
 
 log = logging.getLogger(__name__)
 
@@ -68,7 +69,7 @@ class Strategy(abc.ABC):
 
     def __init__(self, max_evals: int = 24, random_state=None):
         if max_evals < 1:
-            raise ValueError(f"max_evals must be at least 1, got {max_evals}")
+            raise InputError(f"max_evals must be at least 1, got {max_evals}")
         self.max_evals = int(max_evals)
         self.random_state = random_state
         # Each step's randomness is derived from (base seed, number of points taken), not
@@ -111,7 +112,7 @@ class Strategy(abc.ABC):
     def ask(self, n: int = 1) -> list[np.ndarray]:
         """Up to ``n`` new masks (fewer when ``max_evals`` would be exceeded)."""
         if n < 1:
-            raise ValueError(f"ask(n) needs n >= 1, got {n}")
+            raise InputError(f"ask(n) needs n >= 1, got {n}")
         out = []
         room = self.max_evals - self.n_told - len(self._pending)
         for _ in range(min(n, max(room, 0))):
@@ -132,7 +133,7 @@ class Strategy(abc.ABC):
         """Record the measured performance (mean success over seeds) of ``mask``."""
         z = int(masks_to_ints(parse_mask(mask))[0])
         if not np.isfinite(value):
-            raise ValueError(f"tell: value must be finite, got {value}")
+            raise InputError(f"tell: value must be finite, got {value}")
         if z in self._pending:
             self._pending.remove(z)
         elif z not in self._labels:
@@ -334,5 +335,5 @@ def make_strategy(name: str, **kwargs) -> Strategy:
     try:
         cls = STRATEGIES[name]
     except KeyError:
-        raise ValueError(f"unknown strategy {name!r}; choose one of {sorted(STRATEGIES)}") from None
+        raise InputError(f"unknown strategy {name!r}; choose one of {sorted(STRATEGIES)}") from None
     return cls(**kwargs)

@@ -27,6 +27,7 @@ import numpy as np
 from gymnasium.utils.ezpickle import EzPickle
 
 from tactopt._compat import import_gymnasium_robotics
+from tactopt.errors import InputError
 
 import_gymnasium_robotics()
 from gymnasium_robotics.envs.shadow_dexterous_hand import MujocoManipulateTouchSensorsEnv  # noqa: E402
@@ -69,7 +70,7 @@ def _object_geoms(kind: str) -> tuple[str, str, str]:
         )
         tgt = f'<geom name="target" type="capsule" size="{size}" material="material:capsule_target" condim="4" group="2" contype="0" conaffinity="0"></geom>'
         return asset, obj, tgt
-    raise ValueError(f"unknown object {kind!r}; choose 'pentagonal-prism' or 'capsule'")
+    raise InputError(f"unknown object {kind!r}; choose 'pentagonal-prism' or 'capsule'")
 
 
 def _assets_dir() -> Path:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
+from tactopt.errors import InputError
+
 
 class TouchMode(str, enum.Enum):
     BOOLEAN = "boolean"  # the paper's setting (Section III-B): 1 on contact, else 0
@@ -51,7 +53,7 @@ def resolve_task(name: str) -> Task:
     try:
         return TASKS[name]
     except KeyError:
-        raise ValueError(f"unknown task {name!r}; choose one of {sorted(TASKS)}") from None
+        raise InputError(f"unknown task {name!r}; choose one of {sorted(TASKS)}") from None
 
 
 def env_id(task: str, touch: TouchMode | str = TouchMode.BOOLEAN, dense: bool = False) -> str:

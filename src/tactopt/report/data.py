@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from tactopt.configs import A21_CHANNELS, BUILTIN_NAMES, ConfigError, config_to_mask, mask_to_string, resolve
+from tactopt.errors import InputError
 
 log = logging.getLogger(__name__)
 
@@ -32,7 +33,7 @@ RUN_FIRST = (
 STAGE1_ORDER = ("A92", "A62", "A39", "A29", "A21", "A0")
 
 
-class ReportError(ValueError):
+class ReportError(InputError):
     """The store cannot be reported on (no pipeline result, no runs); the message says what to run."""
 
 

@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from tactopt.errors import InputError
 from tactopt.runner.progress import JobStatus, ProgressCallback, RichProgress, job_status
 from tactopt.store import RunRecord, RunSpec, RunState, Store
 from tactopt.training import RunBusy, TrainingCallback, train_spec
@@ -43,7 +44,7 @@ class Executor(str, enum.Enum):
         try:
             return cls(value)
         except ValueError:
-            raise ValueError(f"unknown executor {value!r}; choose one of {[e.value for e in cls]}") from None
+            raise InputError(f"unknown executor {value!r}; choose one of {[e.value for e in cls]}") from None
 
 
 @dataclass(frozen=True)

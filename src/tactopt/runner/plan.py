@@ -23,13 +23,14 @@ from typing import Any
 
 from tactopt.configs import ConfigError, resolve
 from tactopt.envs import resolve_task
+from tactopt.errors import InputError
 from tactopt.runner.progress import ProgressCallback
 from tactopt.runner.specs import make_spec
 from tactopt.store import RunRecord, RunSpec, Store
 from tactopt.training import BudgetError, get_budget
 
 
-class PlanError(ValueError):
+class PlanError(InputError):
     """The plan is invalid; the message says which field and why."""
 
 

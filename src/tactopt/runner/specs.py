@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from tactopt.configs import resolve
 from tactopt.envs import TouchMode, resolve_task
+from tactopt.errors import InputError
 from tactopt.store import RunSpec
 from tactopt.training import Budget, DDPGHerArgs, get_budget, run_params
 
@@ -38,7 +39,7 @@ def make_spec(
     cfg = resolve(config)
     b = get_budget(budget)
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     touch = TouchMode(touch).value
     params = run_params(b, args or DDPGHerArgs(), cfg.n_channels, touch)
     return RunSpec(task=task, config=cfg.name, seed=int(seed), budget=b.name, evaluator="rl", params=params)

@@ -20,6 +20,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from tactopt.errors import NotFoundError
+
 SENSOR_PREFIX = "robot0:TS_"
 SITE_PREFIX = "robot0:T_"
 #: Observation layout of ``HandManipulate*_TouchSensors-v1``: 24 qpos + 24 qvel + 6 object
@@ -181,7 +183,7 @@ class SensorSet:
         if full is None:
             close = [n for n in self._by_name if name.lower() in n.lower()][:5]
             hint = f"; did you mean one of {close}?" if close else ""
-            raise KeyError(f"unknown touch sensor {name!r}{hint} (see `tactopt sensors`)")
+            raise NotFoundError(f"unknown touch sensor {name!r}{hint} (see `tactopt sensors`)")
         return self._by_name[full]
 
     def select(self, **attrs) -> list[Sensor]:

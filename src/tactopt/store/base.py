@@ -10,8 +10,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from tactopt.errors import InputError, TactoptError
 
-class StoreError(RuntimeError):
+
+class StoreError(TactoptError, RuntimeError):
     """A store operation was refused (e.g. writing to a complete run)."""
 
 
@@ -213,4 +215,4 @@ class Store(abc.ABC):
         elif p.suffix == ".parquet":
             df.to_parquet(p, index=False)
         else:
-            raise ValueError(f"export path {str(p)!r}: use a .csv or .parquet extension")
+            raise InputError(f"export path {str(p)!r}: use a .csv or .parquet extension")

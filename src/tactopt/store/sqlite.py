@@ -267,5 +267,5 @@ def open_store(url: str | Path) -> Store:
     if s.startswith("sqlite:///"):
         s = s[len("sqlite:///") :]
     elif "://" in s:
-        raise ValueError(f"unsupported store URL {url!r}: use a path or sqlite:///PATH")
+        raise StoreError(f"unsupported store URL {url!r}: use a path or sqlite:///PATH")
     return SQLiteStore(s)

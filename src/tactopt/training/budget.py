@@ -23,8 +23,10 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
+from tactopt.errors import InputError
 
-class BudgetError(ValueError):
+
+class BudgetError(InputError):
     """An unknown budget name or an invalid budget; the message names the allowed values."""
 
 

@@ -18,6 +18,7 @@ import traceback
 
 import numpy as np
 
+from tactopt.errors import InputError
 from tactopt.store import RunRecord, RunSpec, RunState, Store, StoreError
 
 EVALUATOR = "zero-shot"
@@ -44,17 +45,17 @@ def zero_shot(
     config : the configuration the policy was trained with.
     episodes : trials; a multiple of 50 (the blocks of ``eval_successes``).
     """
-    from tactopt.training.collect import EnvPool
+    from tactopt.training.evaluate import evaluate_policy
     from tactopt.training.run import load_policy
 
     if episodes < N_BLOCKS or episodes % N_BLOCKS:
-        raise ValueError(f"episodes must be a positive multiple of {N_BLOCKS}, got {episodes}")
+        raise InputError(f"episodes must be a positive multiple of {N_BLOCKS}, got {episodes}")
     policy = load_policy(checkpoint)
     rng = np.random.default_rng(seed)
     seeds = rng.integers(0, 2**31 - 1, size=episodes)
-    procs = procs or min(2, os.cpu_count() or 1)
-    with EnvPool(task, config, n_envs=n_envs, procs=procs, max_episode_steps=max_episode_steps) as pool:
-        success = pool.episodes(policy, seeds)
+    success = evaluate_policy(
+        policy, task, config, seeds=seeds, procs=procs, n_envs=n_envs, max_episode_steps=max_episode_steps
+    )
     blocks = success.reshape(N_BLOCKS, -1).mean(axis=1)
     return {
         "final_success": float(success.mean()),
