@@ -28,12 +28,13 @@ from __future__ import annotations
 import functools
 import json
 import re
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tactopt.errors import InputError
+from tactopt.errors import InputError, read_text
 from tactopt.sensors import Face, Finger, Segment, SensorSet, shadow_hand_sensors
 
 
@@ -141,6 +142,10 @@ def validate_channels(channels, config_name: str = "?", sensors: SensorSet | Non
                 raise ConfigError(
                     f"configuration {config_name!r}: channel {ch.name!r} has unknown sensor {s!r}{why}"
                 )
+            if owner.get(s) == ch.name:
+                raise ConfigError(
+                    f"configuration {config_name!r}: sensor {s!r} is listed twice in channel {ch.name!r}"
+                )
             if s in owner:
                 raise ConfigError(
                     f"configuration {config_name!r}: sensor {s!r} is in two channels, "
@@ -247,11 +252,14 @@ def parse_mask(mask) -> np.ndarray:
         return ((int(mask) >> np.arange(N_A21)) & 1).astype(bool)
     if isinstance(mask, str):
         t = mask.strip()
-        if not _MASK_RE.match(t) or len(t) != N_A21:
+        order = f"one 0/1 per A21 channel: {','.join(A21_CHANNELS)}"
+        bad = next((i for i, c in enumerate(t) if c not in "01"), None)
+        if bad is not None:
             raise ConfigError(
-                f"mask {mask!r} is not a {N_A21}-character string of 0s and 1s "
-                f"(one per A21 channel: {','.join(A21_CHANNELS)})"
+                f"mask {mask!r} has {t[bad]!r} at position {bad + 1}; a mask holds only 0s and 1s ({order})"
             )
+        if len(t) != N_A21:
+            raise ConfigError(f"mask {mask!r} has {len(t)} characters, a mask has {N_A21} ({order})")
         return np.array([c == "1" for c in t], dtype=bool)
     arr = np.asarray(mask)
     if arr.shape != (N_A21,):
@@ -301,22 +309,13 @@ def load_config_file(path: str | Path) -> Config:
         channels = ["Thumb2", "Ring2"]
     """
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"config file {str(p)!r} does not exist")
-    text = p.read_text()
+    if p.suffix.lower() not in (".toml", ".json"):
+        raise ConfigError(f"config file {str(p)!r}: use a .toml or .json extension")
+    text = read_text(p, "config file", ConfigError)
     try:
-        if p.suffix.lower() == ".toml":
-            import tomllib
-
-            raw = tomllib.loads(text)
-        elif p.suffix.lower() == ".json":
-            raw = json.loads(text)
-        else:
-            raise ConfigError(f"config file {str(p)!r}: use a .toml or .json extension")
-    except (json.JSONDecodeError, ValueError) as e:
-        if isinstance(e, ConfigError):
-            raise
-        raise ConfigError(f"config file {str(p)!r} is malformed: {e}") from e
+        raw = tomllib.loads(text) if p.suffix.lower() == ".toml" else json.loads(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
+        raise ConfigError(f"config file {str(p)!r} is malformed: {e}") from None
     return config_from_dict(raw, source=str(p))
 
 
@@ -372,9 +371,13 @@ def resolve(spec: str | Config) -> Config:
         base, body = m.group(1), m.group(2)
         if base not in BUILTIN_NAMES:
             raise ConfigError(f"unknown base configuration {base!r}; choose one of {list(BUILTIN_NAMES)}")
-        names = [x.strip() for x in body.split(",") if x.strip()]
+        names = [x.strip() for x in body.split(",")]
+        if names == [""]:
+            names = []  # `A21[]`: the empty subset
+        elif "" in names:
+            raise ConfigError(f"configuration {t!r} has an empty channel name (two commas in a row?)")
         return subset(base, names)
-    if _MASK_RE.match(t) and len(t) == N_A21:
+    if t.isdigit():  # all digits: meant as a mask; parse_mask says what is wrong with it
         return mask_to_config(t)
     p = Path(t)
     if p.suffix.lower() in (".toml", ".json"):

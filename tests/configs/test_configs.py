@@ -96,7 +96,9 @@ def test_touch_matrix_rows_match_channels():
         ("A21[Thumb1,Thumb1]", "listed twice"),
         ("A77", "cannot read configuration"),
         ("A77[Thumb1]", "unknown base configuration 'A77'"),
-        ("0101", "cannot read configuration"),
+        ("0101", "mask '0101' has 4 characters, a mask has 21"),
+        ("0" * 20 + "2", "has '2' at position 21"),
+        ("A21[Thumb2,,Ring2]", "empty channel name"),
         ("missing.toml", "does not exist"),
     ],
 )
@@ -106,8 +108,10 @@ def test_bad_specs_name_the_problem(spec, message):
 
 
 def test_bad_masks():
-    with pytest.raises(C.ConfigError, match="21-character"):
+    with pytest.raises(C.ConfigError, match="has 'x' at position 3"):
         C.parse_mask("01x" + "0" * 18)
+    with pytest.raises(C.ConfigError, match="has 22 characters"):
+        C.parse_mask("0" * 22)
     with pytest.raises(C.ConfigError, match="out of range"):
         C.parse_mask(2**21)
 

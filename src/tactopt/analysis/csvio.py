@@ -2,7 +2,8 @@
 
 Columns: ``config`` (``A21[Thumb2,Ring2]``, ``A21``, ``A0`` or a 21-character 0/1 mask;
 required), ``success`` (in [0, 1]; required), ``task`` and ``seed`` (optional). Other
-columns are ignored; blank lines are skipped. A ``config`` such as
+columns are ignored; blank lines are skipped; a UTF-8 byte-order mark (Excel's "CSV UTF-8")
+is accepted. A column named twice and a negative seed are errors. A ``config`` such as
 ``A21[Thumb2,Ring2]`` may be quoted or not (an unquoted one is rejoined at its commas).
 Rows whose configuration is a valid configuration but not a subset
 of A21 (``A92`` ...) are returned separately, as they cannot enter the A21 analysis.
@@ -11,6 +12,7 @@ of A21 (``A92`` ...) are returned separately, as they cannot enter the A21 analy
 from __future__ import annotations
 
 import csv
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from tactopt.configs import ConfigError, config_to_mask, resolve
-from tactopt.errors import InputError
+from tactopt.errors import InputError, read_text
 
 
 class RunsCSVError(InputError):
@@ -67,11 +69,16 @@ def read_runs_csv(path: str | Path, task: str | None = None) -> RunsTable:
     """
     p = Path(path)
     empty = RunsTable(np.zeros((0, 21), bool), np.zeros(0), (), (), (), ())
-    if not p.exists() or p.stat().st_size == 0 or not p.read_text().strip():
+    if not p.exists() and not p.is_symlink():
         return empty
-    with p.open(newline="") as fh:
-        lines = list(csv.reader(fh))
+    text = read_text(p, "runs file", RunsCSVError)  # a directory, binary or UTF-16 file: an error
+    if not text.strip():
+        return empty
+    lines = list(csv.reader(io.StringIO(text, newline="")))
     header = [c.strip() for c in lines[0]] if lines else []
+    dup = sorted({c for c in header if header.count(c) > 1})
+    if dup:
+        raise RunsCSVError(f"{p}: the header names column(s) {dup} more than once (columns: {header})")
     for need in ("config", "success"):
         if need not in header:
             raise RunsCSVError(f"{p}: missing column {need!r} (columns: {header})")
@@ -105,6 +112,8 @@ def read_runs_csv(path: str | Path, task: str | None = None) -> RunsTable:
                 seed = int(seed)
             except ValueError:
                 raise RunsCSVError(f"{where}: 'seed' {seed!r} is not an integer") from None
+            if seed < 0:
+                raise RunsCSVError(f"{where}: 'seed' {seed} is negative; seeds are integers >= 0")
         t = r.get("task") or None
         if task is not None and t is not None and t != task:
             continue

@@ -23,7 +23,7 @@ from typing import Any
 
 from tactopt.configs import ConfigError, resolve
 from tactopt.envs import resolve_task
-from tactopt.errors import InputError
+from tactopt.errors import InputError, read_text
 from tactopt.runner.progress import ProgressCallback
 from tactopt.runner.specs import make_spec
 from tactopt.store import RunRecord, RunSpec, Store
@@ -111,10 +111,9 @@ class Plan:
 def load_plan(path: str | Path) -> Plan:
     """Read and validate a TOML plan; a bad one is a :class:`PlanError`."""
     p = Path(path)
+    text = read_text(p, "plan file", PlanError)  # missing, a directory, unreadable, not UTF-8
     try:
-        raw = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise PlanError(f"plan file {str(p)!r} does not exist") from None
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise PlanError(f"{p}: not valid TOML: {e}") from None
     return Plan.from_dict(raw, source=str(p))
