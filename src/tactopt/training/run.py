@@ -37,8 +37,8 @@ import torch
 from tactopt.store import RunRecord, RunSpec, RunState, Store, StoreError
 from tactopt.training.budget import Budget
 from tactopt.training.callbacks import CallbackList, TrainingCallback
-from tactopt.training.collect import EnvPool
 from tactopt.training.ddpg_her import DDPGHer, DDPGHerArgs
+from tactopt.training.evaluate import evaluate_policy, make_vec_env
 
 log = logging.getLogger(__name__)
 
@@ -185,7 +185,7 @@ def _train(spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, t
         stale.unlink(missing_ok=True)
     streams = _Streams.from_seed(int(spec.seed))
 
-    pool = EnvPool(
+    pool = make_vec_env(
         spec.task,
         spec.config,
         n_envs=budget.episodes_per_cycle,
@@ -249,7 +249,7 @@ def _train(spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, t
                         losses.append(agent.train_batch())
                     grad_steps += budget.batches
                     agent.update_targets()
-                test = pool.episodes(greedy, _seeds(streams.test, budget.test_episodes))
+                test = evaluate_policy(greedy, seeds=_seeds(streams.test, budget.test_episodes), pool=pool)
                 wall = wall_before + time.perf_counter() - t0
                 metrics = {
                     "test_success": float(test.mean()),
@@ -286,7 +286,11 @@ def _train(spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, t
 
             # Section IV-D: success rates of 50 evaluation epochs after convergence
             eval_successes = [
-                float(pool.episodes(greedy, _seeds(streams.eval, budget.eval_episodes)).mean())
+                float(
+                    evaluate_policy(
+                        greedy, seeds=_seeds(streams.eval, budget.eval_episodes), pool=pool
+                    ).mean()
+                )
                 for _ in range(budget.eval_epochs)
             ]
         finally:
