@@ -26,6 +26,25 @@ def _register():
         _registered = True
 
 
+def _resolve_config(config) -> Config:
+    """A :class:`Config` from what :func:`tactopt.configs.resolve` takes, or a ``to_dict()``."""
+    if isinstance(config, dict):
+        from tactopt.configs import config_from_dict
+
+        return config_from_dict(config)
+    return resolve(config)
+
+
+def _config_arg(config: Config) -> str | dict:
+    """``config`` as a JSON-able argument: its name where that resolves to it, else its dict."""
+    try:
+        if resolve(config.name) == config:
+            return config.name
+    except ValueError:  # a name from a file, not resolvable on its own
+        pass
+    return config.to_dict()
+
+
 class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
     """Replace ``observation[61:153]`` (the 92 touch values) by one value per channel.
 
@@ -36,11 +55,20 @@ class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstru
 
     Boolean envs: channel = OR of its sensors (1.0 / 0.0). Continuous envs: channel = max of
     its sensors' readings (the continuous analogue of OR).
+
+    Configuration-conditioned (``config`` a :class:`tactopt.conditioning.ConditionedConfig`):
+    the base's ``n`` channels keep their places, the channels absent in this episode are
+    zeroed, and the presence mask follows: length ``61 + 2n``. Each ``reset(seed=s)`` draws
+    the episode's subset from ``s`` (:meth:`draw_present`); :attr:`present` holds it.
     """
 
-    def __init__(self, env: gym.Env, config: Config | str, sensors: SensorSet | None = None):
-        config = resolve(config)
-        gym.utils.RecordConstructorArgs.__init__(self, config=config)
+    def __init__(self, env: gym.Env, config, sensors: SensorSet | None = None):
+        from tactopt.conditioning import ConditionedConfig
+
+        self.conditioning = config if isinstance(config, ConditionedConfig) else None
+        config = self.conditioning.base if self.conditioning is not None else _resolve_config(config)
+        # the spec records a JSON-able config, so EnvSpec.to_json works (Gymnasium checkers)
+        gym.utils.RecordConstructorArgs.__init__(self, config=self.conditioning or _config_arg(config))
         super().__init__(env)
         self.config = config
         sensors = sensors or shadow_hand_sensors()
@@ -55,14 +83,31 @@ class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstru
         self._member = self.config.touch_matrix(sensors)
         self._n = self._member.shape[0]
         self._touch_slice = slice(NON_TOUCH_OBS_DIM, NON_TOUCH_OBS_DIM + n_touch)
+        n_obs = NON_TOUCH_OBS_DIM + self._n * (2 if self.conditioning is not None else 1)
         self.observation_space = spaces.Dict(
             {
                 **{k: v for k, v in env.observation_space.spaces.items() if k != "observation"},
-                "observation": spaces.Box(
-                    -np.inf, np.inf, shape=(NON_TOUCH_OBS_DIM + self._n,), dtype="float64"
-                ),
+                "observation": spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype="float64"),
             }
         )
+        #: this episode's presence mask (conditioned envs; all present until the first reset)
+        self.present = np.ones(self._n, dtype=bool)
+        self._mask_rng = self.conditioning.episode_rng(None) if self.conditioning is not None else None
+
+    def draw_present(self, seed: int | None) -> np.ndarray:
+        """The presence mask of an episode reset with ``seed`` (``None``: the next of an unseeded stream).
+
+        Drawn from its own stream, never the env's ``np_random``, so a conditioned env meets
+        exactly the goals and initial poses of an unconditioned one for the same seed.
+        """
+        if seed is not None:
+            self._mask_rng = self.conditioning.episode_rng(seed)
+        return self.conditioning.sample(self._mask_rng)
+
+    def reset(self, *, seed=None, options=None):
+        if self.conditioning is not None:
+            self.present = self.draw_present(seed)
+        return super().reset(seed=seed, options=options)
 
     def channels(self, touch: np.ndarray) -> np.ndarray:
         """Channel values for a raw touch vector (or a batch of them, last axis 92)."""
@@ -71,11 +116,31 @@ class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstru
             return np.zeros(t.shape[:-1] + (0,))
         return np.max(np.where(self._member, t[..., None, :], 0.0), axis=-1)
 
+    def configure(self, observation: np.ndarray, present: np.ndarray | None = None) -> np.ndarray:
+        """The configured ``observation`` for raw ones (last axis ``61 + 92``), batched or not.
+
+        The one place a configuration is applied to the touch values:
+        :class:`tactopt.envs.batched.BatchedHandEnv` calls it for its whole batch. A
+        conditioned env also zeroes absent channels and appends the mask: ``present`` (one
+        row per observation of a batch, or one for all; default :attr:`present`).
+        """
+        o = np.asarray(observation)
+        ch = self.channels(o[..., self._touch_slice])
+        if self.conditioning is not None:
+            from tactopt.conditioning import mask_observation
+
+            ch = mask_observation(ch, self.present if present is None else present)
+        return np.concatenate([o[..., :NON_TOUCH_OBS_DIM], ch], axis=-1)
+
     def observation(self, observation):
         obs = dict(observation)
-        o = observation["observation"]
-        obs["observation"] = np.concatenate([o[:NON_TOUCH_OBS_DIM], self.channels(o[self._touch_slice])])
+        obs["observation"] = self.configure(observation["observation"])
         return obs
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = super().step(action)
+        # a Python float, as SB3's check_env asks (upstream returns a numpy float32)
+        return obs, float(reward), terminated, truncated, info
 
     def compute_reward(self, achieved_goal, desired_goal, info):
         """The goal reward, batched over leading axes (HER relabels through this).
@@ -96,7 +161,10 @@ def make_env(
     max_episode_steps: int | None = None,
     **env_kwargs,
 ) -> gym.Env:
-    """A configured touch env, e.g. ``make_env("block", "A21[Thumb2,Ring2]")``."""
+    """A configured touch env, e.g. ``make_env("block", "A21[Thumb2,Ring2]")``.
+
+    ``config`` may be a :class:`tactopt.conditioning.ConditionedConfig` (a conditioned env).
+    """
     from tactopt.envs.tasks import env_id
 
     _register()
