@@ -1,8 +1,11 @@
 """The ``tactopt`` command line: thin commands over the library.
 
 Every command parses its arguments, calls the library, and prints. Errors in what the
-user gave (unknown sensor, malformed file, impossible budget...) print one line starting
-with ``error:`` and exit with status 2; nothing is half-written.
+user gave (unknown sensor, malformed file, impossible budget, unusable store...) are the
+library's :class:`tactopt.errors.TactoptError`; they print one line starting with
+``error:`` and exit with status 2, and every argument is checked before a store or an
+output file is touched, so nothing is written. Any other exception is a bug: it exits with
+status 1 and shows its traceback. A command whose runs failed exits with status 1.
 """
 
 from __future__ import annotations
@@ -10,12 +13,18 @@ from __future__ import annotations
 import enum
 import json
 import logging
+import os
 import sys
+import traceback
 from pathlib import Path
 
 import typer
+from rich import box
 from rich.console import Console
 from rich.table import Table
+
+from tactopt.errors import InputError, TactoptError
+from tactopt.store.base import RunState
 
 app = typer.Typer(
     help="tactopt: which touch sensors does a tactile robot hand need, and how many?\n\n"
@@ -35,8 +44,8 @@ out = Console()
 err = Console(stderr=True)
 
 
-class UsageError(Exception):
-    """Bad user input; printed as `error: ...`, exit status 2."""
+class UsageError(InputError):
+    """Bad user input found by the CLI itself; printed as `error: ...`, exit status 2."""
 
 
 class Format(str, enum.Enum):
@@ -44,8 +53,54 @@ class Format(str, enum.Enum):
     json = "json"
 
 
+class EvaluatorKind(str, enum.Enum):
+    """The evaluator backends (``tactopt.analysis.evaluators.EVALUATORS``)."""
+
+    rl = "rl"
+    synthetic = "synthetic"
+
+
+# Help texts name every valid value. The lists live in modules too heavy to import for
+# `--help` (torch, sklearn), so they are spelled out here and a test checks them against
+# the library (tests/cli/test_bad_input.py::test_help_names_every_value).
+TASK_HELP = (
+    "block, block-rotate-z, block-rotate-parallel, block-rotate-xyz, egg, egg-rotate, pen, "
+    "pen-rotate, pentagonal-prism, capsule (see `tactopt tasks`)"
+)
+BUDGET_HELP = "smoke (seconds, tests), demo (`tactopt demo`), quick (laptop), paper (Section III-C)"
+STRATEGY_HELP = (
+    "plackett_burman (the default: the benchmark's winner), uncertainty (the paper's), "
+    "random, d_optimal, a_optimal"
+)
+EXECUTOR_HELP = "inline, pool or ray"
+#: Caps on counts that otherwise make a command run for hours: 2^21 configurations exist,
+#: but a study evaluates tens to hundreds (the paper: 24), and each suggestion costs a
+#: surrogate fit.
+MAX_EVALS = 1000
+MAX_BATCH = 256
+MAX_BOOTSTRAP = 10_000
+
+
 DEFAULT_STORE = "results/tactopt.db"
 StoreOpt = typer.Option(DEFAULT_STORE, "--store", help="SQLite results store (created if missing).")
+ReadStoreOpt = typer.Option(DEFAULT_STORE, "--store", help="SQLite results store to read.")
+
+
+def _version(value: bool) -> None:
+    if value:
+        from tactopt import __version__
+
+        print(f"tactopt {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
+) -> None:
+    """tactopt: which touch sensors does a tactile robot hand need, and how many?"""
 
 
 # ---------------------------------------------------------------------------------------
@@ -136,34 +191,71 @@ def configs_show(
 # ---------------------------------------------------------------------------------------
 
 
+def _store_path(path: str) -> Path:
+    return Path(path.removeprefix("sqlite:///"))
+
+
 def _open_existing_store(path: str):
+    """Open a store to read; a missing, unusable or non-store file is a user error."""
     from tactopt.store import open_store
 
-    if not Path(path).exists():
+    p = _store_path(path)
+    if not p.exists() and not p.is_symlink():
         raise UsageError(
             f"store {path!r} does not exist; run `tactopt train`, `tactopt run` or `tactopt pipeline` first, or pass --store"
         )
-    return open_store(path)
+    return open_store(path)  # a directory, a non-SQLite file ...: StoreError naming it
+
+
+def _open_store(path: str):
+    """Open (or create) a store to write; call it only after every other argument is checked."""
+    from tactopt.store import open_store
+
+    st = open_store(path)
+    if getattr(st, "readonly", False):
+        raise UsageError(f"store {path!r} is read-only; pass a writable --store")
+    return st
+
+
+def _check_output(path: Path, what: str, *, folder: bool) -> None:
+    """Fail before anything is written when ``path`` cannot be written (as a file or folder)."""
+    if folder and path.exists() and not path.is_dir():
+        raise UsageError(f"{what} {str(path)!r} is an existing file, not a folder")
+    if not folder and path.is_dir():
+        raise UsageError(f"{what} {str(path)!r} is a directory; give a file path")
+    # the nearest existing ancestor is where the first file or folder would be created
+    here = path if folder else path.parent
+    while not here.exists() and here != here.parent:
+        here = here.parent
+    if not here.is_dir():
+        raise UsageError(f"{what} {str(path)!r}: {str(here)!r} is a file, not a folder")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise UsageError(f"{what} {str(path)!r} is not writable")
+    if not (path.exists() and folder) and not os.access(here, os.W_OK | os.X_OK):
+        raise UsageError(f"{what} {str(path)!r}: folder {str(here)!r} is not writable")
 
 
 @app.command()
 def export(
     out_path: Path = typer.Argument(..., help="Output file: .csv or .parquet."),
-    store: str = StoreOpt,
+    store: str = ReadStoreOpt,
     epochs: bool = typer.Option(
         False, "--epochs", help="Export per-epoch metrics instead of one row per run."
     ),
 ):
     """Export the store's runs (or per-epoch metrics) to CSV or Parquet."""
-    import os
     import tempfile
 
     if out_path.suffix not in (".csv", ".parquet"):
         raise UsageError(f"export path {str(out_path)!r}: use a .csv or .parquet extension")
+    _check_output(out_path, "export path", folder=False)
     st = _open_existing_store(store)
     df = st.epochs_dataframe() if epochs else st.dataframe()
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out_path.parent, suffix=out_path.suffix)
+    try:
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out_path.parent, suffix=out_path.suffix)
+    except OSError as e:  # e.g. a read-only file system, where os.access cannot tell
+        raise UsageError(f"cannot write export path {str(out_path)!r}: {e.strerror or e}") from None
     os.close(fd)
     try:  # write then rename: never a half-written file at out_path
         df.to_csv(tmp, index=False) if out_path.suffix == ".csv" else df.to_parquet(tmp, index=False)
@@ -192,21 +284,23 @@ def _seeds(text: str) -> list[int]:
         ) from None
     if not seeds or any(s < 0 for s in seeds):
         raise UsageError(f"--seeds {text!r}: give comma-separated non-negative integers, e.g. 0,1,2")
+    dup = sorted({s for s in seeds if seeds.count(s) > 1})
+    if dup:
+        # a seed counted twice would enter the paired t-tests as two independent samples
+        raise UsageError(f"--seeds {text!r}: seed(s) {dup} listed twice; give each seed once")
     return seeds
 
 
 @app.command()
 def train(
-    task: str = typer.Option(
-        "block", help="Task: block, egg, pen, block-rotate-z, ... (see `tactopt tasks`)."
-    ),
+    task: str = typer.Option("block", help=f"Task: {TASK_HELP}."),
     config: str = typer.Option(
-        "A21", help="Configuration: A92..A0, 'A21[Thumb2,Ring2]', a 21-char mask, or a file."
+        "A21",
+        help="Configuration: A92, A62, A39, A29, A21, A0, a subset 'A21[Thumb2,Ring2]', "
+        "a 21-char 0/1 mask, or a .toml/.json file.",
     ),
     seed: int = typer.Option(0, min=0, help="Random seed."),
-    budget: str = typer.Option(
-        "quick", help="Budget preset: smoke (seconds), quick (laptop), paper (Section III-C)."
-    ),
+    budget: str = typer.Option("quick", help=f"Budget preset: {BUDGET_HELP}."),
     store: str = StoreOpt,
     env_procs: int | None = typer.Option(
         None, min=1, help="Env processes for parallel collection (default: cores)."
@@ -216,15 +310,15 @@ def train(
     """Train one DDPG+HER policy for (task, configuration, seed, budget) into the store.
 
     Resumes from the last checkpoint if the run was interrupted; a complete run is not redone."""
-    from tactopt.runner import train_one
-    from tactopt.store import open_store
+    from tactopt.runner import make_spec, train_one
 
+    make_spec(task, config, seed, budget)  # task, configuration, budget checked: the store is untouched
     rec = train_one(
         task,
         config,
         seed,
         budget,
-        open_store(store),
+        _open_store(store),
         env_procs=env_procs,
         tensorboard=tensorboard,
         progress=True,
@@ -252,7 +346,7 @@ def _print_record(rec) -> None:
 def run_cmd(
     plan: Path = typer.Argument(..., help="Plan file (TOML): tasks, configs, seeds, budget."),
     store: str = StoreOpt,
-    executor: str = typer.Option("pool", help="inline | pool | ray"),
+    executor: str = typer.Option("pool", help=f"Where runs execute: {EXECUTOR_HELP}."),
     jobs: int | None = typer.Option(None, "--jobs", "-j", min=1, help="Runs at once (default: cores)."),
     address: str | None = typer.Option(
         None, help="Ray: 'auto' or HOST:PORT of a running cluster (default: start a local one)."
@@ -270,11 +364,11 @@ def run_cmd(
     budget = "smoke"
     ```
     """
-    from tactopt.runner import load_plan, run_plan
-    from tactopt.store import open_store
+    from tactopt.runner import Executor, load_plan, run_plan
 
-    p = load_plan(plan)  # validated before anything runs
-    recs = run_plan(p, open_store(store), executor=executor, jobs=jobs, address=address, progress=True)
+    p = load_plan(plan)  # plan and executor validated before the store is touched
+    Executor.parse(executor)
+    recs = run_plan(p, _open_store(store), executor=executor, jobs=jobs, address=address, progress=True)
     states = [r.state.value for r in recs]
     out.print(
         f"{p.name}: {states.count('complete')}/{len(recs)} complete, {states.count('failed')} failed; store: {store}"
@@ -288,50 +382,80 @@ def run_cmd(
 
 @app.command()
 def runs(
-    store: str = StoreOpt,
-    state: str | None = typer.Option(None, help="pending | running | complete | failed"),
-    task: str | None = typer.Option(None),
-    evaluator: str | None = typer.Option(None, help="rl | synthetic"),
+    store: str = ReadStoreOpt,
+    state: RunState | None = typer.Option(None, help="Only runs in this state."),
+    task: str | None = typer.Option(None, help=f"Only runs of this task: {TASK_HELP}."),
+    evaluator: EvaluatorKind | None = typer.Option(None, help="Only runs of this evaluator."),
     fmt: Format = typer.Option(Format.table, "--format", help="table or json"),
 ):
-    """List the store's runs with their states, epochs and success."""
+    """List the store's runs with their states, epochs and success (fits 80 columns).
+
+    `success` is the final success of a complete run, else the last test success; the
+    JSON output has every column."""
+    from tactopt.envs import resolve_task
     from tactopt.runner import list_runs
 
-    df = list_runs(_open_existing_store(store), state=state, task=task, evaluator=evaluator)
+    if task is not None:
+        resolve_task(task)
+    df = list_runs(
+        _open_existing_store(store),
+        state=state.value if state else None,
+        task=task,
+        evaluator=evaluator.value if evaluator else None,
+    )
     if fmt is Format.json:
         print(df.to_json(orient="records", indent=2))
         return
     if df.empty:
         out.print("no runs")
         return
-    t = Table(title=f"{len(df)} runs in {store}")
-    cols = [
-        "key",
-        "task",
-        "config",
-        "seed",
-        "budget",
-        "evaluator",
-        "state",
-        "epochs",
-        "test_success",
-        "final_success",
-        "wall_time_s",
-    ]
-    cols = [c for c in cols if c in df.columns]
-    for c in cols:
-        t.add_column(c.replace("_", " "), overflow="fold")
-    for _, row in df.iterrows():
-        cells = []
-        for c in cols:
-            v = row[c]
-            if c == "key":
-                v = str(v)[:8]
-            elif c == "epochs" and "epochs_total" in df.columns:
-                v = f"{v}/{row['epochs_total']}"
-            cells.append(f"{v:.3f}" if isinstance(v, float) else str(v))
+    out.print(_runs_table(df, store))
+
+
+def _runs_table(df, store: str) -> Table:
+    """The key columns of ``list_runs`` narrow enough for an 80-column terminal."""
+    evaluators = sorted(set(df["evaluator"]))
+    one_eval = len(evaluators) == 1
+    title = f"{len(df)} runs in {store}" + (f" (evaluator {evaluators[0]})" if one_eval else "")
+    t = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 1))
+    t.add_column("key", no_wrap=True)
+    for c in ("task", "config"):
+        t.add_column(c, overflow="fold")
+    t.add_column("seed", justify="right", no_wrap=True)
+    t.add_column("budget", overflow="fold")
+    if not one_eval:
+        t.add_column("eval", overflow="fold")
+    for c in ("state", "epochs", "success", "time"):
+        t.add_column(c, justify="left" if c == "state" else "right", no_wrap=True)
+    for _, r in df.iterrows():
+        success = r.get("final_success")
+        if success is None or success != success:  # None or NaN: not complete
+            success = r.get("test_success")
+        cells = [str(r["key"])[:8], str(r["task"]), str(r["config"]), _count(r["seed"]), str(r["budget"])]
+        if not one_eval:
+            cells.append(str(r["evaluator"]))
+        cells += [
+            str(r["state"]),
+            f"{_count(r['epochs'])}/{_count(r['epochs_total'])}",
+            _num(success, "{:.3f}"),
+        ]
+        cells.append(_duration(r.get("wall_time_s")))
         t.add_row(*cells)
-    out.print(t)
+    return t
+
+
+def _count(v) -> str:
+    return "-" if v is None or v != v else str(int(v))  # pandas turns ints with a None into floats
+
+
+def _num(v, fmt: str) -> str:
+    return "-" if v is None or v != v else fmt.format(v)
+
+
+def _duration(s) -> str:
+    if s is None or s != s:
+        return "-"
+    return f"{s:.0f}s" if s < 600 else f"{s / 60:.0f}m" if s < 36_000 else f"{s / 3600:.0f}h"
 
 
 @app.command()
@@ -366,34 +490,34 @@ def _cost_model(cost_file: Path | None, cost_exponent: float):
 
 @app.command()
 def pipeline(
-    task: str = typer.Option("block", help="Task of stages 1-2, importance and cost gap."),
-    budget: str = typer.Option(
-        "quick", help="Training budget preset of each evaluation (smoke, demo, quick, paper)."
-    ),
+    task: str = typer.Option("block", help=f"Task of stages 1-2, importance and cost gap: {TASK_HELP}."),
+    budget: str = typer.Option("quick", help=f"Training budget preset of each evaluation: {BUDGET_HELP}."),
     evaluator: str = typer.Option(
-        "rl", help="rl (real training) | synthetic (known-answer landscape, labelled SYNTHETIC)."
+        "rl", help="rl (real training) or synthetic (known-answer landscape, labelled SYNTHETIC)."
     ),
-    seeds: str = typer.Option("0,1,2", help="Comma-separated seeds."),
-    strategy: str | None = typer.Option(
-        None, help="Stage-2 strategy (default: the benchmark's winner; 'uncertainty' is the paper's)."
+    seeds: str = typer.Option("0,1,2", help="Comma-separated seeds, each once."),
+    strategy: str | None = typer.Option(None, help=f"Stage-2 strategy: {STRATEGY_HELP}."),
+    max_evals: int = typer.Option(
+        24, min=1, max=MAX_EVALS, help="Stage-2 evaluations at most (initial design included)."
     ),
-    max_evals: int = typer.Option(24, min=1, help="Stage-2 evaluations at most (initial design included)."),
     batch_size: int = typer.Option(
-        1, min=1, help="Configurations per stage-2 round (q), to keep parallel workers busy."
+        1, min=1, max=MAX_BATCH, help="Configurations per stage-2 round (q), to keep parallel workers busy."
     ),
-    verify_tasks: str = typer.Option("block,egg,pen", help="Tasks of the D-group verification and t-tests."),
+    verify_tasks: str = typer.Option(
+        "block,egg,pen", help="Comma-separated tasks of the D-group verification and t-tests."
+    ),
     transfer: str = typer.Option(
         "", help="Zero-shot transfer pairs SOURCE:TARGET, e.g. block:pentagonal-prism,egg:capsule (Sec. V-B)."
     ),
     transfer_episodes: int = typer.Option(
         1000, min=50, help="rl only: trials per transferred policy (a multiple of 50)."
     ),
-    landscape: int = typer.Option(0, help="Synthetic evaluator only: the landscape's seed."),
+    landscape: int = typer.Option(0, min=0, help="Synthetic evaluator only: the landscape's seed."),
     cost_file: Path | None = typer.Option(
         None, help="Per-channel costs (TOML/JSON: costs = {Thumb1 = 2.0, ...}, exponent = 1.5)."
     ),
     cost_exponent: float = typer.Option(1.0, help="Super-linear cost exponent (1 = linear)."),
-    executor: str = typer.Option("pool", help="rl only: inline | pool | ray."),
+    executor: str = typer.Option("pool", help=f"rl only: {EXECUTOR_HELP}."),
     address: str | None = typer.Option(None, help="rl + ray only: 'auto' or HOST:PORT of a running cluster."),
     jobs: int | None = typer.Option(
         None, "--jobs", "-j", min=1, help="rl only: runs at once (default: cores)."
@@ -450,12 +574,11 @@ def _pipeline(
 ):
     import time
 
-    from tactopt.analysis.evaluators import RLEvaluator
+    from tactopt.analysis.evaluators import SYNTHETIC_EPOCHS, RLEvaluator
     from tactopt.analysis.pipeline import run_pipeline
     from tactopt.analysis.strategies import DEFAULT_STRATEGY, make_strategy
     from tactopt.envs import resolve_task
     from tactopt.runner import Executor
-    from tactopt.store import open_store
     from tactopt.training import get_budget
 
     # validate everything before the store is touched: bad input leaves nothing behind
@@ -463,6 +586,8 @@ def _pipeline(
         raise UsageError(f"--evaluator {evaluator!r}: choose rl or synthetic")
     seed_list = _seeds(seeds)
     verify = _split(verify_tasks)
+    if len(set(verify)) != len(verify):
+        raise UsageError(f"--verify-tasks {verify_tasks!r}: a task is listed twice")
     pairs = []
     for item in _split(transfer):
         src, sep, tgt = item.partition(":")
@@ -476,10 +601,16 @@ def _pipeline(
     for t in [task, *verify, *(x for p in pairs for x in p)]:
         resolve_task(t)
     get_budget(budget)
+    if evaluator == "synthetic" and budget not in SYNTHETIC_EPOCHS:
+        raise UsageError(
+            f"--budget {budget!r} has no synthetic counterpart; choose one of {sorted(SYNTHETIC_EPOCHS)}"
+        )
     make_strategy(strategy or DEFAULT_STRATEGY)
     Executor.parse(executor)
     cm = _cost_model(cost_file, cost_exponent)
-    st = open_store(store)
+    if report is not None:
+        _check_output(report, "--report folder", folder=True)
+    st = _open_store(store)
     t0 = time.time()
     kwargs = dict(
         task=task,
@@ -582,7 +713,13 @@ def _print_pipeline_summary(data: dict, store: str) -> None:
     flag = " [bold yellow](SYNTHETIC evaluator)[/]" if syn else ""
     out.print(f"pipeline {data['id']} on {data['task']} at budget {data['budget']}{flag}")
     imp = data.get("importance", {})
-    t = Table(title="sensor importance (Lasso, Eq. 4)")
+    sig = data.get("signal") or imp.get("signal")
+    _print_signal(sig)
+    noise = sig is not None and not sig["separable"]
+    t = Table(
+        title="sensor importance (Lasso, Eq. 4)"
+        + (" [bold red]— NOT SEPARABLE FROM NOISE[/]" if noise else "")
+    )
     for c in ("rank", "channel", "coef", "normalized", "class", "95% CI"):
         t.add_column(c)
     for ch in sorted(imp.get("channels", []), key=lambda c: c.get("rank", 0)):
@@ -597,9 +734,13 @@ def _print_pipeline_summary(data: dict, store: str) -> None:
         )
     out.print(t)
     for g, v in imp.get("groups", {}).items():
-        out.print(f"  {g}: {v.get('config')}", highlight=False)
+        # the pipeline stores {config, mask, ...} per group; importance_from_csv channel lists
+        name = v.get("config") if isinstance(v, dict) else imp.get("group_configs", {}).get(g)
+        out.print(f"  {g}: {name}", highlight=False)
     cg = data.get("cost_gap", {})
-    if cg:
+    if cg and cg.get("recommended_budget") is None:
+        out.print("[bold red]no recommendation:[/] the data cannot separate configurations (see above)")
+    elif cg:
         out.print(
             f"cost-gap optimum: {cg.get('recommended_budget')} sensors -> {cg.get('recommended_config')}",
             highlight=False,
@@ -613,6 +754,22 @@ def _f(v) -> str:
     return "nan" if v is None else f"{v:+.4f}"
 
 
+def _print_signal(sig: dict | None) -> None:
+    """A red panel with the evidence when the data cannot separate configurations."""
+    if sig is None or sig["separable"]:
+        return
+    from rich.panel import Panel
+    from rich.text import Text
+
+    body = Text("The data cannot separate configurations: nothing below is a finding, and no ")
+    body.append("configuration is recommended. Evidence:\n")
+    for c in sig["checks"]:
+        mark = {True: "pass", False: "FAIL", None: "n/a "}[c["passed"]]
+        note = " (advisory)" if c.get("advisory") else ""
+        body.append(f"  [{mark}] {c['name']}{note}: {c['detail']}\n")
+    out.print(Panel(body, title="NO SIGNAL", border_style="bold red", title_align="left"))
+
+
 @app.command()
 def suggest(
     runs_csv: Path = typer.Option(
@@ -620,17 +777,24 @@ def suggest(
         "--runs",
         help="CSV of evaluated runs: config, success[, task, seed]. Missing/empty: start.",
     ),
-    n: int = typer.Option(1, "--n", min=1, help="How many configurations to suggest (a batch)."),
-    strategy: str | None = typer.Option(None, help="Strategy name (default: the benchmark's winner)."),
-    max_evals: int | None = typer.Option(None, min=1, help="Evaluation cap for the stopping rule."),
-    task: str | None = typer.Option(None, help="Only use rows of this task."),
+    n: int = typer.Option(
+        1, "--n", min=1, max=MAX_BATCH, help="How many configurations to suggest (a batch)."
+    ),
+    strategy: str | None = typer.Option(None, help=f"Strategy: {STRATEGY_HELP}."),
+    max_evals: int | None = typer.Option(
+        None, min=1, max=MAX_EVALS, help="Evaluation cap for the stopping rule (default: the strategy's)."
+    ),
+    task: str | None = typer.Option(None, help=f"Only use rows of this task: {TASK_HELP}."),
 ):
     """Ask: the next configuration(s) to train, as JSON, for users who train elsewhere.
 
     Output: {"suggestions": [{"config": "A21[...]", "mask": "0101..."}], "stop": false, ...}."""
     from tactopt.analysis.pipeline import suggest_from_csv
     from tactopt.analysis.strategies import DEFAULT_STRATEGY
+    from tactopt.envs import resolve_task
 
+    if task is not None:
+        resolve_task(task)
     res = suggest_from_csv(
         runs_csv, n=n, strategy=strategy or DEFAULT_STRATEGY, max_evals=max_evals, task=task
     )
@@ -643,8 +807,10 @@ def importance(
         Path("runs.csv"), "--runs", help="CSV of evaluated runs: config, success[, task, seed]."
     ),
     fmt: Format = typer.Option(Format.json, "--format", help="json or table"),
-    n_bootstrap: int = typer.Option(200, min=0, help="Bootstrap replicates for the confidence intervals."),
-    task: str | None = typer.Option(None, help="Only use rows of this task."),
+    n_bootstrap: int = typer.Option(
+        200, min=0, max=MAX_BOOTSTRAP, help="Bootstrap replicates for the confidence intervals."
+    ),
+    task: str | None = typer.Option(None, help=f"Only use rows of this task: {TASK_HELP}."),
     four_finger: bool = typer.Option(
         False,
         "--four-finger",
@@ -653,9 +819,12 @@ def importance(
 ):
     """Tell: per-sensor Lasso importance (Eq. 4), the three-way partition and D1..D6 from a CSV."""
     from tactopt.analysis.pipeline import importance_from_csv
+    from tactopt.envs import resolve_task
 
-    if not runs_csv.is_file():
+    if not runs_csv.exists():  # a directory, binary file ... are named by read_runs_csv
         raise UsageError(f"runs file {str(runs_csv)!r} does not exist")
+    if task is not None:
+        resolve_task(task)
     res = importance_from_csv(runs_csv, n_bootstrap=n_bootstrap, task=task)
     if four_finger:
         from tactopt.analysis.crossrobot import four_finger_importance
@@ -672,7 +841,7 @@ def guide(
     sensors: int | None = typer.Option(
         None, "--sensors", "-k", help="Your sensor budget (0-21): the best configuration within it."
     ),
-    store: str = StoreOpt,
+    store: str = ReadStoreOpt,
     pipeline_id: str | None = typer.Option(
         None, "--pipeline", help="Which pipeline result (default: the latest)."
     ),
@@ -686,23 +855,32 @@ def guide(
     configuration within K sensors. A cost model given here re-ranks the stored result
     without retraining."""
     from tactopt.analysis.costgap import check_budget, cost_gap_from_dict
+    from tactopt.analysis.signal import signal_from_result
     from tactopt.report.data import find_pipeline_result
 
     if sensors is not None:
         check_budget(sensors)
     cm = _cost_model(cost_file, cost_exponent) if (cost_file or cost_exponent != 1.0) else None
     pid, data = find_pipeline_result(_open_existing_store(store), pipeline_id)
-    cg = cost_gap_from_dict(data["cost_gap"], cm)
+    sig = signal_from_result(data)
+    cg = cost_gap_from_dict(data["cost_gap"], cm, signal=sig)
     d = cg.to_dict()
     pick = cg.recommend(sensors) if sensors is not None else None
     if fmt is Format.json:
         print(
             json.dumps(
-                {"pipeline": pid, "evaluator": data.get("evaluator"), "cost_gap": d, "recommendation": pick},
+                {
+                    "pipeline": pid,
+                    "evaluator": data.get("evaluator"),
+                    "signal": sig.to_dict(),
+                    "cost_gap": d,
+                    "recommendation": pick,
+                },
                 indent=2,
             )
         )
         return
+    _print_signal(sig.to_dict())
     syn = " [bold yellow](SYNTHETIC evaluator)[/]" if data.get("evaluator") == "synthetic" else ""
     t = Table(title=f"performance-cost gap, pipeline {pid}{syn}")
     for c in ("sensors", "configuration", "performance", "cost", "gap", "from"):
@@ -718,6 +896,9 @@ def guide(
             d["source"][k],
         )
     out.print(t)
+    if cg.withheld:
+        out.print("[bold red]no recommendation:[/] the data cannot separate configurations (see above)")
+        return
     out.print(
         f"cost-effective optimum (*): {d['recommended_budget']} sensors -> {d['recommended_config']}",
         highlight=False,
@@ -733,7 +914,7 @@ def guide(
 @app.command()
 def report(
     out_dir: Path = typer.Option(Path("report"), "--out", help="Folder for index.html and its figures."),
-    store: str = StoreOpt,
+    store: str = ReadStoreOpt,
     pipeline_id: str | None = typer.Option(
         None, "--pipeline", help="Which pipeline result (default: the latest)."
     ),
@@ -741,6 +922,7 @@ def report(
     """Write the HTML report (every figure of the paper, the deployment guide, provenance)."""
     from tactopt.report import build_report
 
+    _check_output(out_dir, "--out folder", folder=True)
     index = build_report(_open_existing_store(store), out_dir, pipeline_id=pipeline_id)
     out.print(f"report: {index}")
 
@@ -750,29 +932,48 @@ def report(
 # ---------------------------------------------------------------------------------------
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Console entry point: maps user errors to one line and exit status 2."""
-    from tactopt.configs import ConfigError
+def _error(message: str) -> None:
+    """The one `error:` line (markup escaped: messages hold names like A21[Thumb2])."""
+    from rich.markup import escape
 
+    one_line = " ".join(str(message).split())
+    err.print(f"[bold red]error:[/] {escape(one_line)}", highlight=False, soft_wrap=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point; returns the exit status.
+
+    0 success; 1 when a run failed, or on an internal error (a bug: its traceback is
+    printed); 2 on bad input (a :class:`~tactopt.errors.TactoptError` or a command-line
+    usage error: one `error:` line); 130 when interrupted.
+    """
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
-        app(args=argv, standalone_mode=False)
-    except (UsageError, ConfigError, ValueError, KeyError, FileNotFoundError) as e:
-        msg = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
-        err.print(f"[bold red]error:[/] {msg}", highlight=False, soft_wrap=True)
+        # standalone_mode=False: click returns a command's `typer.Exit` code instead of exiting
+        rc = app(args=argv, standalone_mode=False, prog_name="tactopt")
+    except TactoptError as e:
+        _error(str(e))
         return 2
     except typer.Exit as e:
         return e.exit_code
     except typer.Abort:
         err.print("aborted")
         return 130
-    except typer.TyperException as e:  # usage errors found by the parser
-        if hasattr(e, "show"):
-            e.show()
-        else:
-            err.print(f"error: {e}")
-        return int(getattr(e, "exit_code", 2))
-    return 0
+    except typer.TyperException as e:  # found by the parser: unknown option, bad value...
+        # (typer vendors click; its exception classes are private, so read them by attribute)
+        ctx = getattr(e, "ctx", None)
+        hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
+        _error((e.format_message() if hasattr(e, "format_message") else str(e)) + hint)
+        return 2
+    except Exception:  # not the user's fault: a bug, shown as one
+        traceback.print_exc()
+        err.print(
+            "[bold red]internal error:[/] this is a bug in tactopt, not a problem with your input; "
+            "please report it with the traceback above",
+            highlight=False,
+        )
+        return 1
+    return rc if isinstance(rc, int) and not isinstance(rc, bool) else 0
 
 
 if __name__ == "__main__":

@@ -21,6 +21,8 @@ Backends (see :data:`EVALUATORS`):
 from __future__ import annotations
 
 import logging
+import time
+import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -30,12 +32,15 @@ import numpy as np
 from tactopt.analysis.landscape import COARSE_CHANNELS, SyntheticLandscape
 from tactopt.configs import N_A21, config_to_mask, mask_to_config, resolve
 from tactopt.errors import InputError
-from tactopt.store import RunSpec, RunState, Store
+from tactopt.store import RunSpec, RunState, Store, StoreError
+from tactopt.store.sqlite import default_worker, worker_is_dead
 
 log = logging.getLogger(__name__)
 
 #: Epochs of one synthetic run per budget name (the last 50 are the evaluation epochs).
-SYNTHETIC_EPOCHS = {"smoke": 60, "quick": 100, "paper": 250}
+#: Every training budget preset has an entry (a test checks), so ``--budget demo`` is valid
+#: with the synthetic evaluator too.
+SYNTHETIC_EPOCHS = {"smoke": 60, "demo": 60, "quick": 100, "paper": 250}
 
 
 class EvaluationError(RuntimeError):
@@ -135,6 +140,9 @@ class SyntheticEvaluator:
     on_evaluate : callable, optional
         Called as ``on_evaluate(spec)`` before each run that is actually computed (not read
         back from the store); tests use it to count work or to interrupt.
+    wait_s, poll_s : float
+        A run another live process is computing (a second pipeline on the same store) is
+        waited for, polling every ``poll_s`` seconds, for at most ``wait_s`` seconds.
     """
 
     name = "synthetic"
@@ -146,7 +154,11 @@ class SyntheticEvaluator:
         landscape: SyntheticLandscape | None = None,
         log_epochs: bool = True,
         on_evaluate: Callable[[RunSpec], None] | None = None,
+        wait_s: float = 600.0,
+        poll_s: float = 0.05,
     ):
+        self.wait_s = float(wait_s)
+        self.poll_s = float(poll_s)
         self.store = store
         self.landscape = landscape if landscape is not None else SyntheticLandscape(seed=0)
         self.log_epochs = log_epochs
@@ -182,26 +194,64 @@ class SyntheticEvaluator:
         m = config_to_mask(resolve(name))
         return m.astype(float), int(m.sum())
 
+    def _claim_or_wait(self, spec: RunSpec):
+        """Claim ``spec``'s run for this process, or return its record once another computed it.
+
+        Two pipelines on one store evaluate the same runs: the first to claim a run computes
+        it, the other waits for it (polling the store) and reads it back, so nothing is
+        computed twice. A run left ``running`` by a dead process on this host (or by this
+        process, after an interruption) is taken over. Returns None once claimed.
+        """
+        me = default_worker()
+        deadline = time.monotonic() + self.wait_s
+        while True:
+            rec = self.store.get(spec.key) or self.store.submit(spec)
+            if rec.state is RunState.COMPLETE:
+                return rec
+            if self.store.claim(spec.key, me):
+                return None
+            holder = rec.worker
+            # "synthetic" was the worker name before workers were host:pid
+            if rec.state is RunState.RUNNING and (
+                holder in (me, "synthetic", None) or worker_is_dead(holder)
+            ):
+                if self.store.claim(spec.key, me, steal_from=holder):
+                    log.info("run %s: took it over from worker %s", spec.key, holder)
+                    return None
+                continue
+            if time.monotonic() > deadline:
+                raise EvaluationError(
+                    f"run {spec.key} ({spec.config}/{spec.task}/seed {spec.seed}) is being computed by "
+                    f"worker {holder} in store {getattr(self.store, 'path', '')}; waited {self.wait_s:g} s"
+                )
+            time.sleep(self.poll_s)
+
     def _run_one(self, spec: RunSpec) -> SeedResult:
-        rec = self.store.get(spec.key)
-        if rec is not None and rec.state is RunState.COMPLETE:
+        rec = self._claim_or_wait(spec)
+        if rec is not None:
             return _record_to_seed_result(rec)
-        if self.on_evaluate is not None:
-            self.on_evaluate(spec)
-        self.store.submit(spec)
-        self.store.claim(spec.key, "synthetic", steal=True)
-        x, n_ch = self._mask(spec.config)
-        out = self.landscape.simulate(spec.config, x, n_ch, spec.task, spec.seed, spec.params["n_epochs"])
-        if self.log_epochs:
-            for e, v in enumerate(out["curve"]):
-                self.store.log_epoch(spec.key, e, {"test_success": v})
-        result = {
-            "final_success": out["final_success"],
-            "eval_successes": out["eval_successes"],
-            "synthetic": True,
-            "true_success": out["true_success"],
-        }
-        self.store.complete(spec.key, result, {})
+        try:
+            if self.on_evaluate is not None:
+                self.on_evaluate(spec)
+            x, n_ch = self._mask(spec.config)
+            out = self.landscape.simulate(spec.config, x, n_ch, spec.task, spec.seed, spec.params["n_epochs"])
+            if self.log_epochs:
+                for e, v in enumerate(out["curve"]):
+                    self.store.log_epoch(spec.key, e, {"test_success": v})
+            result = {
+                "final_success": out["final_success"],
+                "eval_successes": out["eval_successes"],
+                "synthetic": True,
+                "true_success": out["true_success"],
+            }
+            self.store.complete(spec.key, result, {})
+        except BaseException:
+            # released as failed: a resumed or concurrent pipeline claims it again
+            try:
+                self.store.fail(spec.key, traceback.format_exc())
+            except StoreError:  # pragma: no cover - completed elsewhere
+                pass
+            raise
         self.n_computed += 1
         return _record_to_seed_result(self.store.get(spec.key))
 
