@@ -1,15 +1,22 @@
-"""Batched episode collection: several envs stepped together, over one or more processes.
+"""Batched episode collection: several envs stepped together, on threads or over processes.
 
-:class:`EnvPool` holds ``n_envs`` copies of one configured env. Their steps are batched: the
-policy acts once for all envs, then each process steps its slice of envs and sends back one
-message for the whole slice. The calling process steps a slice itself while the others step
-theirs, so ``procs=2`` uses one helper process and 2 cores.
+:class:`EnvPool` holds ``n_envs`` envs of one configured task. The policy acts once for all
+envs per step. Two steppers do the stepping (:class:`tactopt.envs.batched.Stepper`):
 
-Why not ``SubprocVecEnv``: one message per env per step costs ~0.9 ms of IPC against ~1.4 ms
-of simulation, so two subprocess envs were no faster than one in-process env. A slice of
-several envs per message amortises that cost. Why not threads: MuJoCo releases the GIL in
-``mj_step``, but only ~60% of a Shadow Hand step is ``mj_step`` (the rest is Python in
-Gymnasium-Robotics' observation code), which caps two threads at ~1.4x.
+* ``batched`` (default): one :class:`tactopt.envs.batched.BatchedHandEnv`, ``n_envs``
+  ``MjData`` of one model, ``mj_step`` on ``procs`` threads and the rest vectorised in numpy;
+  the same episodes as ``gym``, bit for bit (``tests/envs/test_batched.py``), about twice as
+  fast (``benchmarks/bench_stepper.py``). Threads, not processes: with upstream's Python gone
+  a step is almost all ``mj_step``, which releases the GIL.
+* ``gym``: the Gymnasium-Robotics envs themselves, the reference. Each process steps its slice
+  of envs and sends back one message for the whole slice; the calling process steps a slice
+  itself while the others step theirs, so ``procs=2`` uses one helper process and 2 cores.
+
+Why not ``SubprocVecEnv`` (for ``gym``): one message per env per step costs ~0.9 ms of IPC
+against ~1.4 ms of simulation, so two subprocess envs were no faster than one in-process env. A slice of
+several envs per message amortises that cost. Why not threads for ``gym``: only ~60% of a
+Gymnasium-Robotics step is ``mj_step`` (the rest is Python in its observation code), which
+caps two threads at ~1.4x.
 
 Every episode starts with ``reset(seed=...)`` from seeds the caller draws, so the pool holds
 no random state of its own and results do not depend on how many processes step it.
@@ -22,6 +29,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+
+from tactopt.envs.batched import BatchedHandEnv, Stepper
 
 Policy = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -38,6 +47,10 @@ def _stack(obs: list[dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         np.stack([d["achieved_goal"] for d in obs]).astype(np.float32),
         np.stack([d["desired_goal"] for d in obs]).astype(np.float32),
     )
+
+
+def _stack_batch(obs: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return tuple(np.asarray(obs[k], np.float32) for k in ("observation", "achieved_goal", "desired_goal"))
 
 
 def _reset(envs, seeds):
@@ -90,9 +103,12 @@ class EnvPool:
     ----------
     task, config, touch, max_episode_steps : as for :func:`tactopt.envs.make_env`.
     n_envs : envs stepped together (one episode each per rollout).
-    procs : processes that step them, the calling one included (capped at ``n_envs``).
-    start_method : multiprocessing start method of the helpers (default ``fork`` where
-        available).
+    procs : cores that step them (capped at ``n_envs``): threads of the ``batched`` stepper,
+        processes (the calling one included) of the ``gym`` one.
+    start_method : multiprocessing start method of the ``gym`` helpers (default ``fork``
+        where available).
+    stepper : ``batched`` (default) or ``gym`` (the Gymnasium-Robotics envs); the episodes
+        are the same.
     """
 
     def __init__(
@@ -104,14 +120,36 @@ class EnvPool:
         touch: str = "boolean",
         max_episode_steps: int | None = None,
         start_method: str | None = None,
+        stepper: Stepper | str = Stepper.BATCHED,
     ):
         if n_envs < 1 or procs < 1:
             raise ValueError(f"n_envs and procs must be >= 1; got {n_envs}, {procs}")
         self.n_envs, self.procs = n_envs, min(procs, n_envs)
+        self.stepper = Stepper(stepper)
+        self._remotes, self._procs = [], []
+        self._batched = None
+        if self.stepper is Stepper.BATCHED:
+            self._batched = BatchedHandEnv(
+                task, config, n_envs, threads=self.procs, touch=touch, max_episode_steps=max_episode_steps
+            )
+            self._local = [self._batched.reference]  # never stepped: dimensions and reward
+        else:
+            self._start_gym(task, config, touch, max_episode_steps, start_method)
+        env = self._local[0]
+        self.horizon = int(env.spec.max_episode_steps)
+        self.obs_dim = env.observation_space["observation"].shape[0]
+        self.goal_dim = env.observation_space["desired_goal"].shape[0]
+        self.act_dim = env.action_space.shape[0]
+        self.max_u = float(env.action_space.high[0])
+        # the wrapper's reward, not env.unwrapped's: Gymnasium-Robotics 1.4.2 batches the pen
+        # tasks' reward wrongly (tactopt.envs.reward)
+        self.compute_reward = env.get_wrapper_attr("compute_reward")
+
+    def _start_gym(self, task, config, touch, max_episode_steps, start_method) -> None:
+        n_envs = self.n_envs
         bounds = np.linspace(0, n_envs, self.procs + 1).round().astype(int)
         self._slices = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
         self._local = _make_envs(task, config, touch, max_episode_steps, self._slices[0][1])
-        self._remotes, self._procs = [], []
         # fork: spawn would re-import the caller's __main__ (scripts without a main guard,
         # Ray's worker script). The child touches only MuJoCo and numpy, never torch/OpenMP.
         ctx = mp.get_context(start_method or ("fork" if "fork" in mp.get_all_start_methods() else "spawn"))
@@ -126,18 +164,14 @@ class EnvPool:
             self._procs.append(p)
         for r in self._remotes:
             r.recv()
-        env = self._local[0]
-        self.horizon = int(env.spec.max_episode_steps)
-        self.obs_dim = env.observation_space["observation"].shape[0]
-        self.goal_dim = env.observation_space["desired_goal"].shape[0]
-        self.act_dim = env.action_space.shape[0]
-        self.max_u = float(env.action_space.high[0])
-        # the wrapper's reward, not env.unwrapped's: Gymnasium-Robotics 1.4.2 batches the pen
-        # tasks' reward wrongly (tactopt.envs.reward)
-        self.compute_reward = env.get_wrapper_attr("compute_reward")
 
     def _call(self, cmd: str, args: np.ndarray):
         """Run ``cmd`` on the first ``len(args)`` envs: remotes first, then the local slice."""
+        if self._batched is not None:
+            if cmd == "reset":
+                return _stack_batch(self._batched.reset(args))
+            obs, _, success = self._batched.step(args)
+            return (*_stack_batch(obs), success.astype(np.float64))
         k = len(args)
         busy = []
         for (lo, hi), r in zip(self._slices[1:], self._remotes):
@@ -176,6 +210,9 @@ class EnvPool:
         return np.concatenate(out)
 
     def close(self) -> None:
+        if self._batched is not None:
+            self._batched.close()  # closes the reference env in self._local too
+            self._batched, self._local = None, []
         for r in self._remotes:
             try:
                 r.send(("close", None))

@@ -11,8 +11,9 @@ Common random numbers: with ``seed=base`` episode ``i`` starts from ``reset(seed
 ``base`` meet the same goals and initial object poses, and the difference of their successes
 is paired episode by episode.
 
-:func:`make_vec_env` is the one place evaluation (and training) builds its batch of envs;
-a faster batched stepper replaces it there.
+:func:`make_vec_env` is the one place evaluation (and training) builds its batch of envs:
+the batched stepper (:mod:`tactopt.envs.batched`) by default, the Gymnasium-Robotics envs
+with ``stepper="gym"``.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ def make_vec_env(
     procs: int = 1,
     touch: str = "boolean",
     max_episode_steps: int | None = None,
+    stepper="batched",
 ):
     """The batch of envs that training and evaluation step (an :class:`EnvPool`).
 
@@ -41,8 +43,11 @@ def make_vec_env(
     config : a configuration (name or :class:`tactopt.configs.Config`) or a
         :class:`tactopt.conditioning.ConditionedConfig` (base layout + presence mask).
     n_envs : envs stepped together.
-    procs : processes stepping them (the calling one included); results do not depend on it.
+    procs : cores stepping them (threads of the batched stepper, processes of the gym one);
+        results do not depend on it.
     touch, max_episode_steps : as for :func:`tactopt.envs.make_env`.
+    stepper : :class:`tactopt.envs.batched.Stepper` or its value: ``batched`` (default) or
+        ``gym`` (the Gymnasium-Robotics envs); the episodes are the same.
 
     Returns
     -------
@@ -52,7 +57,15 @@ def make_vec_env(
     """
     from tactopt.training.collect import EnvPool
 
-    return EnvPool(task, config, n_envs=n_envs, procs=procs, touch=touch, max_episode_steps=max_episode_steps)
+    return EnvPool(
+        task,
+        config,
+        n_envs=n_envs,
+        procs=procs,
+        touch=touch,
+        max_episode_steps=max_episode_steps,
+        stepper=stepper,
+    )
 
 
 def episode_seeds(episodes: int, seed: int = 0) -> np.ndarray:
@@ -77,6 +90,7 @@ def evaluate_policy(
     max_episode_steps: int | None = None,
     procs: int | None = None,
     n_envs: int = 10,
+    stepper="batched",
 ) -> np.ndarray:
     """Final-step success (0.0 / 1.0) of each of ``episodes`` deterministic episodes of ``policy``.
 
@@ -93,6 +107,8 @@ def evaluate_policy(
     touch, max_episode_steps : env options (when no ``pool`` is given).
     procs : env processes (default: up to 2 cores); does not change results.
     n_envs : envs stepped together (when no ``pool`` is given).
+    stepper : ``batched`` (default) or ``gym`` (when no ``pool`` is given); see
+        :func:`make_vec_env`.
 
     Returns
     -------
@@ -118,6 +134,7 @@ def evaluate_policy(
         procs=procs,
         touch=touch,
         max_episode_steps=max_episode_steps,
+        stepper=stepper,
     ) as p:
         return np.asarray(p.episodes(policy, seeds), dtype=np.float64)
 
