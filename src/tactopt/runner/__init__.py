@@ -53,19 +53,22 @@ def train_one(
     progress: bool | ProgressCallback | None = None,
     steal: bool = False,
     tensorboard: bool = True,
+    conditioning=None,
 ) -> RunRecord:
     """Train one run in this process (resuming it if it was interrupted) and return its record.
 
     A complete run is returned without training. A run that fails is returned with state
     ``failed`` and its traceback in ``error`` (as :func:`run_specs` does). ``env_procs``
     defaults to the machine's cores, ``torch_threads`` to 1 (see :func:`run_specs`);
-    ``progress`` as in :func:`run_specs`.
+    ``progress`` as in :func:`run_specs`. ``conditioning`` (a mask distribution or its text)
+    trains a configuration-conditioned policy for the subsets of ``config``
+    (:func:`make_spec`).
     """
     import os
 
     from tactopt.runner.executors import _PollEachEpoch, _Poller
 
-    spec = make_spec(task, config, seed, budget, args=args)
+    spec = make_spec(task, config, seed, budget, args=args, conditioning=conditioning)
     opts = JobOptions(
         artifacts_root=str(Path(artifacts_root) if artifacts_root else default_artifacts_root(store)),
         env_procs=env_procs or (os.cpu_count() or 1),

@@ -16,6 +16,7 @@ def make_spec(
     budget: str | Budget,
     args: DDPGHerArgs | None = None,
     touch: str = "boolean",
+    conditioning=None,
 ) -> RunSpec:
     """The spec of one DDPG+HER training run.
 
@@ -29,6 +30,10 @@ def make_spec(
         :class:`tactopt.training.BudgetError` listing the presets.
     args : algorithm hyperparameters (default: Baselines HER's).
     touch : ``boolean`` (the paper's) or ``continuous`` touch readings.
+    conditioning : a :class:`tactopt.conditioning.MaskDistribution` (or its text, e.g.
+        ``keep-p``) for a configuration-conditioned run: ``config`` is then the base whose
+        subsets the policy learns, each episode drawing one; the distribution enters the key.
+        An unsamplable one -> :class:`tactopt.conditioning.MaskDistributionError`.
 
     Returns
     -------
@@ -41,5 +46,11 @@ def make_spec(
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     touch = TouchMode(touch).value
-    params = run_params(b, args or DDPGHerArgs(), cfg.n_channels, touch)
+    if conditioning is not None:
+        from tactopt.conditioning import ConditionedConfig, MaskDistribution
+
+        if not isinstance(conditioning, MaskDistribution):
+            conditioning = MaskDistribution.parse(str(conditioning))
+        ConditionedConfig(cfg, conditioning)  # validates: a list of subsets of this base
+    params = run_params(b, args or DDPGHerArgs(), cfg.n_channels, touch, conditioning)
     return RunSpec(task=task, config=cfg.name, seed=int(seed), budget=b.name, evaluator="rl", params=params)

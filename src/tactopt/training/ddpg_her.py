@@ -111,6 +111,67 @@ class Normalizer:
         self.mean, self.std = d["mean"].copy(), d["std"].copy()
 
 
+class MaskedNormalizer(Normalizer):
+    """The normaliser of a configuration-conditioned observation ``[..., channels (n), mask (n)]``.
+
+    The last ``2n`` entries are the base's ``n`` touch channels (absent ones zeroed by the
+    env) and their presence mask. Design choice, so that the subsets drawn in training are
+    not seen as data drift:
+
+    * a channel's mean and std are computed only over the transitions where it is present
+      (per-entry counts), so they are the statistics of the signal itself, the same whatever
+      the mask distribution or the configuration evaluated;
+    * an absent channel is exactly 0 after normalisation (not ``-mean/std``), so its input
+      carries no value at all, only the mask says it is absent;
+    * the mask passes through unnormalised (0/1), its scale independent of the distribution.
+
+    Every other entry is normalised as by :class:`Normalizer`.
+    """
+
+    def __init__(self, size: int, n_masked: int, eps: float = 0.01, clip: float = 5.0):
+        if not 0 < 2 * n_masked <= size:
+            raise ValueError(f"{n_masked} masked channels do not fit an observation of {size}")
+        super().__init__(size, eps, clip)
+        self.n_masked = int(n_masked)
+        self.count = np.zeros(size, np.float64)  # per entry: rows where it is data
+
+    def _split(self, x):
+        n = self.n_masked
+        return x[..., -2 * n : -n], x[..., -n:] > 0.5
+
+    def update(self, x: np.ndarray) -> None:
+        x = x.reshape(-1, self.sum.shape[0]).astype(np.float64)
+        n = self.n_masked
+        w = np.ones_like(x)
+        _, present = self._split(x)
+        w[:, -2 * n : -n] = present
+        w[:, -n:] = 0.0  # the mask is not data
+        self.sum += (w * x).sum(0)
+        self.sumsq += (w * np.square(x)).sum(0)
+        self.count += w.sum(0)
+        c = np.maximum(self.count, 1.0)
+        mean = self.sum / c
+        std = np.sqrt(np.maximum(self.eps**2, self.sumsq / c - np.square(mean)))
+        mean[-n:], std[-n:] = 0.0, 1.0
+        self.mean, self.std = mean.astype(np.float32), std.astype(np.float32)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        y = super().__call__(x)
+        n = self.n_masked
+        present = x[..., -n:] > 0.5
+        y[..., -2 * n : -n] = np.where(present, y[..., -2 * n : -n], 0.0)
+        y[..., -n:] = present
+        return y
+
+    def state_dict(self) -> dict:
+        return {**super().state_dict(), "n_masked": self.n_masked}
+
+    def load_state_dict(self, d: dict) -> None:
+        self.sum, self.sumsq = d["sum"].copy(), d["sumsq"].copy()
+        self.count = np.asarray(d["count"], np.float64).copy()
+        self.mean, self.std = d["mean"].copy(), d["std"].copy()
+
+
 # ------------------------------------------------------------------------------------------
 # Networks
 # ------------------------------------------------------------------------------------------
@@ -240,6 +301,9 @@ class DDPGHer:
     reward_fn : the env's vectorised ``compute_reward(achieved, desired, info)``.
     seed : seeds the network initialisation (through a forked torch RNG, so the global
         torch RNG is left as it was) and :attr:`rng`, the generator of all sampling here.
+    masked_channels : ``n`` > 0 for a configuration-conditioned observation, whose last
+        ``2n`` entries are touch channels and their presence mask (:class:`MaskedNormalizer`).
+        HER relabels goals only, so every sampled transition keeps its episode's mask.
     """
 
     def __init__(
@@ -254,6 +318,7 @@ class DDPGHer:
         reward_fn: RewardFn,
         seed: int,
         max_u: float = 1.0,
+        masked_channels: int = 0,
     ):
         self.args, self.T, self.batch_size, self.max_u = args, horizon, batch_size, max_u
         self.gamma = args.discount(horizon)
@@ -274,7 +339,11 @@ class DDPGHer:
             p.requires_grad_(False)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=args.lr_actor, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=args.lr_critic, fused=True)
-        self.o_norm = Normalizer(obs_dim, args.norm_eps, args.norm_clip)
+        self.o_norm = (
+            MaskedNormalizer(obs_dim, masked_channels, args.norm_eps, args.norm_clip)
+            if masked_channels
+            else Normalizer(obs_dim, args.norm_eps, args.norm_clip)
+        )
         self.g_norm = Normalizer(goal_dim, args.norm_eps, args.norm_clip)
         self.buffer = EpisodeReplay(buffer_size, horizon, obs_dim, goal_dim, act_dim)
         self.act_dim = act_dim

@@ -50,15 +50,39 @@ class RunBusy(StoreError):
     """The run is claimed by a live worker elsewhere."""
 
 
-def run_params(budget: Budget, args: DDPGHerArgs, n_channels: int, touch: str = "boolean") -> dict:
-    """The ``RunSpec.params`` of a training run: everything that changes its result."""
-    return {
+def run_params(
+    budget: Budget, args: DDPGHerArgs, n_channels: int, touch: str = "boolean", conditioning=None
+) -> dict:
+    """The ``RunSpec.params`` of a training run: everything that changes its result.
+
+    ``conditioning``: a :class:`tactopt.conditioning.MaskDistribution` for a
+    configuration-conditioned run (the run's config is then its base); it enters the key.
+    """
+    params = {
         "algo": ALGO,
         "args": args.to_dict(),
         "budget": budget.to_dict(),
         "touch": touch,
         "n_channels": int(n_channels),
     }
+    if conditioning is not None:
+        params["conditioning"] = conditioning.to_dict()
+    return params
+
+
+def env_config(spec: RunSpec):
+    """What the run's envs are built with: its config, or its conditioned base + mask distribution."""
+    cond = spec.params.get("conditioning")
+    if cond is None:
+        return spec.config
+    from tactopt.conditioning import ConditionedConfig, MaskDistribution
+
+    return ConditionedConfig(spec.config, MaskDistribution.from_dict(cond))
+
+
+def masked_channels(params: Mapping[str, Any]) -> int:
+    """Touch channels of a conditioned run's observation (0 for an ordinary run)."""
+    return int(params["n_channels"]) if params.get("conditioning") is not None else 0
 
 
 def worker_id() -> str:
@@ -187,7 +211,7 @@ def _train(spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, t
 
     pool = make_vec_env(
         spec.task,
-        spec.config,
+        env_config(spec),
         n_envs=budget.episodes_per_cycle,
         procs=env_procs,
         touch=params.get("touch", "boolean"),
@@ -208,6 +232,7 @@ def _train(spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, t
             reward_fn=pool.compute_reward,
             seed=streams.agent,
             max_u=pool.max_u,
+            masked_channels=masked_channels(params),
         )
 
         start_epoch, env_steps, grad_steps, wall_before = 0, 0, 0, 0.0
@@ -330,7 +355,18 @@ def load_policy(checkpoint: str | Path):
     goal_dim = a["g_norm"]["mean"].shape[0]
     act_dim = a["actor"][f"net.{2 * args.layers}.bias"].shape[0]
     T = budget.horizon()
-    agent = DDPGHer(obs_dim, goal_dim, act_dim, T, args, args.batch_size, T, lambda *x: None, seed=0)
+    agent = DDPGHer(
+        obs_dim,
+        goal_dim,
+        act_dim,
+        T,
+        args,
+        args.batch_size,
+        T,
+        lambda *x: None,
+        seed=0,
+        masked_channels=masked_channels(spec.params),
+    )
     agent.actor.load_state_dict(a["actor"])
     agent.o_norm.load_state_dict(a["o_norm"])
     agent.g_norm.load_state_dict(a["g_norm"])
