@@ -143,24 +143,9 @@ class TactoptObjectTouchSensorsEnv(MujocoManipulateTouchSensorsEnv, EzPickle):
 
 def register_object_envs() -> None:
     """Register the new-object env ids with Gymnasium (idempotent)."""
-    import gymnasium as gym
+    from tactopt.envs.registration import register_envs
 
-    for stem, kind in (("PentagonalPrism", "pentagonal-prism"), ("Capsule", "capsule")):
-        for touch, mode in (("Boolean", "boolean"), ("Continuous", "sensordata")):
-            env_id = f"TactoptHandManipulate{stem}_{touch}TouchSensors-v1"
-            if env_id in gym.registry:
-                continue
-            gym.register(
-                id=env_id,
-                entry_point="tactopt.envs.objects:make_object_env",
-                kwargs={
-                    "object_kind": kind,
-                    "touch_get_obs": mode,
-                    "target_position": "random",
-                    "target_rotation": "xyz",
-                },
-                max_episode_steps=100,
-            )
+    register_envs()
 
 
 def make_object_env(**kwargs):

@@ -40,7 +40,7 @@ def _config_arg(config: Config) -> str | dict:
     try:
         if resolve(config.name) == config:
             return config.name
-    except ValueError:  # a name from a file, not resolvable on its own
+    except (ValueError, OSError):  # a name from a file, not resolvable on its own
         pass
     return config.to_dict()
 

@@ -1,0 +1,74 @@
+"""Gymnasium ids for tactopt's envs, registered when :mod:`tactopt.envs` is imported.
+
+One id per task, with the sensor configuration (and touch mode, dense reward) as
+``gym.make`` keyword arguments::
+
+    import gymnasium as gym
+    import tactopt.envs  # registers the ids (or: gym.make("tactopt.envs:tactopt/Block-v0"))
+
+    env = gym.make("tactopt/BlockRotateZ-v0", config="A21[Thumb2,Ring2]")
+
+``gym.make("tactopt/<Task>-v0", **kw)`` returns exactly :func:`tactopt.envs.make_env` (the
+configured wrapper outermost, so ``env.compute_reward`` is the batched reward HER uses);
+the episode limit, order enforcement and env checker come from the Gymnasium-Robotics env
+inside. The transfer objects' Gymnasium-Robotics-style ids
+(``TactoptHandManipulate{PentagonalPrism,Capsule}_*TouchSensors-v1``) are registered here
+too. Registering imports neither MuJoCo nor Gymnasium-Robotics; making an env does.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from tactopt.envs.tasks import TASKS, resolve_task
+
+NAMESPACE = "tactopt"
+VERSION = 0
+
+
+def gym_id(task: str) -> str:
+    """The Gymnasium id of a task, e.g. ``gym_id("block-rotate-z") == "tactopt/BlockRotateZ-v0"``."""
+    name = resolve_task(task).name
+    return f"{NAMESPACE}/{''.join(p.capitalize() for p in name.split('-'))}-v{VERSION}"
+
+
+def make_configured_env(task: str, config="A92", touch: str = "boolean", dense: bool = False, **env_kwargs):
+    """Entry point of the ``tactopt/<Task>-v0`` ids: :func:`tactopt.envs.make_env`."""
+    from tactopt.envs.wrappers import make_env
+
+    return make_env(task, config, touch=touch, dense=dense, **env_kwargs)
+
+
+OBJECT_ENVS = (("PentagonalPrism", "pentagonal-prism"), ("Capsule", "capsule"))
+
+
+def register_envs() -> None:
+    """Register every tactopt id with Gymnasium (idempotent)."""
+    for name in TASKS:
+        env_id = gym_id(name)
+        if env_id not in gym.registry:
+            # nothing on top of make_env's env: its own TimeLimit / OrderEnforcing /
+            # PassiveEnvChecker sit inside, so wrappers added here would hide compute_reward
+            gym.register(
+                id=env_id,
+                entry_point="tactopt.envs.registration:make_configured_env",
+                kwargs={"task": name, "config": "A92", "touch": "boolean", "dense": False},
+                max_episode_steps=None,
+                order_enforce=False,
+                disable_env_checker=True,
+            )
+    for stem, kind in OBJECT_ENVS:
+        for touch, mode in (("Boolean", "boolean"), ("Continuous", "sensordata")):
+            env_id = f"TactoptHandManipulate{stem}_{touch}TouchSensors-v1"
+            if env_id not in gym.registry:
+                gym.register(
+                    id=env_id,
+                    entry_point="tactopt.envs.objects:make_object_env",
+                    kwargs={
+                        "object_kind": kind,
+                        "touch_get_obs": mode,
+                        "target_position": "random",
+                        "target_rotation": "xyz",
+                    },
+                    max_episode_steps=100,
+                )
