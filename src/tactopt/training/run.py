@@ -142,6 +142,7 @@ def train_spec(
     callbacks: Sequence[TrainingCallback] = (),
     tensorboard: bool = True,
     steal: bool = False,
+    stepper: str = "batched",
 ) -> RunRecord:
     """Train (or resume) the run ``spec`` and return its final record.
 
@@ -159,6 +160,8 @@ def train_spec(
         failed, resumable).
     tensorboard : write TensorBoard scalars under ``artifacts_dir/tb``.
     steal : claim the run even if another live worker holds it.
+    stepper : what steps the envs: ``batched`` (:mod:`tactopt.envs.batched`, default) or
+        ``gym`` (the Gymnasium-Robotics envs); does not change results.
 
     Returns
     -------
@@ -181,7 +184,14 @@ def train_spec(
             raise RunBusy(f"run {spec.key} is {rec.state.value} on worker {rec.worker}")
     try:
         result, artifacts = _train(
-            spec, store, Path(artifacts_dir), env_procs, torch_threads, CallbackList(callbacks), tensorboard
+            spec,
+            store,
+            Path(artifacts_dir),
+            env_procs,
+            torch_threads,
+            CallbackList(callbacks),
+            tensorboard,
+            stepper=stepper,
         )
     except BaseException:
         try:
@@ -195,7 +205,9 @@ def train_spec(
     return rec
 
 
-def _train(spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, tensorboard: bool):
+def _train(
+    spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, tensorboard: bool, stepper="batched"
+):
     params = spec.params
     if params.get("algo") != ALGO:
         raise ValueError(f"run {spec.key}: params['algo'] is {params.get('algo')!r}, expected {ALGO!r}")
@@ -216,6 +228,7 @@ def _train(spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, t
         procs=env_procs,
         touch=params.get("touch", "boolean"),
         max_episode_steps=budget.max_episode_steps,
+        stepper=stepper,
     )
     try:
         T = pool.horizon

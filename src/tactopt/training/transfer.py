@@ -34,6 +34,7 @@ def zero_shot(
     max_episode_steps: int | None = None,
     procs: int | None = None,
     n_envs: int = 10,
+    stepper: str = "batched",
 ) -> dict:
     """Success of the policy in ``checkpoint`` on ``task`` over ``episodes`` deterministic trials.
 
@@ -44,6 +45,7 @@ def zero_shot(
         source task's (every Shadow Hand touch task shares it).
     config : the configuration the policy was trained with.
     episodes : trials; a multiple of 50 (the blocks of ``eval_successes``).
+    stepper : ``batched`` (default) or ``gym``; see :func:`tactopt.training.evaluate.make_vec_env`.
     """
     from tactopt.training.evaluate import evaluate_policy
     from tactopt.training.run import load_policy
@@ -54,7 +56,14 @@ def zero_shot(
     rng = np.random.default_rng(seed)
     seeds = rng.integers(0, 2**31 - 1, size=episodes)
     success = evaluate_policy(
-        policy, task, config, seeds=seeds, procs=procs, n_envs=n_envs, max_episode_steps=max_episode_steps
+        policy,
+        task,
+        config,
+        seeds=seeds,
+        procs=procs,
+        n_envs=n_envs,
+        max_episode_steps=max_episode_steps,
+        stepper=stepper,
     )
     blocks = success.reshape(N_BLOCKS, -1).mean(axis=1)
     return {
