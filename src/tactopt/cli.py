@@ -217,6 +217,14 @@ def _open_store(path: str):
     return st
 
 
+def _make_dir(path: Path, what: str) -> None:
+    """Create an output folder; failing (a read-only file system ...) is a user error."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"cannot create {what} {str(path)!r}: {e.strerror or e}") from None
+
+
 def _check_output(path: Path, what: str, *, folder: bool) -> None:
     """Fail before anything is written when ``path`` cannot be written (as a file or folder)."""
     if folder and path.exists() and not path.is_dir():
@@ -306,13 +314,27 @@ def train(
         None, min=1, help="Env processes for parallel collection (default: cores)."
     ),
     tensorboard: bool = typer.Option(True, help="Write TensorBoard logs next to the checkpoints."),
+    conditioned: bool = typer.Option(
+        False,
+        "--conditioned",
+        help="Train one configuration-conditioned policy for every subset of --config "
+        "(each episode draws a subset from --mask-dist; the policy sees the presence mask).",
+    ),
+    mask_dist: str = typer.Option(
+        "keep-p",
+        "--mask-dist",
+        help="With --conditioned: keep-p (p ~ U(0,1) per episode, each channel kept with p), "
+        "keep-p:LOW:HIGH, uniform (over all subsets), or list:CFG;CFG;... (explicit subsets).",
+    ),
 ):
     """Train one DDPG+HER policy for (task, configuration, seed, budget) into the store.
 
     Resumes from the last checkpoint if the run was interrupted; a complete run is not redone."""
     from tactopt.runner import make_spec, train_one
 
-    make_spec(task, config, seed, budget)  # task, configuration, budget checked: the store is untouched
+    conditioning = mask_dist if conditioned else None
+    # task, configuration, budget, mask distribution checked: the store is untouched
+    make_spec(task, config, seed, budget, conditioning=conditioning)
     rec = train_one(
         task,
         config,
@@ -322,6 +344,7 @@ def train(
         env_procs=env_procs,
         tensorboard=tensorboard,
         progress=True,
+        conditioning=conditioning,
     )
     _print_record(rec)
     if rec.state.value != "complete":
@@ -642,6 +665,7 @@ def _pipeline(
     if report is not None:
         from tactopt.report import build_report
 
+        _make_dir(report, "--report folder")
         out.print(f"report: {build_report(st, report, pipeline_id=res.id)}")
     return res
 
@@ -923,7 +947,9 @@ def report(
     from tactopt.report import build_report
 
     _check_output(out_dir, "--out folder", folder=True)
-    index = build_report(_open_existing_store(store), out_dir, pipeline_id=pipeline_id)
+    st = _open_existing_store(store)
+    _make_dir(out_dir, "--out folder")
+    index = build_report(st, out_dir, pipeline_id=pipeline_id)
     out.print(f"report: {index}")
 
 
