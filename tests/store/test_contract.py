@@ -153,6 +153,6 @@ def test_store_pickles_and_reconnects(tmp_path):
     s.submit(spec())
     s2 = pickle.loads(pickle.dumps(s))
     assert len(s2.runs()) == 1
-    with pytest.raises(ValueError, match="unsupported store URL"):
+    with pytest.raises(StoreError, match="unsupported store URL"):
         open_store("postgres://x")
     assert len(open_store(f"sqlite:///{tmp_path / 'r.db'}").runs()) == 1

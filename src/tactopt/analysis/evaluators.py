@@ -199,8 +199,9 @@ class SyntheticEvaluator:
 
         Two pipelines on one store evaluate the same runs: the first to claim a run computes
         it, the other waits for it (polling the store) and reads it back, so nothing is
-        computed twice. A run left ``running`` by a dead process on this host (or by this
-        process, after an interruption) is taken over. Returns None once claimed.
+        computed twice. A run left ``running`` by a dead process on this host is taken over
+        (a run this process was interrupted in is released as failed). Returns None once
+        claimed; raises :class:`EvaluationError` after waiting ``wait_s`` in vain.
         """
         me = default_worker()
         deadline = time.monotonic() + self.wait_s
@@ -212,14 +213,12 @@ class SyntheticEvaluator:
                 return None
             holder = rec.worker
             # "synthetic" was the worker name before workers were host:pid
-            if rec.state is RunState.RUNNING and (
-                holder in (me, "synthetic", None) or worker_is_dead(holder)
-            ):
+            if rec.state is RunState.RUNNING and (holder == "synthetic" or worker_is_dead(holder)):
                 if self.store.claim(spec.key, me, steal_from=holder):
                     log.info("run %s: took it over from worker %s", spec.key, holder)
                     return None
                 continue
-            if time.monotonic() > deadline:
+            if time.monotonic() >= deadline:
                 raise EvaluationError(
                     f"run {spec.key} ({spec.config}/{spec.task}/seed {spec.seed}) is being computed by "
                     f"worker {holder} in store {getattr(self.store, 'path', '')}; waited {self.wait_s:g} s"

@@ -12,7 +12,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from tactopt.runner.executors import Executor, JobOptions, default_artifacts_root, run_job, run_specs
+from tactopt.runner.executors import (
+    Executor,
+    JobOptions,
+    artifacts_root_for,
+    default_artifacts_root,
+    run_job,
+    run_specs,
+)
 from tactopt.runner.plan import Plan, PlanError, load_plan, run_plan
 from tactopt.runner.progress import JobStatus, ProgressCallback, RichProgress, job_status
 from tactopt.runner.specs import make_spec
@@ -70,7 +77,7 @@ def train_one(
 
     spec = make_spec(task, config, seed, budget, args=args, conditioning=conditioning)
     opts = JobOptions(
-        artifacts_root=str(Path(artifacts_root) if artifacts_root else default_artifacts_root(store)),
+        artifacts_root=artifacts_root_for(store, artifacts_root),
         env_procs=env_procs or (os.cpu_count() or 1),
         torch_threads=torch_threads,
         steal=steal,

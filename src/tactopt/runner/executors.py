@@ -28,8 +28,9 @@ from pathlib import Path
 
 from tactopt.errors import InputError
 from tactopt.runner.progress import JobStatus, ProgressCallback, RichProgress, job_status
-from tactopt.store import RunRecord, RunSpec, RunState, Store
+from tactopt.store import RunRecord, RunSpec, RunState, Store, artifacts
 from tactopt.training import RunBusy, TrainingCallback, train_spec
+from tactopt.training.run import CHECKPOINT
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +53,7 @@ class JobOptions:
     """How a job runs (none of it changes the result, so none of it is in the run key)."""
 
     artifacts_root: str
-    """each run writes ``<artifacts_root>/<key>/{checkpoint.pt, tb/}``"""
+    """each run writes ``<artifacts_root>/<key>/{checkpoint.pt, tb/}``; one store's folder"""
     env_procs: int = 1
     torch_threads: int | None = None
     steal: bool = False
@@ -61,9 +62,16 @@ class JobOptions:
 
 
 def default_artifacts_root(store: Store) -> Path:
-    """``<store's folder>/runs`` for a file store, else ``./tactopt-runs``."""
-    path = getattr(store, "path", None)
-    return Path(path).parent / "runs" if path else Path("tactopt-runs")
+    """``<store file>.artifacts`` for a file store, else ``./tactopt-runs``
+    (:func:`tactopt.store.artifacts.default_artifacts_root`)."""
+    return artifacts.default_artifacts_root(store)
+
+
+def artifacts_root_for(store: Store, artifacts_root: str | Path | None = None) -> str:
+    """The artifact folder runs of ``store`` write to (default: the store's own), claimed
+    for ``store``; :class:`~tactopt.store.StoreError` if another store owns it."""
+    root = Path(artifacts_root) if artifacts_root else default_artifacts_root(store)
+    return str(artifacts.claim_artifacts_root(store, root))
 
 
 def run_job(
@@ -71,11 +79,15 @@ def run_job(
 ) -> str | None:
     """Train one spec; never raises. Returns None, or the error text (already in the store)."""
     s = RunSpec.from_dict(spec)
+    run_dir = Path(opts.artifacts_root) / s.key
     try:
+        rec = store.get(s.key)
+        if rec is not None and rec.state is not RunState.COMPLETE:
+            artifacts.adopt_legacy_run(store, s.key, run_dir, CHECKPOINT)
         train_spec(
             s,
             store,
-            Path(opts.artifacts_root) / s.key,
+            run_dir,
             env_procs=opts.env_procs,
             torch_threads=opts.torch_threads,
             callbacks=callbacks,
@@ -235,7 +247,8 @@ def run_specs(
     progress : True for a live rich table, a callable taking ``list[JobStatus]``, or
         False/None for nothing.
     artifacts_root : where runs write checkpoints and TensorBoard logs (default
-        ``<store folder>/runs``).
+        ``<store file>.artifacts``); refused if another store owns it
+        (:mod:`tactopt.store.artifacts`).
     env_procs : processes stepping each run's envs; default: the cores divided among the jobs.
     torch_threads : torch threads per run; default 1. On a shared or busy machine two
         OpenMP threads wait on each other at every barrier: a batch of 512 took 242 ms with 2
@@ -253,6 +266,7 @@ def run_specs(
     ex = Executor.parse(executor)
     specs = list(specs)
     unique = list({s.key: s for s in specs}.values())
+    root = artifacts_root_for(store, artifacts_root)  # refused before anything is submitted
     for s in unique:
         store.submit(s)
     todo = [s for s in unique if store.get(s.key).state is not RunState.COMPLETE]
@@ -262,7 +276,7 @@ def run_specs(
         jobs = 1
     share = max(1, cores // jobs)
     opts = JobOptions(
-        artifacts_root=str(Path(artifacts_root) if artifacts_root else default_artifacts_root(store)),
+        artifacts_root=root,
         env_procs=env_procs or share,
         torch_threads=torch_threads or 1,
         steal=steal,

@@ -116,7 +116,8 @@ class Store(abc.ABC):
       atomic.
     * :meth:`submit` is idempotent: submitting a spec that exists returns the existing run.
     * :meth:`claim` atomically moves a run that is not complete to ``running`` and returns
-      True to exactly one caller among concurrent ones (unless ``steal`` is given).
+      True to exactly one caller among concurrent ones (unless ``steal`` is given; with
+      ``steal_from=W`` a run ``W`` holds goes to exactly one caller too).
     * A ``complete`` run is immutable: :meth:`log_epoch`, :meth:`complete`, :meth:`fail`
       and :meth:`set_artifacts` on it raise :class:`StoreError`, and nothing changes.
     * Per-epoch metrics are keyed by (run, epoch): logging an epoch again (after a resume)
@@ -130,7 +131,11 @@ class Store(abc.ABC):
     def get(self, key: str) -> RunRecord | None: ...
 
     @abc.abstractmethod
-    def claim(self, key: str, worker: str, steal: bool = False) -> bool: ...
+    def claim(self, key: str, worker: str, steal: bool = False, steal_from: str | None = None) -> bool:
+        """Move the run to ``running`` for ``worker``; True if this call got it.
+
+        Claimable: ``pending`` and ``failed`` runs; with ``steal``, ``running`` ones too; with
+        ``steal_from``, a ``running`` run only while ``steal_from`` still holds it."""
 
     @abc.abstractmethod
     def log_epoch(self, key: str, epoch: int, metrics: Mapping[str, Any]) -> None: ...
@@ -162,6 +167,13 @@ class Store(abc.ABC):
     def meta_keys(self, namespace: str) -> list[str]: ...
 
     # -- conveniences shared by all backends -------------------------------------------
+
+    @property
+    def store_id(self) -> str | None:
+        """This store's identity: a random id made when the store was first opened for
+        writing (meta ``("store", "id")``). Artifact folders are claimed with it
+        (:mod:`tactopt.store.artifacts`); None for a read-only store that never had one."""
+        return self.get_meta("store", "id")
 
     def dataframe(self, **filters):
         """One row per run: spec fields, state, the result's scalar fields, timings."""

@@ -7,6 +7,7 @@ import os
 import socket
 import sqlite3
 import time
+import uuid
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -47,7 +48,24 @@ BEGIN SELECT RAISE(ABORT, 'run is complete and immutable'); END;
 
 
 def default_worker() -> str:
+    """``host:pid`` of this process (what :func:`worker_is_dead` can check)."""
     return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def worker_is_dead(worker: str | None) -> bool:
+    """True for a ``host:pid`` worker on this host whose process is gone."""
+    if not worker or ":" not in worker:
+        return False
+    host, _, pid = worker.rpartition(":")
+    if host != socket.gethostname() or not pid.isdigit():
+        return False
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        return False
+    return False
 
 
 class SQLiteStore(Store):
@@ -56,33 +74,101 @@ class SQLiteStore(Store):
     Each method opens a short ``BEGIN IMMEDIATE`` transaction, so concurrent writers
     serialise on SQLite's lock instead of failing. The connection is per process: a store
     object pickled to another process (pool, Ray) reconnects there.
+
+    Parameters
+    ----------
+    path : str or Path
+        The SQLite file; created (with its folder) if it does not exist.
+    readonly : bool, optional
+        Open for reading only. The default (None) opens read-only exactly when the file or
+        its folder is not writable (a read-only file system, a file without write
+        permission), so ``runs``, ``report`` and ``export`` work on such a store; every
+        write then raises :class:`StoreError`.
+
+    Raises
+    ------
+    StoreError
+        If ``path`` is a directory, not an SQLite file, an SQLite file that is not a tactopt
+        store, or cannot be created; the message names the path.
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, readonly: bool | None = None):
         self.path = str(Path(path))
-        Path(self.path).parent.mkdir(parents=True, exist_ok=True)
+        p = Path(self.path)
+        if p.is_dir():
+            raise StoreError(f"store {self.path!r} is a directory, not an SQLite file")
+        if p.exists():
+            _check_sqlite_header(p)
+            if readonly is None:
+                readonly = not (os.access(p, os.W_OK) and os.access(p.parent, os.W_OK))
+        elif readonly:
+            raise StoreError(f"store {self.path!r} does not exist")
+        else:
+            try:
+                p.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise StoreError(f"cannot create store {self.path!r}: {e.strerror or e}") from None
+            readonly = False
+        self.readonly = bool(readonly)
         self._conn = None
         self._pid = None
-        # executescript manages its own transaction; the schema is idempotent
-        self._connect().executescript(_SCHEMA)
+        self._immutable = False
+        try:
+            conn = self._connect()
+            names = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+            if names and "runs" not in names:
+                raise StoreError(
+                    f"store {self.path!r} is an SQLite file but not a tactopt store (no runs table)"
+                )
+            if not self.readonly:
+                # executescript manages its own transaction; the schema is idempotent
+                conn.executescript(_SCHEMA)
+                # the id artifact folders are claimed with (tactopt.store.artifacts)
+                conn.execute(
+                    "INSERT OR IGNORE INTO meta (namespace, key, value) VALUES ('store', 'id', ?)",
+                    (canonical_json(uuid.uuid4().hex),),
+                )
+        except sqlite3.DatabaseError as e:
+            self.close()
+            raise StoreError(f"cannot open store {self.path!r}: {e}") from None
 
     def __getstate__(self):
-        return {"path": self.path}
+        return {"path": self.path, "readonly": self.readonly}
 
     def __setstate__(self, state):
         self.path = state["path"]
+        self.readonly = state.get("readonly", False)
         self._conn = None
         self._pid = None
+        self._immutable = False
 
     def _connect(self) -> sqlite3.Connection:
         if self._conn is None or self._pid != os.getpid():
-            conn = sqlite3.connect(self.path, timeout=60.0, isolation_level=None)
-            conn.execute("PRAGMA journal_mode=WAL")
-            conn.execute("PRAGMA synchronous=NORMAL")
-            conn.execute("PRAGMA foreign_keys=ON")
+            if self.readonly:
+                conn = self._connect_readonly()
+            else:
+                conn = sqlite3.connect(self.path, timeout=60.0, isolation_level=None)
+                conn.execute("PRAGMA journal_mode=WAL")
+                conn.execute("PRAGMA synchronous=NORMAL")
+                conn.execute("PRAGMA foreign_keys=ON")
             conn.row_factory = sqlite3.Row
             self._conn, self._pid = conn, os.getpid()
         return self._conn
+
+    def _connect_readonly(self) -> sqlite3.Connection:
+        """``mode=ro`` sees other writers; where WAL's shared-memory file cannot be made (a
+        read-only folder) SQLite refuses it, and ``immutable=1`` reads the file as it is."""
+        base = Path(self.path).resolve().as_uri()
+        for query in ("mode=ro", "immutable=1"):
+            conn = sqlite3.connect(f"{base}?{query}", uri=True, timeout=60.0, isolation_level=None)
+            try:
+                conn.execute("SELECT count(*) FROM sqlite_master").fetchone()
+            except sqlite3.OperationalError:
+                conn.close()
+                continue
+            self._immutable = query == "immutable=1"
+            return conn
+        raise StoreError(f"cannot open store {self.path!r} for reading")
 
     class _Tx:
         def __init__(self, conn):
@@ -100,6 +186,10 @@ class SQLiteStore(Store):
             return False
 
     def _tx(self):
+        if self.readonly:
+            raise StoreError(
+                f"store {self.path!r} is open read-only (the file or its folder is not writable)"
+            )
         return self._Tx(self._connect())
 
     def close(self):
@@ -158,14 +248,19 @@ class SQLiteStore(Store):
         row = self._connect().execute("SELECT * FROM runs WHERE key=?", (key,)).fetchone()
         return self._record(row) if row else None
 
-    def claim(self, key: str, worker: str | None = None, steal: bool = False) -> bool:
+    def claim(
+        self, key: str, worker: str | None = None, steal: bool = False, steal_from: str | None = None
+    ) -> bool:
         worker = worker or default_worker()
         allowed = ("pending", "failed", "running") if steal else ("pending", "failed")
+        # steal_from: take a running run over only if that worker still holds it, so of two
+        # processes that both saw it die exactly one takes it over
+        held = " OR (state='running' AND worker=?)" if steal_from is not None else ""
         with self._tx() as c:
             cur = c.execute(
                 f"UPDATE runs SET state='running', worker=?, started_at=?, attempts=attempts+1, error=NULL"
-                f" WHERE key=? AND state IN ({','.join('?' * len(allowed))})",
-                (worker, time.time(), key, *allowed),
+                f" WHERE key=? AND (state IN ({','.join('?' * len(allowed))}){held})",
+                (worker, time.time(), key, *allowed, *([steal_from] if steal_from is not None else [])),
             )
             return cur.rowcount == 1
 
@@ -261,11 +356,25 @@ class SQLiteStore(Store):
         return [r["key"] for r in rows]
 
 
-def open_store(url: str | Path) -> Store:
-    """Open a store from a path (``results.db``) or URL (``sqlite:///results.db``)."""
+def _check_sqlite_header(p: Path) -> None:
+    """Refuse a file that is not SQLite before SQLite's own 'file is not a database'."""
+    try:
+        with open(p, "rb") as f:
+            head = f.read(16)
+    except OSError as e:
+        raise StoreError(f"cannot read store {str(p)!r}: {e.strerror or e}") from None
+    if head and head != b"SQLite format 3\x00":
+        raise StoreError(f"store {str(p)!r} is not an SQLite file")
+
+
+def open_store(url: str | Path, readonly: bool | None = None) -> Store:
+    """Open a store from a path (``results.db``) or URL (``sqlite:///results.db``).
+
+    ``readonly`` as for :class:`SQLiteStore` (default: read-only where not writable).
+    """
     s = str(url)
     if s.startswith("sqlite:///"):
         s = s[len("sqlite:///") :]
     elif "://" in s:
         raise StoreError(f"unsupported store URL {url!r}: use a path or sqlite:///PATH")
-    return SQLiteStore(s)
+    return SQLiteStore(s, readonly=readonly)

@@ -21,6 +21,7 @@ as an uninterrupted one would (on the same machine and thread count).
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 import socket
@@ -109,6 +110,51 @@ def _atomic_save(obj: Any, path: Path) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     torch.save(obj, tmp)
     os.replace(tmp, path)
+
+
+def _quarantine(path: Path, key: str, why: str) -> Path:
+    """Rename an unusable checkpoint aside (kept for inspection) so the run can start over."""
+    aside = path.with_name(
+        f"{path.stem}.quarantined-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}{path.suffix}"
+    )
+    os.replace(path, aside)
+    log.warning(
+        "run %s: checkpoint %s %s; moved it to %s and training the run from scratch", key, path, why, aside
+    )
+    return aside
+
+
+def _load_checkpoint(path: Path, spec: RunSpec, store: Store) -> dict | None:
+    """The checkpoint to resume ``spec`` from, or None (none, or quarantined).
+
+    A checkpoint that cannot be read (a torn or corrupted file) or whose epochs are not all
+    in ``store`` (written by a run of another store) is quarantined rather than failing the
+    run on every retry: epochs are logged before each checkpoint is written, so a
+    checkpoint of this run in this store always has its epochs there.
+    """
+    if not path.exists():
+        return None
+    try:
+        # a corrupted file can raise nearly anything from the unpickler or the zip reader
+        ck = torch.load(path, weights_only=False)
+        owner = RunSpec.from_dict(ck["spec"]).key
+        epoch = int(ck["epoch"])
+        _ = (ck["agent"], ck["streams"], ck["env_steps"], ck["grad_steps"], ck["wall_time"])
+    except Exception as e:
+        _quarantine(path, spec.key, f"is unreadable ({type(e).__name__}: {e})")
+        return None
+    if owner != spec.key:
+        raise ValueError(f"{path} belongs to run {owner}, not {spec.key}")
+    logged = {e["epoch"] for e in store.epochs(spec.key)}
+    if not set(range(epoch + 1)) <= logged:
+        _quarantine(
+            path,
+            spec.key,
+            f"holds epochs 0-{epoch} but the store {getattr(store, 'path', '')} has {len(logged)} of them"
+            " (another store's run?)",
+        )
+        return None
+    return ck
 
 
 @dataclass(frozen=True)
@@ -234,7 +280,9 @@ def _train(
         T = pool.horizon
         steps_per_cycle = budget.episodes_per_cycle * T
         buffer_size = min(budget.buffer_size, budget.epochs * budget.cycles * steps_per_cycle)
-        agent = DDPGHer(
+        # a factory: a checkpoint that fails half-way through loading leaves a fresh agent
+        new_agent = functools.partial(
+            DDPGHer,
             pool.obs_dim,
             pool.goal_dim,
             pool.act_dim,
@@ -247,17 +295,19 @@ def _train(
             max_u=pool.max_u,
             masked_channels=masked_channels(params),
         )
+        agent = new_agent()
 
         start_epoch, env_steps, grad_steps, wall_before = 0, 0, 0, 0.0
-        if ckpt_path.exists():
-            ck = torch.load(ckpt_path, weights_only=False)
-            if RunSpec.from_dict(ck["spec"]).key != spec.key:
-                raise ValueError(
-                    f"{ckpt_path} belongs to run {RunSpec.from_dict(ck['spec']).key}, not {spec.key}"
-                )
-            agent.load_state_dict(ck["agent"])
-            for name in ("train", "test"):
-                getattr(streams, name).bit_generator.state = ck["streams"][name]
+        ck = _load_checkpoint(ckpt_path, spec, store)
+        if ck is not None:
+            try:
+                agent.load_state_dict(ck["agent"])
+                for name in ("train", "test"):
+                    getattr(streams, name).bit_generator.state = ck["streams"][name]
+            except (KeyError, TypeError, ValueError, RuntimeError) as e:
+                _quarantine(ckpt_path, spec.key, f"does not fit this run ({type(e).__name__}: {e})")
+                agent, streams, ck = new_agent(), _Streams.from_seed(int(spec.seed)), None
+        if ck is not None:
             start_epoch = ck["epoch"] + 1
             env_steps, grad_steps, wall_before = ck["env_steps"], ck["grad_steps"], ck["wall_time"]
             log.info("run %s: resuming after epoch %d from %s", spec.key, ck["epoch"], ckpt_path)
