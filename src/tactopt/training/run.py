@@ -40,6 +40,7 @@ from tactopt.training.budget import Budget
 from tactopt.training.callbacks import CallbackList, TrainingCallback
 from tactopt.training.ddpg_her import DDPGHer, DDPGHerArgs
 from tactopt.training.evaluate import evaluate_policy, make_vec_env
+from tactopt.training.policy import POLICY_FILE, save_policy
 
 log = logging.getLogger(__name__)
 
@@ -398,8 +399,11 @@ def _train(
             "last_test_success": float(last[-1]["test_success"]) if last else None,
             "horizon": int(T),
         }
+        # the policy alone (actor + normalisers), loadable with weights_only=True
+        policy = save_policy(agent, spec, out / POLICY_FILE)
         artifacts = {
             "checkpoint": str(ckpt_path),
+            "policy": str(policy),
             **({"tensorboard": str(out / "tb")} if tensorboard else {}),
         }
         return result, artifacts
@@ -408,32 +412,13 @@ def _train(
 
 
 def load_policy(checkpoint: str | Path):
-    """The (actor, normalisers) of a checkpoint as ``act(o, g) -> u`` for inspection or rollouts."""
-    ck = torch.load(checkpoint, weights_only=False)
-    spec = RunSpec.from_dict(ck["spec"])
-    budget = Budget.from_dict(spec.params["budget"])
-    args = DDPGHerArgs(**spec.params["args"])
-    a = ck["agent"]
-    obs_dim = a["o_norm"]["mean"].shape[0]
-    goal_dim = a["g_norm"]["mean"].shape[0]
-    act_dim = a["actor"][f"net.{2 * args.layers}.bias"].shape[0]
-    T = budget.horizon()
-    agent = DDPGHer(
-        obs_dim,
-        goal_dim,
-        act_dim,
-        T,
-        args,
-        args.batch_size,
-        T,
-        lambda *x: None,
-        seed=0,
-        masked_channels=masked_channels(spec.params),
-    )
-    agent.actor.load_state_dict(a["actor"])
-    agent.o_norm.load_state_dict(a["o_norm"])
-    agent.g_norm.load_state_dict(a["g_norm"])
-    return lambda o, g: agent.act(o, g, explore=False)
+    """The greedy actor of a checkpoint (or policy file) as ``act(o, g) -> u`` on batches.
+
+    See :func:`tactopt.training.policy.load_policy` for the SB3-style policy object.
+    """
+    from tactopt.training.policy import Policy
+
+    return Policy.from_file(checkpoint).act
 
 
 def summarize(metrics: Mapping[str, Any]) -> str:
