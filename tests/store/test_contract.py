@@ -63,6 +63,21 @@ def test_lifecycle_and_immutability(store):
     assert len(store.epochs(k)) == 2
 
 
+def test_steal_from_takes_a_run_over_only_from_the_worker_named(store):
+    k = store.submit(spec()).key
+    assert store.claim(k, "dead")
+    assert not store.claim(k, "w1", steal_from="someone-else")
+    assert store.claim(k, "w1", steal_from="dead")
+    # a second process that also saw "dead" die gets nothing: w1 holds it now
+    assert not store.claim(k, "w2", steal_from="dead")
+    rec = store.get(k)
+    assert rec.worker == "w1" and rec.attempts == 2 and rec.state is RunState.RUNNING
+
+
+def test_every_store_has_an_id(store):
+    assert isinstance(store.store_id, str) and len(store.store_id) >= 16
+
+
 def test_failed_run_records_traceback_and_can_be_retried(store):
     k = store.submit(spec()).key
     store.claim(k, "w")

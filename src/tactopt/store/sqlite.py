@@ -160,11 +160,13 @@ class SQLiteStore(Store):
         read-only folder) SQLite refuses it, and ``immutable=1`` reads the file as it is."""
         base = Path(self.path).resolve().as_uri()
         for query in ("mode=ro", "immutable=1"):
-            conn = sqlite3.connect(f"{base}?{query}", uri=True, timeout=60.0, isolation_level=None)
+            conn = None
             try:
+                conn = sqlite3.connect(f"{base}?{query}", uri=True, timeout=60.0, isolation_level=None)
                 conn.execute("SELECT count(*) FROM sqlite_master").fetchone()
             except sqlite3.OperationalError:
-                conn.close()
+                if conn is not None:
+                    conn.close()
                 continue
             self._immutable = query == "immutable=1"
             return conn
