@@ -954,6 +954,66 @@ def report(
 
 
 # ---------------------------------------------------------------------------------------
+# policies
+# ---------------------------------------------------------------------------------------
+
+MAX_EVAL_EPISODES = 100_000
+
+
+@app.command()
+def evaluate(
+    run: str = typer.Argument(
+        ..., help="Run key or a unique prefix (see `tactopt runs`), or a policy.pt / checkpoint.pt file."
+    ),
+    task: str | None = typer.Option(
+        None,
+        help=f"Task to evaluate on (default: the run's own; another one is zero-shot transfer): {TASK_HELP}.",
+    ),
+    episodes: int = typer.Option(100, min=1, max=MAX_EVAL_EPISODES, help="Deterministic episodes."),
+    seed: int = typer.Option(0, min=0, help="Episode i starts from reset seed SEED + i."),
+    store: str = ReadStoreOpt,
+    fmt: Format = typer.Option(Format.table, "--format", help="table or json"),
+):
+    """Success rate (with its standard error) of a trained policy over deterministic episodes.
+
+    Reads the run's policy.pt (or its checkpoint); writes nothing. With --task another object,
+    e.g. a block policy on pentagonal-prism, it is the zero-shot transfer of Section V-B."""
+    from tactopt.envs import resolve_task
+
+    if task is not None:
+        resolve_task(task)
+    from tactopt.training.policy import evaluate as evaluate_policy
+    from tactopt.training.policy import load_policy
+
+    is_file = Path(run).exists() or run.endswith((".pt", ".pth"))
+    policy = load_policy(run, store=None if is_file else _open_existing_store(store))
+    r = evaluate_policy(policy, task=task, episodes=episodes, seed=seed)
+    if fmt is Format.json:
+        print(
+            json.dumps(
+                {
+                    "run": policy.key,
+                    "source_task": policy.task,
+                    "config": policy.config,
+                    "task": r.task,
+                    "episodes": r.episodes,
+                    "seed": seed,
+                    "success_rate": r.success_rate,
+                    "standard_error": r.standard_error,
+                }
+            )
+        )
+        return
+    how = "" if r.task == policy.task else f" (zero-shot from {policy.task})"
+    out.print(
+        f"{policy.key} {policy.config} on {r.task}{how}: success {r.success_rate:.3f} "
+        f"\u00b1 {r.standard_error:.3f} (standard error, {r.episodes} episodes)",
+        highlight=False,
+        soft_wrap=True,
+    )
+
+
+# ---------------------------------------------------------------------------------------
 # entry point
 # ---------------------------------------------------------------------------------------
 
