@@ -82,6 +82,14 @@ class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstru
         # (channels x 92) membership; a channel is the max over its members (= OR for 0/1)
         self._member = self.config.touch_matrix(sensors)
         self._n = self._member.shape[0]
+        # disjoint, non-empty channels (every validated configuration): a channel's max is one
+        # np.maximum.reduceat over the sensors sorted by channel, ~10x faster than the
+        # (channels x 92) masked max on a batch
+        groups = [np.flatnonzero(row) for row in self._member]
+        self._disjoint = all(len(g) for g in groups) and self._member.sum(axis=0).max(initial=0) <= 1
+        if self._disjoint and groups:
+            self._order = np.concatenate(groups)
+            self._starts = np.cumsum([0] + [len(g) for g in groups[:-1]])
         self._touch_slice = slice(NON_TOUCH_OBS_DIM, NON_TOUCH_OBS_DIM + n_touch)
         n_obs = NON_TOUCH_OBS_DIM + self._n * (2 if self.conditioning is not None else 1)
         self.observation_space = spaces.Dict(
@@ -114,6 +122,8 @@ class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstru
         t = np.asarray(touch, dtype=np.float64)
         if self._n == 0:
             return np.zeros(t.shape[:-1] + (0,))
+        if self._disjoint:  # the same values: max(0, max of the members), as below
+            return np.maximum(np.maximum.reduceat(t[..., self._order], self._starts, axis=-1), 0.0)
         return np.max(np.where(self._member, t[..., None, :], 0.0), axis=-1)
 
     def configure(self, observation: np.ndarray, present: np.ndarray | None = None) -> np.ndarray:
