@@ -83,8 +83,8 @@ class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstru
         self._member = self.config.touch_matrix(sensors)
         self._n = self._member.shape[0]
         # disjoint, non-empty channels (every validated configuration): a channel's max is one
-        # np.maximum.reduceat over the sensors sorted by channel, ~10x faster than the
-        # (channels x 92) masked max on a batch
+        # np.maximum.reduceat over the sensors sorted by channel; for A92 on 24 envs 44 us
+        # against 1.6 ms for the (channels x 92) masked max (timeit, loaded machine)
         groups = [np.flatnonzero(row) for row in self._member]
         self._disjoint = all(len(g) for g in groups) and self._member.sum(axis=0).max(initial=0) <= 1
         if self._disjoint and groups:
