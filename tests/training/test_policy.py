@@ -1,6 +1,7 @@
 """Policy artifacts: written by training, loadable weights-only, the same actions as the agent."""
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from tactopt.training.policy import (
     POLICY_FILE,
     Policy,
     evaluate,
+    export_policies,
     export_policy,
     load_policy,
     policy_path,
@@ -106,6 +108,19 @@ def test_export_from_an_existing_checkpoint(trained, tmp_path):
     np.testing.assert_array_equal(
         Policy.from_file(out).predict(obs)[0], load_policy(rec.key, store).predict(obs)[0]
     )
+
+
+def test_export_policies_fills_in_a_store_trained_before(trained):
+    store, rec, _ = trained
+    path = rec.artifacts["policy"]
+    before = torch.load(path, weights_only=True)
+    os.remove(path)  # as a run trained before training wrote policies
+    assert policy_path(rec) is None
+    assert export_policies(store) == [Path(path)]
+    assert policy_path(rec) == path and export_policies(store) == []
+    after = torch.load(path, weights_only=True)
+    assert after["spec"] == before["spec"]
+    assert all(torch.equal(after["actor"][k], v) for k, v in before["actor"].items())
 
 
 def test_evaluate_on_the_task_and_zero_shot(trained):

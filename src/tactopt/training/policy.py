@@ -7,7 +7,8 @@ weights_only=True)`` reads it (no pickled code), and it is ~1% of a checkpoint, 
 holds the critic, the targets, the optimisers and the replay buffer.
 
 * training writes it at the end of every run (:func:`save_policy`);
-* :func:`export_policy` writes it from an existing checkpoint (runs trained before);
+* :func:`export_policy` writes it from an existing checkpoint, :func:`export_policies` for
+  every complete run of a store (runs trained before);
 * :func:`load_policy` reads one from a run key (or a unique prefix of one) in a store, a run
   folder, a ``policy.pt`` or a ``checkpoint.pt``;
 * :meth:`Policy.predict` takes an observation dict (one or a batch) and returns
@@ -272,6 +273,24 @@ def export_policy(checkpoint: str | Path, out: str | Path | None = None) -> Path
     torch.save(_state_from_checkpoint(ck), tmp)
     os.replace(tmp, out)
     return out
+
+
+def export_policies(store: Store) -> list[Path]:
+    """Write ``policy.pt`` beside the checkpoint of every complete run of ``store`` that lacks one.
+
+    The one-off for stores trained before training wrote policies; :func:`policy_path` finds
+    them there (a complete run's record is immutable, so it is not updated). Returns the
+    files written.
+    """
+    from tactopt.store import RunState
+
+    written = []
+    for rec in store.runs(state=RunState.COMPLETE, evaluator="rl"):
+        ckpt = (rec.artifacts or {}).get("checkpoint")
+        if ckpt and Path(ckpt).is_file() and policy_path(rec) is None:
+            written.append(export_policy(ckpt))
+            log.info("run %s: wrote %s", rec.key, written[-1])
+    return written
 
 
 # ------------------------------------------------------------------------------------------
