@@ -147,7 +147,12 @@ class Policy:
 
     @classmethod
     def from_file(cls, path: str | Path) -> Policy:
-        """A policy from a ``policy.pt`` (read with ``weights_only=True``) or a ``checkpoint.pt``."""
+        """A policy from a ``policy.pt`` (read with ``weights_only=True``) or a ``checkpoint.pt``.
+
+        A checkpoint holds numpy and RNG state, so it is unpickled in full
+        (``weights_only=False``): load checkpoints only from sources you trust; policy files
+        need no such trust.
+        """
         path = Path(path)
         try:
             state = torch.load(path, weights_only=True, map_location="cpu")
