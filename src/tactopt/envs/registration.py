@@ -14,6 +14,11 @@ the episode limit, order enforcement and env checker come from the Gymnasium-Rob
 inside. The transfer objects' Gymnasium-Robotics-style ids
 (``TactoptHandManipulate{PentagonalPrism,Capsule}_*TouchSensors-v1``) are registered here
 too. Registering imports neither MuJoCo nor Gymnasium-Robotics; making an env does.
+
+``gym.make(id, max_episode_steps=N)`` puts a second ``TimeLimit`` on top, as does
+``gym.make(env.spec)`` (the spec records the inner wrappers' limit, order enforcement and
+checker); the observations are the same, and ``env.get_wrapper_attr("compute_reward")``
+reaches the reward through them (Gymnasium 1.x wrappers do not forward attributes).
 """
 
 from __future__ import annotations
