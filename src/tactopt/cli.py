@@ -58,6 +58,7 @@ class EvaluatorKind(str, enum.Enum):
 
     rl = "rl"
     synthetic = "synthetic"
+    amortized = "amortized"
 
 
 # Help texts name every valid value. The lists live in modules too heavy to import for
@@ -257,19 +258,28 @@ def export(
     if out_path.suffix not in (".csv", ".parquet"):
         raise UsageError(f"export path {str(out_path)!r}: use a .csv or .parquet extension")
     _check_output(out_path, "export path", folder=False)
-    st = _open_existing_store(store)
-    df = st.epochs_dataframe() if epochs else st.dataframe()
+
+    def temp_file() -> str:
+        try:
+            out_path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=out_path.parent, suffix=out_path.suffix)
+        except OSError as e:  # e.g. a read-only file system, where os.access cannot tell
+            raise UsageError(f"cannot write export path {str(out_path)!r}: {e.strerror or e}") from None
+        os.close(fd)
+        return tmp
+
+    # An existing folder is probed before the store is opened; a missing one is created only
+    # once the store is known to be good, so bad input leaves no folder behind.
+    tmp = temp_file() if out_path.parent.is_dir() else None
     try:
-        out_path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=out_path.parent, suffix=out_path.suffix)
-    except OSError as e:  # e.g. a read-only file system, where os.access cannot tell
-        raise UsageError(f"cannot write export path {str(out_path)!r}: {e.strerror or e}") from None
-    os.close(fd)
-    try:  # write then rename: never a half-written file at out_path
+        st = _open_existing_store(store)
+        df = st.epochs_dataframe() if epochs else st.dataframe()
+        tmp = tmp or temp_file()
+        # write then rename: never a half-written file at out_path
         df.to_csv(tmp, index=False) if out_path.suffix == ".csv" else df.to_parquet(tmp, index=False)
         os.replace(tmp, out_path)
     finally:
-        if os.path.exists(tmp):
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
     out.print(f"wrote {len(df)} rows to {out_path}")
 
