@@ -6,9 +6,10 @@ Candidates are the integers ``z in [0, 2^21)`` (bit ``i`` = channel ``i``, as in
 :func:`tactopt.configs.parse_mask`). For binary vectors ``||z - x||^2`` is the Hamming
 distance ``popcount(z XOR x)``, so the RBF part of Eq. 2 is a lookup
 ``sigma_f^2 exp(-h / (2 l^2))`` over ``h = 0..21``: no 21-dimensional distance is ever
-computed. The posterior variance (Eq. 3) of every candidate is then one chunked product
-``diag(K_zZ A K_Zz)`` with ``A = (K + sigma_n^2 I)^{-1}``; the whole space takes about a
-second on two cores. The same enumeration serves the linear-model criteria
+computed. The posterior variance (Eq. 3) of every candidate is then
+``sigma_f^2 - ||L^{-1} k(Z, z)||^2`` (``L`` the Cholesky factor of ``K + sigma_n^2 I``), in
+float64, as ``n`` matrix products over the two halves of the bits (see
+:func:`gp_posterior_variance_all` for why not float32). The same enumeration serves the linear-model criteria
 (:func:`linear_scores`).
 """
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+from scipy.linalg import solve_triangular
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
@@ -62,48 +64,63 @@ def _argmax_with_ties(scores: np.ndarray, rng: np.random.Generator, rtol: float 
 LOW_BITS = 11
 
 
-def _halves(t: np.ndarray):
-    t = np.asarray(t, dtype=np.int64)
-    return t & ((1 << LOW_BITS) - 1), t >> LOW_BITS
-
-
 def _bits(n_bits: int) -> np.ndarray:
     z = np.arange(2**n_bits, dtype=np.int64)
     return ((z[:, None] >> np.arange(n_bits)) & 1).astype(np.float32)
 
 
 def gp_posterior_variance_all(
-    train_ints, sigma_f2: float, length_scale: float, sigma_n2: float
+    train_ints, sigma_f2: float, length_scale: float, sigma_n2: float, n_bits: int = N_A21
 ) -> np.ndarray:
-    """Latent posterior variance (Eq. 3, in the kernel's units) of every candidate.
+    """Latent posterior variance (Eq. 3, in the kernel's units) of every candidate, float64.
 
-    ``var(z) = sigma_f^2 - k(z, Z) (K + sigma_n^2 I)^{-1} k(Z, z)``, float32, shape (2^21,).
+    ``var(z) = sigma_f^2 - k(z, Z) (K + sigma_n^2 I)^{-1} k(Z, z)``, shape ``(2^n_bits,)``.
 
     Eq. (2) on binary vectors: ``k(z, x) = sigma_f^2 exp(-h/(2 l^2))`` with ``h`` the Hamming
     distance, and ``h = h_lo + h_hi`` over the two halves of the bits, so
-    ``k(z, x_i) = sigma_f^2 a_lo(z_lo)_i a_hi(z_hi)_i``. The quadratic form
-    ``sum_ij k_i A_ij k_j`` then separates into ``P(z_lo) . Q(z_hi)`` over the pairs
-    ``i <= j``: one (2^10 x m) @ (m x 2^11) product, ``m = n(n+1)/2``.
+    ``k(z, x_i) = sigma_f^2 a_lo(z_lo)_i a_hi(z_hi)_i``. With the Cholesky factor
+    ``K + sigma_n^2 I = L L'`` the quadratic form is ``||L^{-1} k(Z, z)||^2``, and row ``r``
+    of ``L^{-1} k`` over all candidates is one (2^10 x n) @ (n x 2^11) product
+    ``(a_hi * L^{-1}_r) @ a_lo'``.
+
+    Why whitened and float64 (issue 11 item 6): at long length scales every candidate is
+    correlated > 0.98 with every training point, and with the noise at its floor ``A =
+    (K + sigma_n^2 I)^{-1}`` has entries ~ ``1/sigma_n^2``; the quadratic form ``k'Ak`` then
+    cancels terms ~ 10^6 down to ~ 1, and the float32 enumeration this replaces picked a
+    subset holding 5-20 % of the true maximum variance at l = 20-30. ``||L^{-1}k||^2`` sums
+    squares (no cancellation between terms) and ``L^{-1}`` has entries ~ ``1/sigma_n`` only.
+    ``tests/analysis/test_argmax_precision.py`` checks it against a dense float64 solve.
+
+    Parameters
+    ----------
+    train_ints : array of int
+        Training configurations as integer codes (bit ``i`` = channel ``i``).
+    sigma_f2, length_scale, sigma_n2 : float
+        Kernel hyperparameters (Eq. 2).
+    n_bits : int
+        Number of channels (21 for A21; smaller in tests that brute-force all subsets).
     """
     t = np.asarray(train_ints, dtype=np.int64)
     n = len(t)
+    if n == 0:
+        return np.full(2**n_bits, float(sigma_f2))
     pc = popcount_table()
     g = 1.0 / (2.0 * length_scale**2)
     H = pc[(t[:, None] ^ t[None, :]).astype(np.uint32)].astype(np.float64)
     K = sigma_f2 * np.exp(-g * H) + sigma_n2 * np.eye(n)
-    A = np.linalg.inv(K)
-    A = (A + A.T) / 2
-    lo, hi = _halves(t)
-    zl = np.arange(2**LOW_BITS, dtype=np.int64)
-    zh = np.arange(2 ** (N_A21 - LOW_BITS), dtype=np.int64)
-    a_lo = np.exp(-g * pc[(zl[:, None] ^ lo[None, :]).astype(np.uint32)])  # (2048, n)
-    a_hi = np.exp(-g * pc[(zh[:, None] ^ hi[None, :]).astype(np.uint32)])  # (1024, n)
-    iu, ju = np.triu_indices(n)
-    w = np.where(iu == ju, 1.0, 2.0) * A[iu, ju] * sigma_f2**2
-    P = (a_lo[:, iu] * a_lo[:, ju] * w).astype(np.float32)  # (2048, m)
-    Q = (a_hi[:, iu] * a_hi[:, ju]).astype(np.float32)  # (1024, m)
-    quad = Q @ P.T  # (1024, 2048): row = z_hi, column = z_lo
-    return np.maximum(np.float32(sigma_f2) - quad.ravel(), 0.0)
+    L = np.linalg.cholesky(K)
+    Linv = solve_triangular(L, np.eye(n), lower=True)
+    low = LOW_BITS if n_bits == N_A21 else (n_bits + 1) // 2
+    lo, hi = t & ((1 << low) - 1), t >> low
+    zl = np.arange(2**low, dtype=np.int64)
+    zh = np.arange(2 ** (n_bits - low), dtype=np.int64)
+    a_lo = np.exp(-g * pc[(zl[:, None] ^ lo[None, :]).astype(np.uint32)])  # (2^low, n)
+    a_hi = np.exp(-g * pc[(zh[:, None] ^ hi[None, :]).astype(np.uint32)])  # (2^high, n)
+    S = np.zeros((len(zh), len(zl)))  # ||L^{-1} (a_lo * a_hi)||^2: row = z_hi, column = z_lo
+    for r in range(n):
+        V = (a_hi * Linv[r]) @ a_lo.T
+        S += V * V
+    return np.maximum(sigma_f2 - sigma_f2**2 * S.ravel(), 0.0)
 
 
 def linear_scores(Sigma: np.ndarray, noise: float, criterion: str) -> np.ndarray:
@@ -237,7 +254,7 @@ class GPSurrogate(RegressorMixin, BaseEstimator):
             return cached[1]
         t = np.concatenate([masks_to_ints(self.X_train_), np.asarray(extra, dtype=np.int64)])
         v = gp_posterior_variance_all(t, self.sigma_f2_, self.length_scale_, self.sigma_n2_)
-        v = v * np.float32(self.y_scale_**2)
+        v = v * self.y_scale_**2
         self._var_cache = (extra, v)
         return v
 

@@ -710,14 +710,17 @@ class CostGapData:
     performance: np.ndarray
     cost: np.ndarray
     gap: np.ndarray
-    recommended: int
+    #: ``None``: withheld, the data cannot separate configurations (``analysis.signal``)
+    recommended: int | None
     configs: tuple[str, ...]
     synthetic: bool
     #: per budget, ``measured`` or ``predicted`` (empty strings when unknown)
     sources: tuple[str, ...] = ()
 
     @property
-    def recommended_index(self) -> int:
+    def recommended_index(self) -> int | None:
+        if self.recommended is None:
+            return None
         return int(np.flatnonzero(self.budgets == self.recommended)[0])
 
 
@@ -730,6 +733,7 @@ def cost_gap_data(
     configs: Sequence[str] | None = None,
     synthetic: bool = False,
     sources: Sequence[str] | None = None,
+    withheld: bool = False,
 ) -> CostGapData:
     """The performance-cost gap curve (Fig. 8).
 
@@ -749,6 +753,9 @@ def cost_gap_data(
     synthetic : bool
     sources : sequence of str, optional
         Per budget, whether its performance was ``measured`` or ``predicted``.
+    withheld : bool
+        No recommendation (the data cannot separate configurations): ``recommended`` is
+        ``None`` whatever was passed.
 
     Returns
     -------
@@ -778,12 +785,15 @@ def cost_gap_data(
     b, perf, c = b[order], perf[order], c[order]
     cfgs = tuple(str(configs[i]) for i in order) if configs is not None else ("",) * len(b)
     gap = perf - c
-    if recommended is None:
+    if withheld:
+        recommended = None
+    elif recommended is None:
         recommended = int(b[int(np.nanargmax(gap))])
     elif int(recommended) not in set(b.tolist()):
         raise ValueError(f"recommended budget {recommended} is not one of the budgets {b.tolist()}")
     srcs = tuple(str(sources[i]) for i in order) if sources is not None else ("",) * len(b)
-    return CostGapData(b, perf, c, gap, int(recommended), cfgs, synthetic, srcs)
+    rec = None if recommended is None else int(recommended)
+    return CostGapData(b, perf, c, gap, rec, cfgs, synthetic, srcs)
 
 
 # ---------------------------------------------------------------------------------------

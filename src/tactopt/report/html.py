@@ -248,10 +248,13 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
 
     # -- summary ---------------------------------------------------------------------------
     cg = dict(data.cost_gap)
+    sig = _signal(data)
     rec_budget = cg.get("recommended_budget", cg.get("recommended"))
     rec_config = cg.get("recommended_config")
     if rec_config is None and rec_budget is not None and cg.get("configs"):
         rec_config = cg["configs"][list(cg["budgets"]).index(rec_budget)]
+    if not sig.separable:  # issue 13 item 7: never report noise as a finding
+        rec_budget = rec_config = None
     kv = [
         ("task", data.task),
         ("tasks verified", ", ".join(data.tasks)),
@@ -262,13 +265,20 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
         ("evaluated configurations", str(len(data.designs))),
         (
             "recommended (cost-effective)",
-            f"{rec_budget} sensors: <code>{_e(rec_config)}</code>" if rec_budget is not None else "–",
+            f"{rec_budget} sensors: <code>{_e(rec_config)}</code>"
+            if rec_budget is not None
+            else (
+                '<b style="color:#b3261e">none: the data cannot separate configurations</b>'
+                if not sig.separable
+                else "–"
+            ),
         ),
     ]
     s["summary"] = (
         '<dl class="kv">'
         + "".join(f"<dt>{_e(k)}</dt><dd>{v if k.startswith('recommended') else _e(v)}</dd>" for k, v in kv)
         + "</dl>"
+        + _signal_evidence_html(sig)
     )
 
     # -- deployment guide: recommended configuration per budget ---------------------------
@@ -282,6 +292,7 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
             configs=cg.get("configs"),
             synthetic=syn,
             sources=cg.get("source"),
+            withheld=not sig.separable,
         )
         rows, prev = [], set()
         for g in sorted(_guide_rows(cg), key=lambda g: g["budget"]):
@@ -306,10 +317,16 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
                     _e(cgd.sources[j] or "–"),
                 ]
             )
+        rec_note = (
+            "The recommended budget (largest performance–cost gap) is highlighted."
+            if sig.separable
+            else '</p><p class="note" id="no-recommendation"><b>No recommendation.</b> The data '
+            "cannot separate configurations (evidence in the summary), so the ranking below "
+            "orders noise; its numbers are shown, not recommended."
+        )
         s["guide"] = (
             f"<p>For each sensor budget, the configuration chosen by the importance ranking "
-            f"(normalization: {_e(cg.get('normalization', '–'))}). The recommended budget "
-            f"(largest performance–cost gap) is highlighted.{syn_cap}</p>"
+            f"(normalization: {_e(cg.get('normalization', '–'))}). {rec_note}{syn_cap}</p>"
             + _table(
                 ["sensors", "change", "channels", "performance %", "cost %", "gap %", "performance from"],
                 rows,
@@ -379,7 +396,8 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
             P.plot_importance(imp),
             "fig6b_importance",
             "Fig. 6b. Lasso importance per channel, % of the largest positive coefficient; "
-            f"red = beneficial, blue = detrimental, grey = redundant; whiskers = interval.{syn_cap}",
+            f"red = beneficial, blue = detrimental, grey = redundant; whiskers = interval.{syn_cap}"
+            + ("" if sig.separable else _NOISE_CAP),
             "importance bars",
         )
         body += figs.add(
@@ -450,11 +468,15 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
 
     # -- cost gap (Fig. 8) -----------------------------------------------------------------
     if cgd is not None:
+        peak = (
+            f"(green) peaks at the recommended budget, {cgd.recommended} sensors."
+            if cgd.recommended is not None
+            else "(green); no budget is recommended." + _NOISE_CAP
+        )
         s["cost-gap"] = figs.add(
             P.plot_cost_gap(cgd),
             "fig8_cost_gap",
-            "Fig. 8. Normalized performance and cost per sensor budget; the gap "
-            f"(green) peaks at the recommended budget, {cgd.recommended} sensors.{syn_cap}",
+            f"Fig. 8. Normalized performance and cost per sensor budget; the gap {peak}{syn_cap}",
             "performance-cost gap",
         )
     else:
@@ -549,9 +571,56 @@ _TITLES = {
 }
 
 
+_NOISE_CAP = ' <b style="color:#b3261e">[NOT SEPARABLE FROM NOISE]</b>'
+
+
+def _signal(data: ReportData):
+    """The pipeline result's verdict: do its data separate configurations at all?
+
+    The stored verdict; for a result written before verdicts existed, assessed from the
+    report's tables (stage-1 seeds, design means, importance intervals).
+    """
+    from tactopt.analysis.signal import SignalVerdict, assess_signal
+
+    if isinstance(data.raw.get("signal"), dict):
+        return SignalVerdict.from_dict(data.raw["signal"])
+    succ = {r.config: [v for v in r.per_seed if v is not None] for r in data.stage1.itertuples()}
+    for r in data.designs.itertuples():
+        if r.mean is not None and np.isfinite(r.mean):
+            succ.setdefault(r.config, [r.mean])
+    imp = data.importance
+    ci = imp[["ci_low", "ci_high"]].to_numpy(dtype=float) if not imp.empty else None
+    return assess_signal(
+        {k: v for k, v in succ.items() if v},
+        importance_ci=ci,
+        channel_names=list(imp["name"]) if not imp.empty else None,
+    )
+
+
+def _signal_evidence_html(sig) -> str:
+    """The checks behind the verdict, as a list (shown whether or not they passed)."""
+    mark = {True: "pass", False: "FAIL", None: "n/a"}
+    items = "".join(
+        f"<li><b>{_e(mark[c.passed])}</b> {_e(c.name)}{' (advisory)' if c.advisory else ''}: "
+        f"{_e(c.detail)}</li>"
+        for c in sig.checks
+    )
+    verdict = "separate configurations" if sig.separable else "cannot separate configurations"
+    return f'<div class="card" id="signal-evidence"><b>Signal check:</b> the data {verdict}.<ul>{items}</ul></div>'
+
+
 def _page(data: ReportData, parts: dict[str, str]) -> str:
     syn = data.synthetic
+    sig = _signal(data)
     banner = (
+        '<div class="banner" id="no-signal-banner">NO SIGNAL — the data cannot separate '
+        "configurations, so this report makes no recommendation.<small>"
+        + _e("; ".join(c.detail for c in sig.failed))
+        + ". The figures show the numbers; none of them is a finding (evidence under Summary).</small></div>"
+        if not sig.separable
+        else ""
+    )
+    banner += (
         '<div class="banner" id="synthetic-banner">SYNTHETIC EVALUATOR — these results come from a '
         "known-answer synthetic landscape, not from trained policies.<small>Every figure is stamped "
         "SYNTHETIC. Use them to check the pipeline, never as findings about the hand.</small></div>"
@@ -563,7 +632,8 @@ def _page(data: ReportData, parts: dict[str, str]) -> str:
     title = f"tactopt report — {data.task} ({data.evaluator})" + (" [SYNTHETIC]" if syn else "")
     return (
         "<!DOCTYPE html>\n"
-        f'<html lang="en" data-synthetic="{str(syn).lower()}"><head><meta charset="utf-8">'
+        f'<html lang="en" data-synthetic="{str(syn).lower()}" data-separable="{str(sig.separable).lower()}">'
+        '<head><meta charset="utf-8">'
         f'<meta name="viewport" content="width=device-width, initial-scale=1">'
         f"<title>{_e(title)}</title><style>{_CSS}</style></head><body><main>"
         f"<h1>{_e(title)}</h1>"

@@ -514,20 +514,33 @@ def plot_cost_gap(data: CostGapData) -> Figure:
     ax.plot(data.budgets, data.cost, "s-", color="#ff7f0e", markersize=3, label="cost")
     ax.plot(data.budgets, data.gap, "^-", color="#2ca02c", markersize=3.5, label="gap = performance − cost")
     k = data.recommended_index
-    ax.axvline(data.recommended, color="#2ca02c", linestyle=":", linewidth=1.2)
-    cfg = data.configs[k]
-    label = f"recommended: {data.recommended} sensors" + (f"\n{cfg}" if cfg and len(cfg) <= 40 else "")
-    ax.annotate(
-        label,
-        (data.recommended, data.gap[k]),
-        xytext=(12, 18),
-        textcoords="offset points",
-        fontsize=8,
-        color="#1a6e1a",
-        arrowprops={"arrowstyle": "->", "color": "#1a6e1a"},
-        bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": "#2ca02c"},
-    )
-    ax.scatter([data.recommended], [data.gap[k]], s=70, facecolor="none", edgecolor="#1a6e1a", zorder=5)
+    if k is None:  # withheld: the data cannot separate configurations, so no optimum is marked
+        ax.text(
+            0.5,
+            0.5,
+            "NO SIGNAL: no recommendation\n(the data cannot separate configurations)",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            fontsize=10,
+            color="#b3261e",
+            bbox={"boxstyle": "round,pad=0.4", "fc": "white", "ec": "#b3261e"},
+        )
+    else:
+        ax.axvline(data.recommended, color="#2ca02c", linestyle=":", linewidth=1.2)
+        cfg = data.configs[k]
+        label = f"recommended: {data.recommended} sensors" + (f"\n{cfg}" if cfg and len(cfg) <= 40 else "")
+        ax.annotate(
+            label,
+            (data.recommended, data.gap[k]),
+            xytext=(12, 18),
+            textcoords="offset points",
+            fontsize=8,
+            color="#1a6e1a",
+            arrowprops={"arrowstyle": "->", "color": "#1a6e1a"},
+            bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": "#2ca02c"},
+        )
+        ax.scatter([data.recommended], [data.gap[k]], s=70, facecolor="none", edgecolor="#1a6e1a", zorder=5)
     ax.set_xlabel("number of sensors (budget)")
     ax.set_ylabel("normalized (%)")
     ax.set_title("Performance–cost gap (higher gap = more cost-effective)", fontsize=10)
