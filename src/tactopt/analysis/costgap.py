@@ -10,7 +10,9 @@ prediction of a model (the Lasso fit by default). Then, per budget::
     C(k)   = (sum_{j in top k} c_j / sum_j c_j) ** gamma  (linear: c_j = 1, gamma = 1)
     gap(k) = P(k) - C(k)
 
-and the recommended budget maximizes ``gap``. ``minmax`` is the default because with
+and the recommended budget maximizes ``gap``, unless the data cannot separate
+configurations at all (:mod:`tactopt.analysis.signal`): then nothing is recommended and
+``recommended_budget`` is ``None``. ``minmax`` is the default because with
 Eq. (1)'s ratio the sensor-free configuration already scores ``S(A0)/S_max`` (about 0.67
 on Block) at zero cost, so the gap would always recommend no sensors; measuring the
 performance *gained over A0* is what makes the paper's D3 the optimum.
