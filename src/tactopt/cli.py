@@ -526,7 +526,10 @@ def pipeline(
     task: str = typer.Option("block", help=f"Task of stages 1-2, importance and cost gap: {TASK_HELP}."),
     budget: str = typer.Option("quick", help=f"Training budget preset of each evaluation: {BUDGET_HELP}."),
     evaluator: str = typer.Option(
-        "rl", help="rl (real training) or synthetic (known-answer landscape, labelled SYNTHETIC)."
+        "rl",
+        help="rl (real training), synthetic (known-answer landscape, labelled SYNTHETIC) or "
+        "amortized (one configuration-conditioned run per task and seed; every subset of --base "
+        "evaluated on it over the same episodes; other configurations retrained).",
     ),
     seeds: str = typer.Option("0,1,2", help="Comma-separated seeds, each once."),
     strategy: str | None = typer.Option(None, help=f"Stage-2 strategy: {STRATEGY_HELP}."),
@@ -557,6 +560,21 @@ def pipeline(
     ),
     store: str = StoreOpt,
     report: Path | None = typer.Option(None, help="Also write the HTML report to this folder."),
+    base: str = typer.Option("A21", help="amortized only: the conditioned runs' base configuration."),
+    mask_dist: str = typer.Option(
+        "keep-p",
+        "--mask-dist",
+        help="amortized only: subsets the conditioned runs train on: keep-p, keep-p:LOW:HIGH, "
+        "uniform, or list:CFG;CFG;...",
+    ),
+    amortized_episodes: int = typer.Option(
+        100, min=2, help="amortized only: episodes per configuration (the same seeds for all)."
+    ),
+    source: str | None = typer.Option(
+        None,
+        help="amortized only: key of a complete conditioned run to evaluate on (its task and seed) "
+        "instead of training one.",
+    ),
 ):
     """Run the whole selection pipeline, resumably (rerun to continue where it stopped).
 
@@ -581,6 +599,7 @@ def pipeline(
         jobs=jobs,
         store=store,
         report=report,
+        amortized={"base": base, "mask_dist": mask_dist, "episodes": amortized_episodes, "source": source},
     )
 
 
@@ -604,6 +623,7 @@ def _pipeline(
     jobs,
     store,
     report,
+    amortized=None,
 ):
     import time
 
@@ -615,9 +635,19 @@ def _pipeline(
     from tactopt.training import get_budget
 
     # validate everything before the store is touched: bad input leaves nothing behind
-    if evaluator not in ("rl", "synthetic"):
-        raise UsageError(f"--evaluator {evaluator!r}: choose rl or synthetic")
+    if evaluator not in ("rl", "synthetic", "amortized"):
+        raise UsageError(f"--evaluator {evaluator!r}: choose rl, synthetic or amortized")
     seed_list = _seeds(seeds)
+    amortized = dict(amortized or {})
+    if evaluator == "amortized":
+        from tactopt.conditioning import ConditionedConfig, MaskDistribution
+        from tactopt.configs import resolve
+
+        # an unsamplable distribution (or a list entry outside the base) fails here
+        ConditionedConfig(
+            resolve(amortized.get("base", "A21")),
+            MaskDistribution.parse(amortized.get("mask_dist", "keep-p")),
+        )
     verify = _split(verify_tasks)
     if len(set(verify)) != len(verify):
         raise UsageError(f"--verify-tasks {verify_tasks!r}: a task is listed twice")
@@ -643,7 +673,21 @@ def _pipeline(
     cm = _cost_model(cost_file, cost_exponent)
     if report is not None:
         _check_output(report, "--report folder", folder=True)
-    st = _open_store(store)
+    ev_amortized = None
+    if evaluator == "amortized" and amortized.get("source"):
+        from tactopt.analysis.amortized import AmortizedEvaluator
+
+        # the source run must exist, be complete and conditioned: checked before any write
+        ev_amortized = AmortizedEvaluator(
+            _open_existing_store(store),
+            base=amortized.get("base", "A21"),
+            mask_dist=amortized.get("mask_dist", "keep-p"),
+            episodes=amortized.get("episodes", 100),
+            source=amortized["source"],
+        )
+        ev_amortized.check([], task)
+        seed_list = [int(ev_amortized.source.spec.seed)]
+    st = ev_amortized.store if ev_amortized is not None else _open_store(store)
     t0 = time.time()
     kwargs = dict(
         task=task,
@@ -666,6 +710,35 @@ def _pipeline(
             transfer_episodes=transfer_episodes,
             address=address,
         )
+        res = run_pipeline(st, evaluator=ev, progress=_line_progress, **kwargs)
+    elif evaluator == "amortized":
+        from tactopt.analysis.evaluators import make_evaluator
+
+        # configurations outside the base (stage 1's A92..A29) and transfers are retrained
+        fallback = RLEvaluator(
+            st,
+            executor=executor,
+            jobs=jobs,
+            progress=True,
+            transfer_episodes=transfer_episodes,
+            address=address,
+        )
+        if ev_amortized is not None:
+            ev_amortized.fallback = fallback
+            ev = ev_amortized
+        else:
+            ev = make_evaluator(
+                "amortized",
+                st,
+                base=amortized.get("base", "A21"),
+                mask_dist=amortized.get("mask_dist", "keep-p"),
+                episodes=amortized.get("episodes", 100),
+                fallback=fallback,
+                executor=executor,
+                jobs=jobs,
+                progress=True,
+                address=address,
+            )
         res = run_pipeline(st, evaluator=ev, progress=_line_progress, **kwargs)
     else:
         with _stage_progress() as progress:

@@ -16,6 +16,10 @@ Backends (see :data:`EVALUATORS`):
     namespace ``"landscape"`` under its id.
 ``rl``
     :class:`RLEvaluator`, real DDPG+HER training through ``tactopt.runner.run_specs``.
+``amortized``
+    :class:`tactopt.analysis.amortized.AmortizedEvaluator`, the success of one
+    configuration-conditioned policy under each configuration, all on the same episodes;
+    results stored with ``evaluator="amortized"``, ``fidelity="amortized"`` and their source run.
 """
 
 from __future__ import annotations
@@ -363,15 +367,23 @@ def evaluate_config(
 
 
 #: Evaluator names accepted by :func:`make_evaluator`.
-EVALUATORS = ("synthetic", "rl")
+EVALUATORS = ("synthetic", "rl", "amortized")
 
 
 def make_evaluator(name: str, store: Store, **kwargs) -> Evaluator:
-    """Build the evaluator called ``name`` (``synthetic`` or ``rl``)."""
+    """Build the evaluator called ``name`` (``synthetic``, ``rl`` or ``amortized``).
+
+    ``amortized``: :class:`tactopt.analysis.amortized.AmortizedEvaluator` (success of a
+    configuration-conditioned policy under each configuration; ``fidelity = "amortized"``).
+    """
     if name == "synthetic":
         return SyntheticEvaluator(store, **kwargs)
     if name == "rl":
         return RLEvaluator(store, **kwargs)
+    if name == "amortized":
+        from tactopt.analysis.amortized import AmortizedEvaluator
+
+        return AmortizedEvaluator(store, **kwargs)
     raise InputError(f"unknown evaluator {name!r}; choose one of {list(EVALUATORS)}")
 
 

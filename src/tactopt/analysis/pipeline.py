@@ -176,7 +176,11 @@ def _make_evaluator(evaluator, store, landscape, params=None) -> Evaluator:
         return SyntheticEvaluator(store, landscape, **(params or {}))
     if evaluator == "rl":
         return RLEvaluator(store, **(params or {}))
-    raise InputError(f"unknown evaluator {evaluator!r}; choose one of ['synthetic', 'rl']")
+    if evaluator == "amortized":
+        from tactopt.analysis.evaluators import make_evaluator
+
+        return make_evaluator("amortized", store, **(params or {}))
+    raise InputError(f"unknown evaluator {evaluator!r}; choose one of ['synthetic', 'rl', 'amortized']")
 
 
 def run_pipeline(
@@ -275,6 +279,8 @@ def run_pipeline(
         random_state=random_state,
         strategy_params=strategy_params or {},
         cost_model=(cost_model or CostModel()).to_dict(),
+        # the amortized evaluator's base, mask distribution and episodes change every result
+        **({"evaluator_params": ev.id_params} if hasattr(ev, "id_params") else {}),
         **({"transfer": [list(p) for p in transfer]} if transfer else {}),
     )
     state = store.get_meta("pipeline_state", pid, None) or {"design": [], "stage": "start", "started_at": t0}
