@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tactopt.configs import ConfigError, config_to_mask, resolve
+from tactopt.configs import A21_CHANNELS, N_A21, ConfigError, config_to_mask, mask_to_int, resolve
 from tactopt.errors import InputError, read_text
 
 
@@ -50,6 +50,34 @@ def _rejoin_config(fields: list[str], ci: int, n_cols: int) -> list[str]:
     while j + 1 < len(fields) and "]" not in fields[j]:
         j += 1
     return fields[:ci] + [",".join(fields[ci : j + 1])] + fields[j + 1 :]
+
+
+_A21_INDEX = {name: j for j, name in enumerate(A21_CHANNELS)}
+
+
+def _plain_a21_code(cfg: str) -> int | None:
+    """The integer code (bit i = channel i) of a plainly valid A21 subset, else None.
+
+    Accepts ``A21``, ``A0``, ``A21[ch,...]`` with known, distinct channels and no spaces,
+    and 21-character 0/1 masks. A fast path for large files: :func:`resolve` builds a full
+    :class:`Config` per row (seconds at 100k rows). Everything else goes through
+    :func:`resolve`, so what is accepted and every error message stay resolve's.
+    """
+    if cfg == "A21":
+        return 2**N_A21 - 1
+    if cfg == "A0":
+        return 0
+    if len(cfg) == N_A21 and cfg.count("0") + cfg.count("1") == N_A21:
+        return int(cfg[::-1], 2)  # character i is channel i, the lowest bit first
+    if not (cfg.startswith("A21[") and cfg.endswith("]")):
+        return None
+    z = 0
+    for name in cfg[4:-1].split(","):
+        j = _A21_INDEX.get(name)
+        if j is None or z >> j & 1:
+            return None
+        z |= 1 << j
+    return z
 
 
 def read_runs_csv(path: str | Path, task: str | None = None) -> RunsTable:
@@ -83,7 +111,7 @@ def read_runs_csv(path: str | Path, task: str | None = None) -> RunsTable:
         if need not in header:
             raise RunsCSVError(f"{p}: missing column {need!r} (columns: {header})")
     ci = header.index("config")
-    masks, succ, tasks, seeds, rows, ignored = [], [], [], [], [], []
+    codes, succ, tasks, seeds, rows, ignored = [], [], [], [], [], []
     for i, fields in enumerate(lines[1:], start=1):
         where = f"{p}: row {i} (line {i + 1})"
         if not any(f.strip() for f in fields):
@@ -117,20 +145,23 @@ def read_runs_csv(path: str | Path, task: str | None = None) -> RunsTable:
         t = r.get("task") or None
         if task is not None and t is not None and t != task:
             continue
-        try:
-            conf = resolve(cfg)
-        except ConfigError as e:
-            raise RunsCSVError(f"{where}: bad 'config' {cfg!r}: {e}") from None
-        try:
-            m = config_to_mask(conf)
-        except ConfigError:
-            ignored.append({"row": i, "config": conf.name, "reason": "not a subset of A21"})
-            continue
-        masks.append(m)
+        z = _plain_a21_code(cfg)
+        if z is None:
+            try:
+                conf = resolve(cfg)
+            except ConfigError as e:
+                raise RunsCSVError(f"{where}: bad 'config' {cfg!r}: {e}") from None
+            try:
+                z = mask_to_int(config_to_mask(conf))
+            except ConfigError:
+                ignored.append({"row": i, "config": conf.name, "reason": "not a subset of A21"})
+                continue
+        codes.append(z)
         succ.append(val)
         tasks.append(t)
         seeds.append(seed)
         rows.append(i)
     if not rows:
         return RunsTable(empty.masks, empty.success, (), (), (), tuple(ignored))
-    return RunsTable(np.array(masks), np.array(succ), tuple(tasks), tuple(seeds), tuple(rows), tuple(ignored))
+    masks = ((np.array(codes, dtype=np.int64)[:, None] >> np.arange(N_A21)) & 1).astype(bool)
+    return RunsTable(masks, np.array(succ), tuple(tasks), tuple(seeds), tuple(rows), tuple(ignored))

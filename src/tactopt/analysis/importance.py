@@ -36,9 +36,14 @@ GROUP_NAMES = ("D1", "D2", "D3", "D4", "D5", "D6")
 
 
 def _group_rows(X: np.ndarray) -> np.ndarray:
-    """Group id per row: identical masks share a configuration."""
-    _, inv = np.unique(np.asarray(X, dtype=np.int8), axis=0, return_inverse=True)
-    return inv.ravel()
+    """Group id per row: identical masks share a configuration.
+
+    Ids follow the rows' lexicographic order (column 0 first), as ``np.unique(X, axis=0)``
+    numbers them, computed from integer codes (column 0 the highest bit) because sorting
+    the rows themselves takes seconds at 100k rows.
+    """
+    codes = np.asarray(X).astype(np.int64) @ (1 << np.arange(N_A21 - 1, -1, -1, dtype=np.int64))
+    return np.unique(codes, return_inverse=True)[1].ravel()
 
 
 class LassoImportance(BaseEstimator):
@@ -127,35 +132,89 @@ class LassoImportance(BaseEstimator):
             raise ValueError(f"X has {len(X)} rows but y has {len(y)}")
         if len(X) == 0:
             raise ValueError("no observations to fit")
+        if not np.isin(X, (0.0, 1.0)).all():
+            raise ValueError("X must hold 0/1 masks (one column per A21 channel)")
         g = (
             _group_rows(X)
             if groups is None
             else np.unique(np.asarray(groups), return_inverse=True)[1].ravel()
         )
-        ids = np.unique(g)
-        rows = [np.flatnonzero(g == i) for i in ids]
-        Xc = np.array([X[r[0]] for r in rows])
-        yc = np.array([y[r].mean() for r in rows])
+        # Rows sorted by configuration: configuration i holds ys[starts[i] : starts[i] + sizes[i]].
+        # Array operations over all rows, not a scan of all rows per configuration.
+        order = np.argsort(g, kind="stable")
+        sizes = np.bincount(g)
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        ys = y[order]
+        Xc = X[order[starts]]
+        yc = _segment_means(ys, starts, sizes)
         model = self._lasso(Xc, yc, record=True)
         self.coef_ = model.coef_.copy()
         self.intercept_ = float(model.intercept_)
-        self.n_configs_, self.n_observations_ = len(rows), len(X)
+        self.n_configs_, self.n_observations_ = len(sizes), len(X)
         self.normalized_ = normalize_coefficients(self.coef_)
         self.partition_ = partition(self.coef_)
         self.ranking_ = ranking(self.coef_)
-        rng = np.random.default_rng(self.random_state)
-        boot = np.empty((self.n_bootstrap, N_A21))
-        for b in range(self.n_bootstrap):
-            pick = rng.integers(0, len(rows), len(rows))
-            yb = np.array([y[rng.choice(rows[i], len(rows[i]))].mean() for i in pick])
-            boot[b] = self._lasso(Xc[pick], yb).coef_
-        self.bootstrap_coef_ = boot
+        self.bootstrap_coef_ = self._bootstrap(Xc, ys, starts, sizes)
         if self.n_bootstrap:
             q = (1 - self.ci) / 2
-            self.ci_ = np.quantile(boot, [q, 1 - q], axis=0).T
+            self.ci_ = np.quantile(self.bootstrap_coef_, [q, 1 - q], axis=0).T
         else:
             self.ci_ = np.full((N_A21, 2), np.nan)
         return self
+
+    def _bootstrap(self, Xc, ys, starts, sizes) -> np.ndarray:
+        """Bootstrap coefficients: configurations resampled, then seeds within each.
+
+        Each replicate draws ``G`` configurations with replacement, then for each drawn
+        configuration as many of its rows as it has, with replacement, and fits Eq. (4) on
+        the drawn configurations' resampled means. The draws are vectorised, and the fit
+        goes through the replicate's means and covariance (:class:`_BinaryMoments`,
+        :meth:`_lasso_from_moments`), so a replicate costs a few passes over the rows
+        instead of a Python loop over configurations and a Lasso over ``G`` rows. The
+        scheme is the one of the loop this replaced; the random stream differs, so the
+        intervals for a given ``random_state`` differ from that loop's by Monte-Carlo error
+        only (``tests/analysis/test_importance_stats_costgap.py`` compares the two).
+        """
+        rng = np.random.default_rng(self.random_state)
+        G = len(sizes)
+        moments = _BinaryMoments(Xc)
+        single = bool((sizes == 1).all())
+        boot = np.empty((self.n_bootstrap, N_A21))
+        for b in range(self.n_bootstrap):
+            pick = rng.integers(0, G, G)
+            if single:  # one row per configuration: nothing to draw within
+                yb = ys[pick]
+            else:
+                k = sizes[pick]
+                slot = np.repeat(np.arange(G), k)  # the drawn configuration each row draw is for
+                rows = starts[pick][slot]
+                multi = np.flatnonzero(k[slot] > 1)  # a configuration of one row needs no draw
+                rows[multi] += rng.integers(0, k[slot][multi])
+                yb = np.bincount(slot, weights=ys[rows], minlength=G) / k
+            counts = np.bincount(pick, minlength=G).astype(float)
+            y_sums = np.bincount(pick, weights=yb, minlength=G)
+            xx, x_sum, xy = moments(counts, y_sums)
+            mx, my = x_sum / G, yb.mean()
+            cov = np.empty((N_A21 + 1, N_A21 + 1))
+            cov[:-1, :-1] = xx / G - np.outer(mx, mx)
+            cov[:-1, -1] = cov[-1, :-1] = xy / G - mx * my
+            cov[-1, -1] = yb.var()
+            boot[b] = self._lasso_from_moments(np.append(mx, my), cov).coef_
+        return boot
+
+    def _lasso_from_moments(self, mean, cov) -> Lasso:
+        """Eq. (4) for data with column means ``mean`` and covariance ``cov`` of ``[X, y]``.
+
+        With an intercept, the Lasso objective depends on the data only through these:
+        ``1/2 (b'C_xx b - 2 b'C_xy + C_yy) + lambda ||b||_1``. The 44 rows
+        ``mean +- sqrt(22) sqrt(Lambda) V'`` (``C = V Lambda V'``) have exactly this mean
+        and covariance, so fitting on them solves the same problem (the same solution up
+        to rounding) at a cost independent of the number of rows.
+        """
+        lam, V = np.linalg.eigh(cov)
+        R = np.sqrt(np.clip(lam, 0.0, None))[:, None] * V.T
+        Zr = mean + np.sqrt(len(mean)) * np.vstack([R, -R])
+        return self._lasso(Zr[:, :-1], Zr[:, -1])
 
     def predict(self, X) -> np.ndarray:
         """Linear prediction ``b0 + x'b``."""
@@ -169,6 +228,62 @@ class LassoImportance(BaseEstimator):
             {"name": n, "coef": float(c), "normalized": float(z), "class": str(k), "ci": [_f(lo), _f(hi)]}
             for n, c, z, k, (lo, hi) in zip(names, self.coef_, self.normalized_, self.partition_, self.ci_)
         ]
+
+
+# A configuration's 21 bits as three 7-bit chunks: the number of drawn rows with channels i and
+# j both on is a sum over a 128 x 128 histogram of two chunks' values, so the moments of a
+# resample cost two bincounts over its configurations instead of a (21 x G) @ (G x 21) product.
+_CHUNK = 7
+_N_CHUNKS = N_A21 // _CHUNK
+_CHUNK_BITS = ((np.arange(2**_CHUNK)[:, None] >> np.arange(_CHUNK)) & 1).astype(float)  # (128, 7)
+_PAIRS = [(a, b) for a in range(_N_CHUNKS) for b in range(a + 1, _N_CHUNKS)]
+
+
+class _BinaryMoments:
+    """Weighted moments ``X'WX``, ``X'w``, ``X'v`` of fixed 0/1 rows, exactly.
+
+    Parameters
+    ----------
+    X : array (G, 21) of 0/1
+    """
+
+    def __init__(self, X):
+        n = 2**_CHUNK
+        Xi = np.asarray(X).astype(np.int64)
+        c = [Xi[:, a * _CHUNK : (a + 1) * _CHUNK] @ (1 << np.arange(_CHUNK)) for a in range(_N_CHUNKS)]
+        # one bincount for all chunk pairs: pair p's values are offset by p * 128^2
+        self._pair_codes = np.concatenate([c[a] * n + c[b] + p * n * n for p, (a, b) in enumerate(_PAIRS)])
+        self._chunk_codes = np.concatenate([c[a] + a * n for a in range(_N_CHUNKS)])
+
+    def __call__(self, w, v):
+        """``(X' diag(w) X, X'w, X'v)`` for per-row weights ``w`` and values ``v``."""
+        n, B = 2**_CHUNK, _CHUNK_BITS
+        H = np.bincount(self._pair_codes, np.tile(w, len(_PAIRS)), len(_PAIRS) * n * n)
+        H = H.reshape(len(_PAIRS), n, n)
+        hv = np.bincount(self._chunk_codes, np.tile(v, _N_CHUNKS), _N_CHUNKS * n).reshape(_N_CHUNKS, n)
+        # each chunk's own histogram is a margin of a pair histogram it is part of
+        h = [H[0].sum(axis=1), *(H[a - 1].sum(axis=0) for a in range(1, _N_CHUNKS))]
+        xx = np.empty((N_A21, N_A21))
+        blk = [slice(a * _CHUNK, (a + 1) * _CHUNK) for a in range(_N_CHUNKS)]
+        for a in range(_N_CHUNKS):
+            xx[blk[a], blk[a]] = B.T @ (h[a][:, None] * B)
+        for p, (a, b) in enumerate(_PAIRS):
+            xx[blk[a], blk[b]] = B.T @ H[p] @ B
+            xx[blk[b], blk[a]] = xx[blk[a], blk[b]].T
+        return xx, np.concatenate([B.T @ ha for ha in h]), (hv @ B).ravel()
+
+
+def _segment_means(values, starts, sizes) -> np.ndarray:
+    """Mean of each segment ``values[starts[i] : starts[i] + sizes[i]]``.
+
+    Segments of one length are averaged together as rows of a matrix, which sums each in
+    the same order as ``values[segment].mean()`` does (bit-identical means).
+    """
+    out = np.empty(len(sizes))
+    for n in np.unique(sizes):
+        sel = np.flatnonzero(sizes == n)
+        out[sel] = values[starts[sel][:, None] + np.arange(n)].mean(axis=1)
+    return out
 
 
 def _f(v):

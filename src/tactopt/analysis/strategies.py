@@ -81,7 +81,8 @@ class Strategy(abc.ABC):
         else:
             self._base_seed = int(random_state)
         self._rng = np.random.default_rng(self._base_seed)
-        self._told: list[tuple[int, float]] = []
+        # told code -> value, in order of the last tell (a dict: telling n rows is O(n), not O(n^2))
+        self._told: dict[int, float] = {}
         self._pending: list[int] = []
         self._labels: dict[int, str] = {}
         self._n_acquired = 0
@@ -89,6 +90,7 @@ class Strategy(abc.ABC):
         self._initial = (
             [(int(z), lab) for z, lab in zip(masks_to_ints(init_X), init_labels)] if len(init_X) else []
         )
+        self._initial_label = dict(self._initial)
 
     # -- to implement ----------------------------------------------------------------------
 
@@ -107,7 +109,7 @@ class Strategy(abc.ABC):
         return len(self._told)
 
     def _taken(self) -> list[int]:
-        return [z for z, _ in self._told] + list(self._pending)
+        return [*self._told, *self._pending]
 
     def ask(self, n: int = 1) -> list[np.ndarray]:
         """Up to ``n`` new masks (fewer when ``max_evals`` would be exceeded)."""
@@ -115,17 +117,22 @@ class Strategy(abc.ABC):
             raise InputError(f"ask(n) needs n >= 1, got {n}")
         out = []
         room = self.max_evals - self.n_told - len(self._pending)
+        # ``taken`` is kept as a set and a sorted array, updated per point rather than rebuilt
+        # from all told rows, so a batch sorts the told rows once, not once per point.
+        taken = set(self._taken())
+        taken_sorted = np.array(sorted(taken), dtype=np.int64)
         for _ in range(min(n, max(room, 0))):
-            taken = set(self._taken())
             z = next((z for z, _ in self._initial if z not in taken), None)
             if z is None:
                 self._rng = np.random.default_rng((self._base_seed, len(taken)))
-                z = int(self._acquire(np.array(sorted(taken), dtype=np.int64)))
+                z = int(self._acquire(taken_sorted))
                 self._n_acquired += 1
                 self._labels.setdefault(z, f"{self.acquisition_prefix}{self._n_acquired}")
             else:
-                self._labels.setdefault(z, dict(self._initial)[z])
+                self._labels.setdefault(z, self._initial_label[z])
             self._pending.append(z)
+            taken.add(z)
+            taken_sorted = np.insert(taken_sorted, np.searchsorted(taken_sorted, z), z)
             out.append(ints_to_masks([z])[0])
         return out
 
@@ -134,17 +141,49 @@ class Strategy(abc.ABC):
         z = int(masks_to_ints(parse_mask(mask))[0])
         if not np.isfinite(value):
             raise InputError(f"tell: value must be finite, got {value}")
+        self._record(z, float(value))
+
+    def tell_many(self, masks, values) -> None:
+        """Record many evaluations at once: the same state as :meth:`tell` row by row.
+
+        Parameters
+        ----------
+        masks : array (n, 21) of 0/1 or bool
+        values : array (n,)
+            Finite values; a mask told again replaces its earlier value, as in :meth:`tell`.
+
+        All rows are checked before any is recorded, so a bad row changes nothing
+        (row-by-row :meth:`tell` would have kept the rows before it).
+        """
+        X = np.asarray(masks)
+        v = np.asarray(values, dtype=float).reshape(-1)
+        if X.size == 0 and len(v) == 0:
+            return
+        if X.ndim != 2 or X.shape[1] != N_A21:
+            raise InputError(f"tell_many: masks must have shape (n, {N_A21}), got {X.shape}")
+        if len(X) != len(v):
+            raise InputError(f"tell_many: {len(X)} masks but {len(v)} values")
+        if not np.isin(X, (0, 1)).all():
+            raise InputError("tell_many: mask entries must be 0/1 or booleans")
+        bad = np.flatnonzero(~np.isfinite(v))
+        if len(bad):
+            raise InputError(f"tell_many: the value of row {bad[0]} must be finite, got {v[bad[0]]}")
+        for z, val in zip(masks_to_ints(X).tolist(), v.tolist()):
+            self._record(z, val)
+
+    def _record(self, z: int, value: float) -> None:
         if z in self._pending:
             self._pending.remove(z)
         elif z not in self._labels:
             # told without being asked (a replay, or data from a file): label it as if asked
-            init = dict(self._initial)
-            if z in init:
-                self._labels[z] = init[z]
+            if z in self._initial_label:
+                self._labels[z] = self._initial_label[z]
             else:
                 self._n_acquired += 1
                 self._labels[z] = f"{self.acquisition_prefix}{self._n_acquired}"
-        self._told = [(t, v) for t, v in self._told if t != z] + [(z, float(value))]
+        # a configuration told again moves to the end, as its latest observation
+        self._told.pop(z, None)
+        self._told[z] = value
 
     def should_stop(self) -> bool:
         """True when ``max_evals`` evaluations have been told."""
@@ -160,8 +199,7 @@ class Strategy(abc.ABC):
         """Told masks (n x 21, bool) and values."""
         if not self._told:
             return np.zeros((0, N_A21), bool), np.zeros(0)
-        z, v = zip(*self._told)
-        return ints_to_masks(list(z)), np.array(v)
+        return ints_to_masks(list(self._told)), np.array(list(self._told.values()))
 
 
 def _exclude(scores: np.ndarray, taken: np.ndarray) -> np.ndarray:
@@ -225,8 +263,7 @@ class UncertaintyStrategy(Strategy):
 
     def _acquire(self, taken):
         gp = self.surrogate()
-        told = set(z for z, _ in self._told)
-        extra = [z for z in taken if z not in told]
+        extra = [z for z in taken.tolist() if z not in self._told]
         # Eq. (3): z_next = argmax posterior variance; pending points join Z (variance ignores y)
         var = gp.variance_all(extra)
         return _argmax_with_ties(_exclude(var, taken), self._rng)
@@ -256,10 +293,11 @@ class RandomStrategy(Strategy):
         return paper_initial_design()
 
     def _acquire(self, taken):
-        taken_set = set(int(t) for t in taken)
+        # ``taken`` is sorted: membership by binary search, not a set rebuilt from every row
         while True:
             z = int(self._rng.integers(0, 2**N_A21))
-            if z not in taken_set:
+            i = int(np.searchsorted(taken, z))
+            if i == len(taken) or taken[i] != z:
                 return z
 
 
