@@ -103,7 +103,14 @@ from tactopt.analysis.signal import assess_signal
 from tactopt.analysis.stats import DEFAULT_COMPARISONS, significance_table
 from tactopt.analysis.strategies import DEFAULT_STRATEGY, Strategy, UncertaintyStrategy, make_strategy
 from tactopt.analysis.surrogate import masks_to_ints
-from tactopt.configs import A21_CHANNELS, config_to_mask, mask_to_config, mask_to_string, resolve
+from tactopt.configs import (
+    A21_CHANNELS,
+    canonical_subset_name,
+    config_to_mask,
+    mask_to_config,
+    mask_to_string,
+    resolve,
+)
 from tactopt.errors import InputError
 from tactopt.store import Store
 
@@ -498,16 +505,20 @@ def _version() -> str:
 # ---------------------------------------------------------------------------------------
 
 
-def _observations(table) -> tuple[list[np.ndarray], list[float]]:
-    """Per-configuration means, in order of first appearance."""
-    order, vals = [], {}
-    for m, s in zip(table.masks, table.success):
-        z = int(masks_to_ints(m)[0])
-        if z not in vals:
-            order.append((z, m))
-            vals[z] = []
-        vals[z].append(float(s))
-    return [m for _, m in order], [float(np.mean(vals[z])) for z, _ in order]
+def _observations(table) -> tuple[np.ndarray, np.ndarray]:
+    """Per-configuration masks (k x 21) and mean success, in order of first appearance.
+
+    Rows of one configuration (its seeds) become one observation: the strategies and the
+    GP work on configurations, so their cost grows with distinct configurations, not rows.
+    """
+    if len(table) == 0:
+        return np.zeros((0, len(A21_CHANNELS)), bool), np.zeros(0)
+    codes = masks_to_ints(table.masks)
+    _, first, inv = np.unique(codes, return_index=True, return_inverse=True)
+    inv = inv.ravel()
+    means = np.bincount(inv, weights=table.success) / np.bincount(inv)
+    order = np.argsort(first, kind="stable")
+    return table.masks[first[order]], means[order]
 
 
 def suggest_from_csv(
@@ -547,10 +558,9 @@ def suggest_from_csv(
         kw["max_evals"] = max_evals
     strat = make_strategy(strategy, **kw)
     masks, vals = _observations(table)
-    for m, v in zip(masks, vals):
-        strat.tell(m, v)
+    strat.tell_many(masks, vals)
     stop = strat.should_stop()
-    if not masks:
+    if not len(masks):
         n = len(strat.initial_design()[1]) or n
     out = [] if stop else strat.ask(n)
     max_std = None
@@ -611,9 +621,15 @@ def importance_from_csv(
     channels = imp.channels()
     for j, c in enumerate(channels):
         c["rank"] = rank_of[j]
-    per_config: dict[str, list[float]] = {}
-    for m, v in zip(table.masks, table.success):
-        per_config.setdefault(mask_to_config(m).name, []).append(float(v))
+    # rows grouped by integer code and named once per configuration: building a Config per
+    # row (mask_to_config) takes minutes at 100k rows
+    per_code: dict[int, list[float]] = {}
+    for z, v in zip(masks_to_ints(table.masks).tolist(), table.success.tolist()):
+        per_code.setdefault(z, []).append(v)
+    per_config = {
+        canonical_subset_name("A21", [n for j, n in enumerate(A21_CHANNELS) if z >> j & 1]): v
+        for z, v in per_code.items()
+    }
     signal = assess_signal(per_config, importance_ci=imp.ci_, channel_names=A21_CHANNELS, ci_level=imp.ci)
     return _clean(
         {
