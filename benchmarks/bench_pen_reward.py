@@ -17,6 +17,11 @@ three ways from the same sampled goals:
 
 It reports the fraction of rewards each batched path gets wrong, and of the rewards that are
 successes (0) in the reference, how many the upstream batch calls failures. Not a timing.
+
+Why the upstream batch is wrong: on a batch, ``euler_a[2] = euler_b[2]`` overwrites row 2
+instead of the z angle, so every other row is scored with its z rotation counted, as on a
+full-rotation task. Setting the Euler z angle equal is not a minimum over z rotations, so
+counting z can make the distance smaller or larger: both kinds of error occur.
 """
 
 from __future__ import annotations
@@ -62,9 +67,9 @@ def measure(task: str, episodes: int, batches: int, batch: int, seed: int) -> di
     upstream = env.unwrapped.compute_reward
     wrong_up = wrong_ours = successes = missed = n = 0
     for b in range(batches):
-        captured = {}
+        captured: dict = {}
 
-        def grab(ag, g, info):
+        def grab(ag, g, info, captured=captured):  # records the goals the sampler drew
             captured["ag"], captured["g"] = ag, g
             return np.zeros(len(ag))
 
