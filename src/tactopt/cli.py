@@ -192,6 +192,10 @@ def configs_show(
 # ---------------------------------------------------------------------------------------
 
 
+#: Stores a command opened; `main` closes them, so SQLite's -wal/-shm files go with the command.
+_OPENED: list = []
+
+
 def _store_path(path: str) -> Path:
     return Path(path.removeprefix("sqlite:///"))
 
@@ -205,7 +209,9 @@ def _open_existing_store(path: str):
         raise UsageError(
             f"store {path!r} does not exist; run `tactopt train`, `tactopt run` or `tactopt pipeline` first, or pass --store"
         )
-    return open_store(path)  # a directory, a non-SQLite file ...: StoreError naming it
+    st = open_store(path)  # a directory, a non-SQLite file ...: StoreError naming it
+    _OPENED.append(st)
+    return st
 
 
 def _open_store(path: str):
@@ -213,6 +219,7 @@ def _open_store(path: str):
     from tactopt.store import open_store
 
     st = open_store(path)
+    _OPENED.append(st)
     if getattr(st, "readonly", False):
         raise UsageError(f"store {path!r} is read-only; pass a writable --store")
     return st
@@ -1031,8 +1038,15 @@ def report(
 
     _check_output(out_dir, "--out folder", folder=True)
     st = _open_existing_store(store)
+    created = not out_dir.exists()
     _make_dir(out_dir, "--out folder")
-    index = build_report(st, out_dir, pipeline_id=pipeline_id)
+    try:
+        index = build_report(st, out_dir, pipeline_id=pipeline_id)
+    except TactoptError:
+        # nothing to report (no pipeline result ...): leave no empty folder behind
+        if created and not any(out_dir.iterdir()):
+            out_dir.rmdir()
+        raise
     out.print(f"report: {index}")
 
 
@@ -1142,6 +1156,9 @@ def main(argv: list[str] | None = None) -> int:
             highlight=False,
         )
         return 1
+    finally:
+        while _OPENED:
+            _OPENED.pop().close()
     return rc if isinstance(rc, int) and not isinstance(rc, bool) else 0
 
 

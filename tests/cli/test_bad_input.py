@@ -185,6 +185,14 @@ CASES = [
     ("store-not-sqlite-guide", {"s.db": "x" * 200}, ["guide", "--store", "s.db"], "'s.db'"),
     ("store-missing-report", {}, ["report", "--store", "s.db", "--out", "rep"], "'s.db' does not exist"),
     ("store-url-scheme", {}, ["train", "--budget", "smoke", "--store", "mysql://h/db"], "mysql://h/db"),
+    (
+        "store-empty-report",
+        {"s.db": STORE},
+        ["report", "--store", "s.db", "--out", "rep"],
+        "no complete runs",
+    ),
+    ("store-empty-guide", {"s.db": STORE}, ["guide", "--store", "s.db"], "no pipeline result"),
+    ("store-no-such-pipeline", {"s.db": STORE}, ["guide", "--store", "s.db", "--pipeline", "p1"], "'p1'"),
     # -- outputs ----------------------------------------------------------------------
     ("report-out-is-file", {"rep": "I am a file\n"}, ["report", "--out", "rep"], "'rep' is an existing file"),
     ("export-extension", {"s.db": STORE}, ["export", "out.txt", "--store", "s.db"], "'out.txt'"),

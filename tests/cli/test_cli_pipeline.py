@@ -104,7 +104,7 @@ def test_synthetic_pipeline_and_report(capsys, tmp_path):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["pipeline", "--evaluator", "magic"], "choose rl or synthetic"),
+        (["pipeline", "--evaluator", "magic"], "--evaluator 'magic'"),
         (["pipeline", "--evaluator", "synthetic", "--seeds", "a,b"], "--seeds"),
         (["pipeline", "--evaluator", "synthetic", "--strategy", "nope"], "unknown strategy 'nope'"),
         (["report", "--store", "/nonexistent/x.db"], "does not exist"),
