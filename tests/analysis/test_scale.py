@@ -221,3 +221,13 @@ def test_vectorised_bootstrap_has_the_loops_distribution():
     np.testing.assert_allclose(new.bootstrap_coef_.mean(axis=0), old.mean(axis=0), atol=0.15 * width)
     again = LassoImportance(n_bootstrap=B, random_state=1).fit(X, y)
     np.testing.assert_array_equal(again.ci_, new.ci_)  # a fixed random_state: the same intervals
+
+
+def test_uncertainty_refuses_a_gp_budget_beyond_its_cap():
+    from tactopt.analysis.strategies import MAX_GP_EVALS
+
+    make_strategy("uncertainty", max_evals=MAX_GP_EVALS)
+    with pytest.raises(InputError, match=f"at most {MAX_GP_EVALS}.*random"):
+        make_strategy("uncertainty", max_evals=MAX_GP_EVALS + 1)
+    # the other strategies have no GP and no such cap
+    assert make_strategy("random", max_evals=10 * MAX_GP_EVALS).max_evals == 10 * MAX_GP_EVALS

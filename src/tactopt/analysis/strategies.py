@@ -209,12 +209,21 @@ def _exclude(scores: np.ndarray, taken: np.ndarray) -> np.ndarray:
     return scores
 
 
+#: Largest ``max_evals`` of :class:`UncertaintyStrategy` (see its docstring).
+MAX_GP_EVALS = 200
+
+
 class UncertaintyStrategy(Strategy):
     """The paper's GPR uncertainty sampling (Eqs. 2-3).
 
     Parameters
     ----------
     max_evals : int
+        At most :data:`MAX_GP_EVALS`: the GP is fitted on up to ``max_evals``
+        configurations and each acquisition scores all 2^21 subsets at a cost of
+        ``O(n^2 2^21)`` (about 40 s per proposal at n = 200 on a loaded 2-core machine).
+        Rows of one configuration count once (their mean is the observation), so a file
+        of many seeds per configuration does not grow ``n``.
     std_threshold : float
         Stop when the largest latent predictive std over all subsets is below this (0.05).
     gp_params : dict, optional
@@ -238,6 +247,12 @@ class UncertaintyStrategy(Strategy):
         self.mean_std_history: list[tuple[int, float]] = []
         self._gp = None
         self._gp_n = -1
+        if max_evals > MAX_GP_EVALS:
+            raise InputError(
+                f"max_evals {max_evals} is too large for the uncertainty strategy (at most "
+                f"{MAX_GP_EVALS}: its GP scores all 2^21 subsets at O(n^2) per proposal); "
+                "use random, plackett_burman, d_optimal or a_optimal for larger budgets"
+            )
         super().__init__(max_evals, random_state)
 
     def initial_design(self):
