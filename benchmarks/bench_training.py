@@ -15,7 +15,9 @@ else ran at that moment):
   then 480 gradient steps of 256. An epoch is 100 cycles plus 120 deterministic test
   episodes; its time is extrapolated from the measured cycle and test times.
 * ``collection``: env steps/s of one env stepped alone (what SB3 and ``DummyVecEnv`` do), of
-  24 envs batched in one process, and of 24 envs batched over 2 processes (ours).
+  24 Gymnasium envs batched in one process and over 2 processes (``stepper="gym"``), and of
+  24 envs in the batched stepper on 1 and 2 threads (ours, the default). The raw-MuJoCo
+  limit and the other paths: ``benchmarks/bench_stepper.py``.
 * ``curve`` (``--curve-epochs N``): test success vs env steps for both at the quick budget's
   shape (2 workers: 4 episodes, then 40 x 512 = 80 x 256 sample-gradients per cycle; 25
   cycles per epoch; 20 test episodes per epoch), on the same seeds.
@@ -34,6 +36,8 @@ import argparse
 import json
 import os
 import platform
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -44,6 +48,15 @@ import torch
 from tactopt.training import DDPGHer, DDPGHerArgs, EnvPool
 
 T = 100
+
+
+def _commit() -> str:
+    try:
+        sha = subprocess.check_output(["git", "rev-parse", "HEAD"], text=True).strip()
+        dirty = subprocess.call(["git", "diff", "--quiet", "HEAD", "--", "src", "benchmarks"]) != 0
+        return sha + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
 
 
 # ------------------------------------------------------------------------------------------
@@ -231,11 +244,13 @@ def bench_speed(task, config, rounds, cycles, workers, log):
 
 
 def bench_collection(task, config, rounds, n_envs, log):
-    """Env steps/s: 1 env alone; n_envs batched in 1 process; n_envs batched over 2 processes."""
+    """Env steps/s: 1 env alone; n_envs Gymnasium envs on 1 and 2 processes; the batched stepper on 1 and 2 threads."""
     pools = {
-        "single_env": EnvPool(task, config, 1, 1),
-        "batched_1proc": EnvPool(task, config, n_envs, 1),
-        "batched_2proc": EnvPool(task, config, n_envs, 2),
+        "single_env": EnvPool(task, config, 1, 1, stepper="gym"),
+        "gym_1proc": EnvPool(task, config, n_envs, 1, stepper="gym"),
+        "gym_2procs": EnvPool(task, config, n_envs, 2, stepper="gym"),
+        "batched_1thread": EnvPool(task, config, n_envs, 1, stepper="batched"),
+        "batched_2threads": EnvPool(task, config, n_envs, 2, stepper="batched"),
     }
     p = pools["single_env"]
     agent = DDPGHer(
@@ -259,8 +274,8 @@ def bench_collection(task, config, rounds, n_envs, log):
         "env_steps_per_s": med,
         "rounds": res,
         "n_envs": n_envs,
-        "speedup_2proc_vs_single_env": med["batched_2proc"] / med["single_env"],
-        "speedup_2proc_vs_batched_1proc": med["batched_2proc"] / med["batched_1proc"],
+        "speedup_batched_2threads_vs_single_env": med["batched_2threads"] / med["single_env"],
+        "speedup_batched_2threads_vs_gym_2procs": med["batched_2threads"] / med["gym_2procs"],
     }
 
 
@@ -333,6 +348,8 @@ def main(argv=None):
     torch.set_num_threads(a.threads)
     log = lambda msg: print(msg, flush=True)  # noqa: E731  (a script: printing is its job)
     res = {
+        "command": " ".join([Path(sys.executable).name, *sys.argv]),
+        "commit": _commit(),
         "machine": {
             "cpus": os.cpu_count(),
             "platform": platform.platform(),
@@ -379,8 +396,9 @@ def main(argv=None):
     if "collection" in res:
         c = res["collection"]
         print(
-            f"\ncollection env steps/s: {c['env_steps_per_s']}; 2 procs vs 1 env: {c['speedup_2proc_vs_single_env']:.2f}x,"
-            f" vs batched 1 proc: {c['speedup_2proc_vs_batched_1proc']:.2f}x"
+            f"\ncollection env steps/s: {c['env_steps_per_s']}; batched 2 threads vs 1 env:"
+            f" {c['speedup_batched_2threads_vs_single_env']:.2f}x, vs gym 2 procs:"
+            f" {c['speedup_batched_2threads_vs_gym_2procs']:.2f}x"
         )
     print(f"\nwrote {a.out}")
 
