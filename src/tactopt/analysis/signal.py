@@ -54,6 +54,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats as _st
 
+from tactopt.analysis.stats import welch_test
+
 #: Mean success at or below which a configuration counts as "not learned".
 DEFAULT_FLOOR = 0.05
 #: Significance level of the anchor tests.
@@ -171,21 +173,6 @@ class SignalVerdict:
 def _num(v) -> float | None:
     v = float(v)
     return v if math.isfinite(v) else None
-
-
-def welch_test(a, b) -> tuple[float, float]:
-    """Welch's two-sample t-test ``(t, p)``, defined where SciPy returns NaN.
-
-    Two constant samples: ``p = 1`` when their values are equal, ``p = 0`` otherwise.
-    """
-    a = np.asarray(a, dtype=float).ravel()
-    b = np.asarray(b, dtype=float).ravel()
-    if a.var() == 0 and b.var() == 0:
-        if np.isclose(a.mean(), b.mean()):
-            return 0.0, 1.0
-        return float(np.sign(a.mean() - b.mean()) * np.inf), 0.0
-    res = _st.ttest_ind(a, b, equal_var=False)
-    return float(res.statistic), float(res.pvalue)
 
 
 def compare_configs(a_seeds, b_seeds, a_epochs=None, b_epochs=None) -> dict | None:

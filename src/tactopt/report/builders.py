@@ -803,10 +803,18 @@ def cost_gap_data(
 
 @dataclass(frozen=True)
 class SignificanceCell:
+    """One comparison: the paper's paired test, and Welch's test over independent seeds."""
+
     t: float
     p: float
     stars: str
     text: str
+    #: pairs of the paper's test (evaluation epochs x seeds: pseudo-replicates); None if unknown
+    n: int | None = None
+    #: Welch's t-test over the per-seed means; NaN where a side has fewer than 2 seeds
+    p_seeds: float = float("nan")
+    n_seeds: tuple[int, int] | None = None
+    text_seeds: str = ""
 
 
 @dataclass(frozen=True)
@@ -815,6 +823,10 @@ class SignificanceTable:
     comparisons: tuple[str, ...]
     cells: Mapping[tuple[str, str], SignificanceCell] = field(default_factory=dict)
     synthetic: bool = False
+
+
+def _is_count(v) -> bool:
+    return v is not None and not (isinstance(v, float) and math.isnan(v))
 
 
 def significance_table_data(
@@ -826,7 +838,8 @@ def significance_table_data(
     ----------
     rows : sequence of mappings or DataFrame
         ``task``, ``comparison`` (e.g. ``"A92 vs A21"``), ``t``, ``p``; optional ``stars``
-        (recomputed from ``p`` when missing).
+        (recomputed from ``p`` when missing), ``n`` (pairs of the paper's test) and the
+        seed-level test's ``p_seeds``, ``n_seeds_a``, ``n_seeds_b``.
     synthetic : bool
 
     Returns
@@ -844,7 +857,19 @@ def significance_table_data(
         if stars is None or (isinstance(stars, float) and math.isnan(stars)):
             stars = stars_for(p)
         stars = "" if str(stars).lower() in ("", "n.s.", "ns") else str(stars)
+        ps = r.get("p_seeds")
+        ps = float(ps) if ps is not None and not (isinstance(ps, float) and math.isnan(ps)) else float("nan")
+        na, nb = r.get("n_seeds_a"), r.get("n_seeds_b")
+        n_seeds = (int(na), int(nb)) if _is_count(na) and _is_count(nb) else None
+        text_seeds = significance_text(stars_for(ps)) if math.isfinite(ps) else ""
         cells[(str(r["task"]), str(r["comparison"]))] = SignificanceCell(
-            t, p, stars, significance_text(stars)
+            t,
+            p,
+            stars,
+            significance_text(stars),
+            n=int(r["n"]) if _is_count(r.get("n")) else None,
+            p_seeds=ps,
+            n_seeds=n_seeds,
+            text_seeds=text_seeds,
         )
     return SignificanceTable(tasks, comps, cells, synthetic)

@@ -48,7 +48,8 @@ class ReportData:
     ``importance``    name, coef, ci_low, ci_high, class
     ``groups``        label (D1..), config, mask, n_channels
     ``verification``  task, config (label or name), mean, normalized (% as stored, may be NaN)
-    ``stats``         task, comparison, t, p, stars
+    ``stats``         task, comparison, t, p, stars, n (the paper's paired test over epoch x
+                      seed pairs); p_seeds, n_seeds_a, n_seeds_b (Welch over training seeds)
     ``cross_robot``   robot, config, successes (list)
     ``runs``          :meth:`Store.dataframe` of the complete runs
     ``epochs``        :meth:`Store.epochs_dataframe` of the pipeline's task/budget/evaluator
@@ -344,9 +345,15 @@ def _stats(raw) -> pd.DataFrame:
                 "t": _num(r.get("t")),
                 "p": _num(r.get("p")),
                 "stars": r.get("stars"),
+                "n": r.get("n"),
+                # Welch's test over independent training seeds (analysis.stats.seed_level_ttest)
+                "p_seeds": _num(r.get("p_seeds")),
+                "n_seeds_a": r.get("n_seeds_a"),
+                "n_seeds_b": r.get("n_seeds_b"),
             }
         )
-    return pd.DataFrame(rows, columns=["task", "comparison", "t", "p", "stars"])
+    cols = ["task", "comparison", "t", "p", "stars", "n", "p_seeds", "n_seeds_a", "n_seeds_b"]
+    return pd.DataFrame(rows, columns=cols)
 
 
 def _cross_robot_rows(raw, runs: pd.DataFrame, labels: Mapping[str, str]) -> pd.DataFrame:

@@ -109,7 +109,9 @@ def _table(header: list[str], rows: list[list], left: int = 1, row_class=None) -
 def significance_table_html(table: B.SignificanceTable) -> str:
     """Table I as an HTML ``<table>``: tasks down, comparisons across, ``p*** < 0.001`` / ``n.s.``.
 
-    Each cell's ``title`` holds the exact ``t`` and ``p``.
+    Each cell's ``title`` holds the exact ``t`` and ``p``; each cell shows the paper's paired
+    test with its ``n`` (epoch x seed pairs) and, under "seeds", Welch's test over the
+    independent training seeds with theirs (issue 11 item 7).
     """
     if not table.tasks:
         return '<p class="note">No significance tests in the pipeline result.</p>'
@@ -124,12 +126,27 @@ def significance_table_html(table: B.SignificanceTable) -> str:
                 continue
             cls = ' class="sig"' if cell.stars else ""
             tip = f"t = {_fmt(cell.t, 3)}, p = {cell.p:.3g}" if math.isfinite(cell.p) else ""
-            tds.append(f'<td{cls} title="{_e(tip)}">{_e(cell.text)}<br><small>{_e(tip)}</small></td>')
+            n_pairs = f"; n = {cell.n} epoch×seed pairs" if cell.n is not None else ""
+            ns = cell.n_seeds
+            runs = f"n = {ns[0]} vs {ns[1]} runs" if ns else "n unknown"
+            if math.isfinite(cell.p_seeds):
+                seeds = f"{cell.text_seeds} (p = {cell.p_seeds:.3g}; {runs})"
+            else:
+                seeds = f"not testable ({runs}; needs 2+ a side)" if ns else "–"
+            tds.append(
+                f'<td{cls} title="{_e(tip)}">{_e(cell.text)}<br><small>{_e(tip + n_pairs)}</small>'
+                f'<br><small class="seeds">seeds: {_e(seeds)}</small></td>'
+            )
         rows.append(f'<tr><td class="l"><b>{_e(t)}</b></td>{"".join(tds)}</tr>')
     synth = ' <b style="color:#b3261e">SYNTHETIC</b>' if table.synthetic else ""
     return (
         f'<table class="sig-table"><caption style="caption-side:top;text-align:left">'
-        f"Paired t-tests (p-value; * &lt; 0.05, ** &lt; 0.01, *** &lt; 0.001){synth}</caption>"
+        f"t-tests (p-value; * &lt; 0.05, ** &lt; 0.01, *** &lt; 0.001){synth}. First line: the "
+        "paper's paired t-test over evaluation epochs × seeds; its n counts epochs, but the 50 "
+        "epochs of one run share that run's policy (pseudo-replicates), so it says whether these "
+        "trained policies differ and is optimistic about configurations. <i>seeds</i>: Welch's "
+        "t-test over the mean of each run's evaluation epochs, n = independent training runs "
+        "(the test of configurations).</caption>"
         f'<thead><tr><th class="l">Task</th>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>'
     )
 
