@@ -382,7 +382,11 @@ def load_policy(run: str | Path | RunRecord, store: Store | str | Path | None = 
         path = Path(str(store or "results/tactopt.db").removeprefix("sqlite:///"))
         if not path.is_file():
             raise InputError(f"no file {str(run)!r}, and store {str(path)!r} does not exist to look it up in")
-        store = open_store(path, readonly=True)
+        opened = open_store(path)  # read-only only where not writable, like the CLI
+        try:
+            return load_policy(run, opened)
+        finally:
+            opened.close()  # the policy needs nothing more from it
     rec = run if isinstance(run, RunRecord) else _find_record(store, str(run))
     if rec.spec.evaluator != "rl":
         raise InputError(f"run {rec.key} is a {rec.spec.evaluator!r} run; it has no policy")
