@@ -91,6 +91,7 @@ def test_policy_round_trip_acts_exactly_like_the_agent(trained):
     # the artifact is not the only way in: the checkpoint and the run's folder give the same
     for source in (rec.artifacts["checkpoint"], os.path.dirname(rec.artifacts["policy"]), rec.key[:8]):
         np.testing.assert_array_equal(load_policy(source, store=store).predict(obs)[0], expected)
+    np.testing.assert_array_equal(load_policy(rec.key, store=str(store.path)).predict(obs)[0], expected)
     # exploration differs from the actor's action, inside the action bounds
     noisy, _ = policy.predict(obs, deterministic=False)
     assert not np.array_equal(noisy, expected) and np.all(np.abs(noisy) <= 1.0)
