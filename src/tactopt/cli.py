@@ -477,11 +477,16 @@ def _runs_table(df, store: str) -> Table:
         cells += [
             str(r["state"]),
             f"{_count(r['epochs'])}/{_count(r['epochs_total'])}",
-            _num(success, "{:.3f}"),
+            _num(success, "{:.3f}") + _stderr(r.get("stderr")),
         ]
         cells.append(_duration(r.get("wall_time_s")))
         t.add_row(*cells)
     return t
+
+
+def _stderr(v) -> str:
+    """``±se`` for a result with a standard error (amortized evaluations), else nothing."""
+    return "" if v is None or v != v else f"±{v:.3f}"
 
 
 def _count(v) -> str:
@@ -575,7 +580,9 @@ def pipeline(
         "uniform, or list:CFG;CFG;...",
     ),
     amortized_episodes: int = typer.Option(
-        100, min=2, help="amortized only: episodes per configuration (the same seeds for all)."
+        100,
+        min=50,
+        help="amortized only: episodes per configuration, a multiple of 50 (the same seeds for all).",
     ),
     source: str | None = typer.Option(
         None,
@@ -648,6 +655,11 @@ def _pipeline(
     amortized = dict(amortized or {})
     if evaluator == "amortized":
         from tactopt.conditioning import ConditionedConfig, MaskDistribution
+
+        if amortized.get("episodes", 100) % 50:
+            raise UsageError(
+                f"--amortized-episodes {amortized['episodes']}: use a multiple of 50 (the t-tests' 50 blocks)"
+            )
         from tactopt.configs import resolve
 
         # an unsamplable distribution (or a list entry outside the base) fails here

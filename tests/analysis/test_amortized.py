@@ -66,7 +66,7 @@ def test_results_are_stored_with_their_fidelity_source_and_standard_error(source
 
 def test_every_configuration_sees_the_same_episodes_with_its_own_mask(source):
     st, src = source
-    ev = AmortizedEvaluator(st, source=src.key, episodes=4, episode_seed=77, procs=1)
+    ev = AmortizedEvaluator(st, source=src.key, episodes=50, episode_seed=77, procs=1)
     firsts = {}
     for c in CONFIGS:
         rec_pol = Recorder(ev._policy(src))
@@ -88,7 +88,7 @@ def test_every_configuration_sees_the_same_episodes_with_its_own_mask(source):
 
 def test_bad_input(source, tmp_path):
     st, src = source
-    ev = AmortizedEvaluator(st, source=src.key, episodes=4, procs=1)
+    ev = AmortizedEvaluator(st, source=src.key, episodes=50, procs=1)
     n_runs = len(st.runs())
     with pytest.raises(InputError, match="'A92' is not a subset of the conditioned base 'A21'"):
         ev.evaluate([EvalRequest("A92", TASK, (0,), "smoke")])

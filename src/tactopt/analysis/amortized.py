@@ -16,8 +16,9 @@ Each evaluation is a run of its own in the store (``evaluator = "amortized"``), 
 configuration, the source run's key, the number of episodes and the episode seed, so it is
 computed once and read back after. Its ``result`` holds ``final_success`` (the mean),
 ``stderr`` (its standard error), ``successes`` (per episode), ``eval_successes`` (the
-episodes in 50 blocks when their number is a multiple of 50, else per episode, so the
-t-tests pair the same episodes across configurations), ``fidelity`` and ``source_key``.
+episodes in 50 consecutive blocks, like training's 50 evaluation epochs; the t-tests then
+pair the same episodes across configurations), ``fidelity`` and ``source_key``. The number
+of episodes is therefore a multiple of 50.
 """
 
 from __future__ import annotations
@@ -97,9 +98,9 @@ def amortized_spec(source: RunRecord, config: str, episodes: int, episode_seed: 
 
 
 def _blocks(success: np.ndarray) -> list[float]:
-    if len(success) % N_BLOCKS == 0:
-        return [float(b) for b in success.reshape(N_BLOCKS, -1).mean(axis=1)]
-    return [float(s) for s in success]
+    """The episodes' successes in :data:`N_BLOCKS` consecutive blocks (block ``k`` holds the same
+    episode seeds for every configuration, so block-paired t-tests pair the same episodes)."""
+    return [float(b) for b in success.reshape(N_BLOCKS, -1).mean(axis=1)]
 
 
 class AmortizedEvaluator:
@@ -115,7 +116,7 @@ class AmortizedEvaluator:
     mask_dist : str or MaskDistribution
         The subset distribution the source runs train with (``keep-p``, ``uniform``, ``list:...``).
     episodes : int
-        Episodes per configuration (and per source seed).
+        Episodes per configuration (and per source seed); a positive multiple of 50.
     episode_seed : int
         Base reset seed of those episodes (the same for every configuration).
     source : str, optional
@@ -156,8 +157,16 @@ class AmortizedEvaluator:
         address: str | None = None,
         procs: int | None = None,
     ):
-        if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 2:
-            raise InputError(f"amortized episodes must be an integer >= 2, got {episodes!r}")
+        if (
+            not isinstance(episodes, int)
+            or isinstance(episodes, bool)
+            or episodes < N_BLOCKS
+            or episodes % N_BLOCKS
+        ):
+            # the t-tests (Sec. IV-D) pair 50 blocks of each configuration with 50 of another
+            raise InputError(
+                f"amortized episodes must be a positive multiple of {N_BLOCKS}, got {episodes!r}"
+            )
         if not isinstance(episode_seed, int) or episode_seed < 0:
             raise InputError(f"episode seed must be a non-negative integer, got {episode_seed!r}")
         self.store = store

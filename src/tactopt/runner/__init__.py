@@ -120,6 +120,7 @@ def list_runs(store: Store, **filters):
                 "epochs_total": j.epochs_total,
                 "test_success": j.test_success,
                 "final_success": res.get("final_success"),
+                "stderr": res.get("stderr"),  # amortized evaluations report their standard error
                 "env_steps": res.get("env_steps"),
                 "wall_time_s": res.get("wall_time_s"),
                 "attempts": rec.attempts,
@@ -139,6 +140,7 @@ def list_runs(store: Store, **filters):
         "epochs_total",
         "test_success",
         "final_success",
+        "stderr",
         "env_steps",
         "wall_time_s",
         "attempts",
