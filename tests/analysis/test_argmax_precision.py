@@ -9,6 +9,7 @@ maximum variance there.
 import numpy as np
 import pytest
 
+from tactopt.analysis import surrogate
 from tactopt.analysis.surrogate import gp_posterior_variance_all
 
 NOISE_FLOOR = 1e-6  # GPSurrogate's lower bound on sigma_n^2 (normalized units)
@@ -38,7 +39,10 @@ def train_set(rng, n_train, n_bits):
 @pytest.mark.parametrize("ell", [0.7, 3.0, 20.0, 30.0])
 @pytest.mark.parametrize("sn2", [NOISE_FLOOR, 0.05])
 @pytest.mark.parametrize("seed", [0, 1])
-def test_enumeration_matches_brute_force_on_all_subsets(ell, sn2, seed):
+@pytest.mark.parametrize("recheck", ["window", "every candidate"])
+def test_enumeration_matches_brute_force_on_all_subsets(ell, sn2, seed, recheck, monkeypatch):
+    if recheck == "every candidate":  # the exact path taken when the uncertain window is large
+        monkeypatch.setattr(surrogate, "MAX_RECHECK", 0)
     n_bits, sf2 = 12, 1.3
     rng = np.random.default_rng(seed)
     t = train_set(rng, 14, n_bits)

@@ -6,10 +6,10 @@ Candidates are the integers ``z in [0, 2^21)`` (bit ``i`` = channel ``i``, as in
 :func:`tactopt.configs.parse_mask`). For binary vectors ``||z - x||^2`` is the Hamming
 distance ``popcount(z XOR x)``, so the RBF part of Eq. 2 is a lookup
 ``sigma_f^2 exp(-h / (2 l^2))`` over ``h = 0..21``: no 21-dimensional distance is ever
-computed. The posterior variance (Eq. 3) of every candidate is then
-``sigma_f^2 - ||L^{-1} k(Z, z)||^2`` (``L`` the Cholesky factor of ``K + sigma_n^2 I``), in
-float64, as ``n`` matrix products over the two halves of the bits (see
-:func:`gp_posterior_variance_all` for why not float32). The same enumeration serves the linear-model criteria
+computed. The posterior variance (Eq. 3) of every candidate is then one float64 matrix
+product ``diag(K_zZ A K_Zz)`` over the two halves of the bits, with the maximum certified
+by an exact recheck of the candidates within its rounding bound (see
+:func:`gp_posterior_variance_all`). The same enumeration serves the linear-model criteria
 (:func:`linear_scores`).
 """
 
@@ -69,6 +69,11 @@ def _bits(n_bits: int) -> np.ndarray:
     return ((z[:, None] >> np.arange(n_bits)) & 1).astype(np.float32)
 
 
+#: Candidates rechecked exactly at most; a larger uncertain window computes every candidate
+#: the exact (whitened) way instead.
+MAX_RECHECK = 2**16
+
+
 def gp_posterior_variance_all(
     train_ints, sigma_f2: float, length_scale: float, sigma_n2: float, n_bits: int = N_A21
 ) -> np.ndarray:
@@ -78,17 +83,20 @@ def gp_posterior_variance_all(
 
     Eq. (2) on binary vectors: ``k(z, x) = sigma_f^2 exp(-h/(2 l^2))`` with ``h`` the Hamming
     distance, and ``h = h_lo + h_hi`` over the two halves of the bits, so
-    ``k(z, x_i) = sigma_f^2 a_lo(z_lo)_i a_hi(z_hi)_i``. With the Cholesky factor
-    ``K + sigma_n^2 I = L L'`` the quadratic form is ``||L^{-1} k(Z, z)||^2``, and row ``r``
-    of ``L^{-1} k`` over all candidates is one (2^10 x n) @ (n x 2^11) product
-    ``(a_hi * L^{-1}_r) @ a_lo'``.
+    ``k(z, x_i) = sigma_f^2 a_lo(z_lo)_i a_hi(z_hi)_i``. The quadratic form
+    ``sum_ij k_i A_ij k_j`` (``A = (K + sigma_n^2 I)^{-1}``) then separates into
+    ``P(z_lo) . Q(z_hi)`` over the pairs ``i <= j``: one (2^10 x m) @ (m x 2^11) product,
+    ``m = n(n+1)/2``, in float64.
 
-    Why whitened and float64 (issue 11 item 6): at long length scales every candidate is
-    correlated > 0.98 with every training point, and with the noise at its floor ``A =
-    (K + sigma_n^2 I)^{-1}`` has entries ~ ``1/sigma_n^2``; the quadratic form ``k'Ak`` then
-    cancels terms ~ 10^6 down to ~ 1, and the float32 enumeration this replaces picked a
-    subset holding 5-20 % of the true maximum variance at l = 20-30. ``||L^{-1}k||^2`` sums
-    squares (no cancellation between terms) and ``L^{-1}`` has entries ~ ``1/sigma_n`` only.
+    The maximum is then certified (issue 11 item 6): the product's rounding error is at
+    most ``B = (m + 4) eps sum_p |w_p|`` (``w_p`` the pair weights; every ``a <= 1``), so the
+    true maximum lies among the candidates within ``2B`` of the computed one, and those are
+    recomputed as ``sigma_f^2 - ||L^{-1} k||^2`` (``L`` the Cholesky factor), which sums
+    squares and cancels nothing; above :data:`MAX_RECHECK` candidates in the window, every
+    candidate is computed that way (``benchmarks/bench_argmax_precision.py`` times both). Why this matters: at long length scales every candidate is
+    correlated > 0.98 with every training point and, with the noise at its floor, ``A`` has
+    entries ~ ``1/sigma_n^2`` that cancel down to ~ 1; the float32 product this replaces
+    picked subsets holding 8-34 % of the true maximum variance at l = 20-30.
     ``tests/analysis/test_argmax_precision.py`` checks it against a dense float64 solve.
 
     Parameters
@@ -116,11 +124,25 @@ def gp_posterior_variance_all(
     zh = np.arange(2 ** (n_bits - low), dtype=np.int64)
     a_lo = np.exp(-g * pc[(zl[:, None] ^ lo[None, :]).astype(np.uint32)])  # (2^low, n)
     a_hi = np.exp(-g * pc[(zh[:, None] ^ hi[None, :]).astype(np.uint32)])  # (2^high, n)
-    S = np.zeros((len(zh), len(zl)))  # ||L^{-1} (a_lo * a_hi)||^2: row = z_hi, column = z_lo
-    for r in range(n):
-        V = (a_hi * Linv[r]) @ a_lo.T
-        S += V * V
-    return np.maximum(sigma_f2 - sigma_f2**2 * S.ravel(), 0.0)
+    A = Linv.T @ Linv
+    iu, ju = np.triu_indices(n)
+    w = np.where(iu == ju, 1.0, 2.0) * A[iu, ju] * sigma_f2**2
+    P = a_lo[:, iu] * a_lo[:, ju] * w  # (2^low, m)
+    Q = a_hi[:, iu] * a_hi[:, ju]  # (2^high, m)
+    var = sigma_f2 - (Q @ P.T).ravel()  # row = z_hi, column = z_lo
+    eps = np.finfo(np.float64).eps
+    bound = (len(w) + 4) * eps * float(np.abs(w).sum()) + 2 * eps * sigma_f2
+    window = np.flatnonzero(var >= var.max() - 2 * bound)
+    if len(window) > MAX_RECHECK:
+        S = np.zeros((len(zh), len(zl)))  # ||L^{-1} (a_lo * a_hi)||^2 for every candidate
+        for r in range(n):
+            V = (a_hi * Linv[r]) @ a_lo.T
+            S += V * V
+        var = sigma_f2 - sigma_f2**2 * S.ravel()
+    else:
+        kz = np.exp(-g * pc[(window[:, None] ^ t[None, :]).astype(np.uint32)])  # (|W|, n)
+        var[window] = sigma_f2 - sigma_f2**2 * ((kz @ Linv.T) ** 2).sum(axis=1)
+    return np.maximum(var, 0.0)
 
 
 def linear_scores(Sigma: np.ndarray, noise: float, criterion: str) -> np.ndarray:
