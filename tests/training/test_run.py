@@ -35,6 +35,12 @@ def test_smoke_run_writes_a_complete_run(tmp_path):
     assert eps[1]["env_steps"] == 2 * eps[0]["env_steps"]
     assert (tmp_path / "art" / "checkpoint.pt").exists()
     assert list((tmp_path / "art" / "tb").glob("events.out.tfevents.*"))
+    # TensorBoard's steps are env steps (as SB3 logs them), not epoch numbers
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    tb = EventAccumulator(str(tmp_path / "art" / "tb")).Reload()
+    assert [ev.step for ev in tb.Scalars("test_success")] == [e["env_steps"] for e in eps]
+    assert [ev.value for ev in tb.Scalars("epoch")] == [0, 1]
     # a complete run is returned as is, not retrained
     again = train_spec(spec, store, tmp_path / "art")
     assert again.finished_at == rec.finished_at

@@ -319,8 +319,10 @@ def _train(
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter
 
-            # purge_step drops events a killed run wrote after its checkpoint
-            writer = SummaryWriter(str(out / "tb"), purge_step=start_epoch)
+            # Steps are env steps (SB3's convention), so curves of runs with different
+            # budgets share an x axis. purge_step drops the events a killed run wrote after
+            # its checkpoint: those at steps past the checkpoint's env steps.
+            writer = SummaryWriter(str(out / "tb"), purge_step=env_steps + 1 if ck is not None else 0)
 
         t0 = time.perf_counter()
         explore = lambda o, g: agent.act(o, g, explore=True)  # noqa: E731
@@ -353,7 +355,8 @@ def _train(
                 store.log_epoch(spec.key, epoch, metrics)
                 if writer is not None:
                     for k, v in metrics.items():
-                        writer.add_scalar(k, v, epoch)
+                        writer.add_scalar(k, v, env_steps)
+                    writer.add_scalar("epoch", epoch, env_steps)
                     writer.flush()
                 _atomic_save(
                     {
