@@ -6,8 +6,11 @@ picked two ways over all 2^21 candidates:
 * ``float32_separable`` — the enumeration tactopt used before: the quadratic form
   ``k'(K + sigma_n^2 I)^{-1}k`` separated over the two halves of the bits, in float32
   (reproduced below as the baseline of this run);
-* ``float64_whitened`` — :func:`tactopt.analysis.surrogate.gp_posterior_variance_all`:
-  ``||L^{-1}k||^2`` in float64.
+* ``float64_certified`` — :func:`tactopt.analysis.surrogate.gp_posterior_variance_all`:
+  the same product in float64, the candidates within its rounding bound of the maximum
+  rechecked as ``||L^{-1}k||^2``;
+* ``float64_whitened`` — the same function forced onto its fallback path
+  (``MAX_RECHECK = 0``): ``||L^{-1}k||^2`` for every candidate.
 
 Each pick is scored by its true variance from a dense float64 solve on explicit bit vectors,
 over the union of both methods' 300 top candidates and 300 random subsets; the figure is
@@ -31,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tactopt.analysis import surrogate
 from tactopt.analysis.surrogate import gp_posterior_variance_all, popcount_table
 from tactopt.configs import N_A21
 
@@ -93,12 +97,20 @@ def main(argv=None) -> int:
                 t = rng.choice(2**N_A21, args.train, replace=False)
                 v32, s32 = timed(float32_separable, t, 1.0, ell, sn2)
                 v64, s64 = timed(gp_posterior_variance_all, t, 1.0, ell, sn2)
-                picks = {"float32_separable": int(np.argmax(v32)), "float64_whitened": int(np.argmax(v64))}
+                surrogate.MAX_RECHECK, keep = 0, surrogate.MAX_RECHECK
+                vw, sw = timed(gp_posterior_variance_all, t, 1.0, ell, sn2)
+                surrogate.MAX_RECHECK = keep
+                picks = {
+                    "float32_separable": int(np.argmax(v32)),
+                    "float64_certified": int(np.argmax(v64)),
+                    "float64_whitened": int(np.argmax(vw)),
+                }
                 cands = np.unique(
                     np.concatenate(
                         [
                             np.argpartition(-v32, 300)[:300],
                             np.argpartition(-v64, 300)[:300],
+                            np.argpartition(-vw, 300)[:300],
                             rng.integers(0, 2**N_A21, 300),
                             list(picks.values()),
                         ]
@@ -109,12 +121,16 @@ def main(argv=None) -> int:
                 row = {"length_scale": ell, "sigma_n2": sn2, "set": s, "true_max_variance": best}
                 for name, z in picks.items():
                     row[f"{name}_ratio"] = float(ref[np.searchsorted(cands, z)] / best)
-                row["float32_separable_s"], row["float64_whitened_s"] = s32, s64
+                row["float32_separable_s"], row["float64_certified_s"], row["float64_whitened_s"] = (
+                    s32,
+                    s64,
+                    sw,
+                )
                 rows.append(row)
                 print(
                     f"l={ell:5.1f} sn2={sn2:7.0e} set {s}: pick/true max "
-                    f"float32 {row['float32_separable_ratio']:.3f}  float64 {row['float64_whitened_ratio']:.6f}"
-                    f"  ({s32:.2f} s vs {s64:.2f} s)"
+                    f"float32 {row['float32_separable_ratio']:.3f}  certified {row['float64_certified_ratio']:.6f}"
+                    f"  whitened {row['float64_whitened_ratio']:.6f}  ({s32:.2f} / {s64:.2f} / {sw:.2f} s)"
                 )
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     result = {
@@ -127,8 +143,10 @@ def main(argv=None) -> int:
         "rows": rows,
         "summary": {
             "float32_separable_worst_ratio": min(r["float32_separable_ratio"] for r in rows),
+            "float64_certified_worst_ratio": min(r["float64_certified_ratio"] for r in rows),
             "float64_whitened_worst_ratio": min(r["float64_whitened_ratio"] for r in rows),
             "float32_separable_median_s": float(np.median([r["float32_separable_s"] for r in rows])),
+            "float64_certified_median_s": float(np.median([r["float64_certified_s"] for r in rows])),
             "float64_whitened_median_s": float(np.median([r["float64_whitened_s"] for r in rows])),
         },
     }
