@@ -18,6 +18,30 @@ channel order):
 
 So ``D1 ⊇ D2 ⊇ D3 ⊇ D4 ⊇ D5`` and ``D1 ∪ D6`` is every channel. An empty group is the
 configuration ``A0``.
+
+Three-way partition (issue 14 item 4)
+-------------------------------------
+``classify="interval"`` (default): a channel is *beneficial* when the lower end of its
+bootstrap interval at level ``ci`` (95 % by default) is above 0, *detrimental* when the
+upper end is below 0, and *redundant* when the interval contains 0, i.e. its effect is
+indistinguishable from zero at that level. ``classify="sign"`` is the paper's rule (the
+sign of the point estimate; at ``lambda = 0.001`` redundant channels keep small non-zero
+coefficients, so almost none is redundant). Without bootstrap the sign rule is used.
+
+Which resampling the interval comes from (``resample``):
+
+* ``"seeds"``: the design is kept, and within each configuration its seeds are drawn with
+  replacement; the interval is the spread due to training-seed noise, given the
+  configurations that were evaluated. Needs 2+ seeds per configuration.
+* ``"configurations"``: configurations drawn with replacement, then seeds within each.
+  In a saturated design (24 configurations, 22 coefficients) a resample holds ~15
+  distinct rows, the Lasso zeroes coefficients arbitrarily and nearly every interval
+  reaches 0. Measured on 6 synthetic landscapes, Plackett-Burman 24 x 3 seeds, 95 %
+  intervals: three-way accuracy 0.29 with it, 0.84 with ``"seeds"``, 0.76 with the sign
+  rule (``benchmarks/bench_classification.py``).
+* ``"auto"`` (default): ``"seeds"`` when every configuration has 2+ seeds, else
+  ``"configurations"`` (with one seed, within-configuration resampling has nothing to
+  draw and would give zero-width intervals).
 """
 
 from __future__ import annotations
@@ -33,6 +57,9 @@ from tactopt.configs import A21_CHANNELS, N_A21, mask_to_config, mask_to_string
 
 BENEFICIAL, DETRIMENTAL, REDUNDANT = "beneficial", "detrimental", "redundant"
 GROUP_NAMES = ("D1", "D2", "D3", "D4", "D5", "D6")
+#: Three-way partition rules and bootstrap resampling schemes (see the module docstring).
+CLASSIFY_RULES = ("interval", "sign")
+RESAMPLING = ("auto", "seeds", "configurations")
 
 
 def _group_rows(X: np.ndarray) -> np.ndarray:
@@ -58,8 +85,12 @@ class LassoImportance(BaseEstimator):
     n_bootstrap : int
         Bootstrap replicates for the confidence intervals (0 disables them).
     ci : float
-        Confidence level of the percentile intervals.
+        Confidence level of the percentile intervals (and of the interval classification).
     random_state : int, Generator or None
+    classify : {"interval", "sign"}
+        Three-way partition from the bootstrap interval (default) or the paper's sign rule.
+    resample : {"auto", "seeds", "configurations"}
+        What the bootstrap draws (see the module docstring).
 
     Attributes
     ----------
@@ -70,7 +101,9 @@ class LassoImportance(BaseEstimator):
         ``coef_`` divided by the largest positive coefficient (the paper's ±%; by the
         largest ``|coef|`` when none is positive; zeros when all are zero).
     partition_ : ndarray of str (21,)
-        beneficial (> 0), detrimental (< 0), redundant (== 0).
+        beneficial, detrimental or redundant by ``classify`` (see the module docstring).
+    resample_ : str
+        The resampling the intervals came from (``"seeds"`` or ``"configurations"``).
     ranking_ : ndarray of int (21,)
         Channel indices by ``coef_`` descending (stable).
     ci_ : ndarray (21, 2)
@@ -88,6 +121,8 @@ class LassoImportance(BaseEstimator):
         n_bootstrap: int = 200,
         ci: float = 0.95,
         random_state=None,
+        classify: str = "interval",
+        resample: str = "auto",
     ):
         self.alpha = alpha
         self.max_iter = max_iter
@@ -95,6 +130,8 @@ class LassoImportance(BaseEstimator):
         self.n_bootstrap = n_bootstrap
         self.ci = ci
         self.random_state = random_state
+        self.classify = classify
+        self.resample = resample
 
     def _lasso(self, X, y, record: bool = False) -> Lasso:
         # Eq. (4): sklearn's Lasso minimizes 1/(2n)||y - b0 - Xb||^2 + alpha ||b||_1
@@ -134,6 +171,10 @@ class LassoImportance(BaseEstimator):
             raise ValueError("no observations to fit")
         if not np.isin(X, (0.0, 1.0)).all():
             raise ValueError("X must hold 0/1 masks (one column per A21 channel)")
+        if self.classify not in CLASSIFY_RULES:
+            raise ValueError(f"unknown classify {self.classify!r}; choose one of {list(CLASSIFY_RULES)}")
+        if self.resample not in RESAMPLING:
+            raise ValueError(f"unknown resample {self.resample!r}; choose one of {list(RESAMPLING)}")
         g = (
             _group_rows(X)
             if groups is None
@@ -152,15 +193,37 @@ class LassoImportance(BaseEstimator):
         self.intercept_ = float(model.intercept_)
         self.n_configs_, self.n_observations_ = len(sizes), len(X)
         self.normalized_ = normalize_coefficients(self.coef_)
-        self.partition_ = partition(self.coef_)
         self.ranking_ = ranking(self.coef_)
-        self.bootstrap_coef_ = self._bootstrap(Xc, ys, starts, sizes)
+        mode = self.resample
+        if mode == "auto":
+            mode = "seeds" if (sizes >= 2).all() else "configurations"
+        self.resample_ = mode
+        if mode == "seeds":
+            self.bootstrap_coef_ = self._bootstrap_seeds(Xc, ys, starts, sizes)
+        else:
+            self.bootstrap_coef_ = self._bootstrap(Xc, ys, starts, sizes)
         if self.n_bootstrap:
             q = (1 - self.ci) / 2
             self.ci_ = np.quantile(self.bootstrap_coef_, [q, 1 - q], axis=0).T
         else:
             self.ci_ = np.full((N_A21, 2), np.nan)
+        if self.classify == "interval" and self.n_bootstrap:
+            self.partition_ = partition_from_interval(self.ci_)
+        else:
+            self.partition_ = partition(self.coef_)
         return self
+
+    def _bootstrap_seeds(self, Xc, ys, starts, sizes) -> np.ndarray:
+        """Bootstrap coefficients with the design kept: seeds drawn within each configuration."""
+        rng = np.random.default_rng(self.random_state)
+        G = len(sizes)
+        slot = np.repeat(np.arange(G), sizes)  # the configuration of each drawn row
+        boot = np.empty((self.n_bootstrap, N_A21))
+        for b in range(self.n_bootstrap):
+            rows = starts[slot] + rng.integers(0, sizes[slot])
+            yb = np.bincount(slot, weights=ys[rows], minlength=G) / sizes
+            boot[b] = self._lasso(Xc, yb).coef_
+        return boot
 
     def _bootstrap(self, Xc, ys, starts, sizes) -> np.ndarray:
         """Bootstrap coefficients: configurations resampled, then seeds within each.
@@ -303,6 +366,13 @@ def partition(coef) -> np.ndarray:
     """Three-way partition (Sec. IV-C): beneficial > 0, detrimental < 0, redundant == 0."""
     coef = np.asarray(coef, dtype=float)
     return np.where(coef > 0, BENEFICIAL, np.where(coef < 0, DETRIMENTAL, REDUNDANT)).astype(object)
+
+
+def partition_from_interval(ci) -> np.ndarray:
+    """Three-way partition from intervals (n, 2): beneficial lo > 0, detrimental hi < 0, else redundant."""
+    ci = np.asarray(ci, dtype=float)
+    lo, hi = ci[:, 0], ci[:, 1]
+    return np.where(lo > 0, BENEFICIAL, np.where(hi < 0, DETRIMENTAL, REDUNDANT)).astype(object)
 
 
 def ranking(coef) -> np.ndarray:

@@ -50,6 +50,8 @@ strings in ``tactopt.configs.A21_CHANNELS`` order; ``config`` fields are canonic
                           "length_scale_history": [[n_evaluated, l]]},   # strategies only, else []
       "importance": {
         "alpha": float, "intercept": float, "n_configs": int, "n_observations": int,
+        "classify": "interval"|"sign", "ci_level": float,    # how "class" is decided
+        "resample": "seeds"|"configurations" | null,        # what the bootstrap drew
         "channels": [{"name": str, "coef": float, "normalized": float,
                       "class": "beneficial"|"detrimental"|"redundant",
                       "ci": [lo, hi], "rank": int}],      # rank 1 = most important
@@ -64,7 +66,9 @@ strings in ``tactopt.configs.A21_CHANNELS`` order; ``config`` fields are canonic
                            "source_task": str}}},  # transfer targets only: trained where
                                                     # labels: A92, A21, A0, D1..D6
       "stats": [{"task", "a", "b", "comparison", "mean_a", "mean_b", "diff",
-                 "t", "p", "stars", "n"}],
+                 "t", "p", "stars", "n", "unit",      # the paper's paired test, n = epoch x seed pairs
+                 "t_seeds", "p_seeds", "stars_seeds",  # Welch over independent training seeds
+                 "n_seeds_a", "n_seeds_b", "unit_seeds"}],  # (p_seeds null below 2 seeds a side)
       "cost_gap": {"budgets": [0..21], "success", "performance", "cost", "gap": [float],
                    "source": ["measured"|"predicted"], "configs": [str], "masks": [str],
                    "recommended_budget": int | null, "recommended_config": str | null,
@@ -386,6 +390,11 @@ def run_pipeline(
         "intercept": imp.intercept_,
         "n_configs": imp.n_configs_,
         "n_observations": imp.n_observations_,
+        # how "class" was decided: the bootstrap interval at ci_level (or the sign), and
+        # what that bootstrap resampled (analysis.importance, "Three-way partition")
+        "classify": imp.classify,
+        "ci_level": imp.ci,
+        "resample": getattr(imp, "resample_", None),
         "channels": channels,
         "ranking": [A21_CHANNELS[j] for j in imp.ranking_],
         "groups": groups_to_dict(groups),
@@ -641,6 +650,9 @@ def importance_from_csv(
             "intercept": imp.intercept_,
             "n_configs": imp.n_configs_,
             "n_observations": imp.n_observations_,
+            "classify": imp.classify,
+            "ci_level": imp.ci,
+            "resample": getattr(imp, "resample_", None),
             "ignored_rows": list(table.ignored),
         }
     )

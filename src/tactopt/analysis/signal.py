@@ -31,13 +31,14 @@ Checks (each passes, fails, or cannot be assessed from the data given):
 ``importance``
     At least one channel's bootstrap interval of its Lasso coefficient excludes 0
     (intervals at the level the importance was fitted with, 95 % by default). **Advisory**
-    by default (shown, not deciding; ``require_importance=True`` makes it decide): the
-    bootstrap of :class:`~tactopt.analysis.importance.LassoImportance` resamples
-    configurations, and in a saturated design (24 configurations, 22 coefficients) a
-    resample holds ~15 distinct rows, so the Lasso zeroes coefficients arbitrarily and the
-    intervals reach 0. Measured: Plackett-Burman 24 x 3 seeds on synthetic landscape 0,
-    whose true effects are 0.015-0.06 against a seed noise of 0.015, gave 0 of 21
-    intervals excluding 0 (12 lower bounds exactly 0), while its ranking is recovered.
+    by default (shown, not deciding; ``require_importance=True`` makes it decide): with one
+    seed per configuration :class:`~tactopt.analysis.importance.LassoImportance` can only
+    resample configurations, and in a saturated design (24 configurations, 22
+    coefficients) a resample holds ~15 distinct rows, so the Lasso zeroes coefficients
+    arbitrarily and the intervals reach 0 whatever the signal. Measured with that
+    resampling: Plackett-Burman 24 x 3 seeds on synthetic landscape 0, whose true effects
+    are 0.015-0.06 against a seed noise of 0.015, gave 0 of 21 intervals excluding 0 (12
+    lower bounds exactly 0), while its ranking is recovered.
 
 The data separate configurations (:attr:`SignalVerdict.separable`) when every deciding
 check that could be assessed passes. A check that cannot be assessed (no A0 run, one seed
