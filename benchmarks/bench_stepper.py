@@ -277,7 +277,8 @@ def main(argv=None):
     ap.add_argument("--config", default="A92")
     ap.add_argument("--n-envs", type=int, default=24, help="envs stepped together (the paper protocol's 24)")
     ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds per part")
-    ap.add_argument("--overlap-rounds", type=int, default=2, help="rounds of the (slow) overlap part")
+    ap.add_argument("--eval-rounds", type=int, default=1, help="rounds of the (slow) evaluation part")
+    ap.add_argument("--overlap-rounds", type=int, default=1, help="rounds of the (slow) overlap part")
     ap.add_argument("--parts", nargs="+", default=["collection", "evaluation", "overlap"])
     ap.add_argument("--out", default="benchmarks/results/stepper.json")
     a = ap.parse_args(argv)
@@ -298,18 +299,25 @@ def main(argv=None):
         "config": a.config,
         "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
+
+    def save(partial: bool) -> None:  # after each part, so a stopped run keeps what it has
+        load_end = os.getloadavg()
+        res["machine"]["load_avg_end"] = load_end
+        busy = max(load_start[0], load_end[0]) > 0.5
+        res["note"] = "measured while other jobs shared the cores" if busy else "measured on an idle machine"
+        res["partial"] = partial
+        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.out).write_text(json.dumps(res, indent=1))
+
     if "collection" in a.parts:
         res["collection"] = bench_collection(a.task, a.config, a.n_envs, a.rounds, log)
+        save(partial=True)
     if "evaluation" in a.parts:
-        res["evaluation"] = bench_evaluation(a.task, a.config, a.rounds, log)
+        res["evaluation"] = bench_evaluation(a.task, a.config, a.eval_rounds, log)
+        save(partial=True)
     if "overlap" in a.parts:
         res["overlap"] = bench_overlap(a.task, a.config, a.overlap_rounds, log)
-    load_end = os.getloadavg()
-    res["machine"]["load_avg_end"] = load_end
-    busy = max(load_start[0], load_end[0]) > 0.5
-    res["note"] = "measured while other jobs shared the cores" if busy else "measured on an idle machine"
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out).write_text(json.dumps(res, indent=1))
+    save(partial=False)
     if "collection" in res:
         c = res["collection"]
         print(f"\nenv steps/s ({a.n_envs} envs, {res['note']}; ratio to raw_mujoco_2threads):")
