@@ -45,6 +45,13 @@ def test_a_folder_another_store_owns_is_refused_before_anything_is_written(tmp_p
     assert b.runs() == [] and sorted(p.name for p in shared.iterdir()) == [MARKER]
 
 
+def test_a_read_only_store_claims_no_folder(tmp_path):
+    open_store(tmp_path / "a.db").close()
+    with pytest.raises(StoreError, match="read-only"):
+        claim_artifacts_root(open_store(tmp_path / "a.db", readonly=True), tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+
+
 def test_default_folders_differ_for_stores_in_one_folder(tmp_path):
     roots = {default_artifacts_root(open_store(tmp_path / n)) for n in ("a.db", "a.sqlite", "b.db")}
     assert len(roots) == 3

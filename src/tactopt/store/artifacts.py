@@ -80,6 +80,8 @@ def claim_artifacts_root(store: Store, root: str | Path) -> Path:
         If another store owns ``root``, or the folder cannot be made.
     """
     root = Path(root)
+    if getattr(store, "readonly", False):
+        raise StoreError(f"store {getattr(store, 'path', store)!r} is open read-only; it cannot train runs")
     sid = store.store_id
     if sid is None:
         raise StoreError(
