@@ -259,8 +259,10 @@ def export(
         False, "--epochs", help="Export per-epoch metrics instead of one row per run."
     ),
 ):
-    """Export the store's runs (or per-epoch metrics) to CSV or Parquet."""
+    """Export the store's runs (or per-epoch metrics) to CSV or Parquet (columns: docs/export.md)."""
     import tempfile
+
+    from tactopt.store.export import EPOCH_COLUMNS, RUN_COLUMNS, write_table
 
     if out_path.suffix not in (".csv", ".parquet"):
         raise UsageError(f"export path {str(out_path)!r}: use a .csv or .parquet extension")
@@ -282,9 +284,9 @@ def export(
         st = _open_existing_store(store)
         df = st.epochs_dataframe() if epochs else st.dataframe()
         tmp = tmp or temp_file()
-        # write then rename: never a half-written file at out_path
-        df.to_csv(tmp, index=False) if out_path.suffix == ".csv" else df.to_parquet(tmp, index=False)
-        os.replace(tmp, out_path)
+        # The export schema (docs/export.md), written to a temporary file of ordinary
+        # permissions and renamed; ``tmp`` (mkstemp's, mode 0600) only proved the folder writable.
+        write_table(df, out_path, EPOCH_COLUMNS if epochs else RUN_COLUMNS)
     finally:
         if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)

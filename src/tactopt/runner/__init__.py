@@ -95,56 +95,39 @@ def train_one(
     return store.get(spec.key)
 
 
+#: The columns of :func:`list_runs` (a subset of the export schema, docs/export.md).
+LIST_COLUMNS = (
+    "key",
+    "task",
+    "config",
+    "seed",
+    "budget",
+    "evaluator",
+    "state",
+    "epochs",
+    "epochs_total",
+    "test_success",
+    "final_success",
+    "stderr",
+    "env_steps",
+    "wall_time_s",
+    "attempts",
+    "worker",
+    "error",
+)
+
+
 def list_runs(store: Store, **filters):
     """A :class:`pandas.DataFrame`, one row per run: spec, state, epochs, success, timings.
 
+    The :data:`LIST_COLUMNS` of :meth:`Store.dataframe` (the export schema, same meanings:
+    ``epochs`` logged so far of ``epochs_total`` planned, ``test_success`` of the last
+    logged epoch), with ``error`` shortened to the last line of its traceback.
     ``filters`` as for :meth:`Store.runs` (``state``, ``task``, ``config``, ``seed``,
     ``budget``, ``evaluator``).
     """
-    import pandas as pd
-
-    rows = []
-    for rec in store.runs(**filters):
-        j = job_status(store, rec)
-        res = rec.result or {}
-        rows.append(
-            {
-                "key": rec.key,
-                "task": j.task,
-                "config": j.config,
-                "seed": j.seed,
-                "budget": j.budget,
-                "evaluator": rec.spec.evaluator,
-                "state": j.state.value,
-                "epochs": j.epochs_done,
-                "epochs_total": j.epochs_total,
-                "test_success": j.test_success,
-                "final_success": res.get("final_success"),
-                "stderr": res.get("stderr"),  # amortized evaluations report their standard error
-                "env_steps": res.get("env_steps"),
-                "wall_time_s": res.get("wall_time_s"),
-                "attempts": rec.attempts,
-                "worker": rec.worker,
-                "error": j.error,
-            }
-        )
-    cols = [
-        "key",
-        "task",
-        "config",
-        "seed",
-        "budget",
-        "evaluator",
-        "state",
-        "epochs",
-        "epochs_total",
-        "test_success",
-        "final_success",
-        "stderr",
-        "env_steps",
-        "wall_time_s",
-        "attempts",
-        "worker",
-        "error",
+    df = store.dataframe(**filters).loc[:, list(LIST_COLUMNS)]
+    df["error"] = [
+        e.strip().splitlines()[-1] if isinstance(e, str) and e.strip() else None for e in df["error"]
     ]
-    return pd.DataFrame(rows, columns=cols)
+    return df

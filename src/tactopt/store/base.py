@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from tactopt.errors import InputError, TactoptError
+from tactopt.errors import TactoptError
 
 
 class StoreError(TactoptError, RuntimeError):
@@ -176,55 +176,28 @@ class Store(abc.ABC):
         return self.get_meta("store", "id")
 
     def dataframe(self, **filters):
-        """One row per run: spec fields, state, the result's scalar fields, timings."""
-        import pandas as pd
+        """One row per run, with the columns of the export schema (docs/export.md).
 
-        rows = []
-        for r in self.runs(**filters):
-            row = {"key": r.key, **{k: v for k, v in r.spec.to_dict().items() if k != "params"}}
-            row["params"] = canonical_json(r.spec.params)
-            row["state"] = r.state.value
-            for k, v in (r.result or {}).items():
-                row[k] = canonical_json(v) if isinstance(v, (list, dict)) else v
-            row.update(
-                error=r.error,
-                attempts=r.attempts,
-                created_at=r.created_at,
-                started_at=r.started_at,
-                finished_at=r.finished_at,
-            )
-            rows.append(row)
-        return pd.DataFrame(rows)
+        The same columns and types whatever the store holds; see
+        :data:`tactopt.store.export.RUN_COLUMNS`. ``filters`` as for :meth:`runs`.
+        """
+        from tactopt.store.export import runs_frame
+
+        return runs_frame(self.runs(**filters), self.epochs)
 
     def epochs_dataframe(self, **filters):
-        """One row per (run, epoch) with the run's task/config/seed/budget/evaluator."""
-        import pandas as pd
+        """One row per (run, epoch): :data:`tactopt.store.export.EPOCH_COLUMNS`."""
+        from tactopt.store.export import epochs_frame
 
-        rows = []
-        for r in self.runs(**filters):
-            for e in self.epochs(r.key):
-                rows.append(
-                    {
-                        "key": r.key,
-                        "task": r.spec.task,
-                        "config": r.spec.config,
-                        "seed": r.spec.seed,
-                        "budget": r.spec.budget,
-                        "evaluator": r.spec.evaluator,
-                        **e,
-                    }
-                )
-        return pd.DataFrame(rows)
+        return epochs_frame(self.runs(**filters), self.epochs)
 
-    def export(self, path, **filters) -> None:
-        """Write the runs table to ``.csv`` or ``.parquet`` (chosen by extension)."""
-        from pathlib import Path
+    def export(self, path, epochs: bool = False, **filters) -> int:
+        """Write the runs table (or, with ``epochs``, the epochs table) to ``.csv`` or ``.parquet``.
 
-        p = Path(path)
-        df = self.dataframe(**filters)
-        if p.suffix == ".csv":
-            df.to_csv(p, index=False)
-        elif p.suffix == ".parquet":
-            df.to_parquet(p, index=False)
-        else:
-            raise InputError(f"export path {str(p)!r}: use a .csv or .parquet extension")
+        Returns the number of rows written. See :func:`tactopt.store.export.write_table`.
+        """
+        from tactopt.store.export import EPOCH_COLUMNS, RUN_COLUMNS, write_table
+
+        df = self.epochs_dataframe(**filters) if epochs else self.dataframe(**filters)
+        write_table(df, path, EPOCH_COLUMNS if epochs else RUN_COLUMNS)
+        return len(df)
