@@ -59,6 +59,10 @@ def test_importance_intervals_are_advisory_unless_required():
     assert "every interval contains 0" in json.dumps(v.to_dict())  # shown as evidence
     strict = assess_signal(succ, importance_ci=ci, require_importance=True)
     assert not strict.separable and [c.name for c in strict.failed] == ["importance"]
+    # intervals from seeds resampled with the design kept decide by themselves
+    seeds = assess_signal(succ, importance_ci=ci, importance_resample="seeds")
+    assert not seeds.separable and [c.name for c in seeds.failed] == ["importance"]
+    assert assess_signal(succ, importance_ci=ci, importance_resample="configurations").separable
 
 
 def test_clear_signal_is_separable_and_the_test_unit_is_named():

@@ -443,6 +443,7 @@ def run_pipeline(
         importance_ci=imp.ci_,
         channel_names=A21_CHANNELS,
         ci_level=imp.ci,
+        importance_resample=imp.resample_,
     )
     if not signal.separable:
         log.warning("pipeline %s: %s", pid, signal.summary)
@@ -639,7 +640,13 @@ def importance_from_csv(
         canonical_subset_name("A21", [n for j, n in enumerate(A21_CHANNELS) if z >> j & 1]): v
         for z, v in per_code.items()
     }
-    signal = assess_signal(per_config, importance_ci=imp.ci_, channel_names=A21_CHANNELS, ci_level=imp.ci)
+    signal = assess_signal(
+        per_config,
+        importance_ci=imp.ci_,
+        channel_names=A21_CHANNELS,
+        ci_level=imp.ci,
+        importance_resample=imp.resample_,
+    )
     return _clean(
         {
             "channels": channels,

@@ -30,8 +30,10 @@ Checks (each passes, fails, or cannot be assessed from the data given):
     of the configurations with at least 2, else evaluation epochs).
 ``importance``
     At least one channel's bootstrap interval of its Lasso coefficient excludes 0
-    (intervals at the level the importance was fitted with, 95 % by default). **Advisory**
-    by default (shown, not deciding; ``require_importance=True`` makes it decide): with one
+    (intervals at the level the importance was fitted with, 95 % by default). It decides
+    when the intervals resampled seeds with the design kept (``importance_resample="seeds"``,
+    the default of :class:`~tactopt.analysis.importance.LassoImportance` with 2+ seeds) or
+    when ``require_importance=True``; otherwise it is **advisory** (shown, not deciding): with one
     seed per configuration :class:`~tactopt.analysis.importance.LassoImportance` can only
     resample configurations, and in a saturated design (24 configurations, 22
     coefficients) a resample holds ~15 distinct rows, so the Lasso zeroes coefficients
@@ -226,6 +228,7 @@ def assess_signal(
     level: float = DEFAULT_LEVEL,
     min_effect: float = DEFAULT_MIN_EFFECT,
     anchors: Sequence[tuple[str, str]] = ANCHOR_PAIRS,
+    importance_resample: str | None = None,
     require_importance: bool = False,
 ) -> SignalVerdict:
     """Decide whether the data separate configurations (see the module docstring).
@@ -249,8 +252,11 @@ def assess_signal(
     min_effect : float
         Smallest difference in mean success that counts.
     anchors : sequence of (str, str)
+    importance_resample : str, optional
+        What the importance bootstrap resampled (``LassoImportance.resample_``); with
+        ``"seeds"`` the ``importance`` check decides.
     require_importance : bool
-        Let the ``importance`` check decide (advisory by default; see the module docstring).
+        Let the ``importance`` check decide whatever the resampling (see the module docstring).
 
     Returns
     -------
@@ -317,6 +323,7 @@ def assess_signal(
             SignalCheck("anchors", None, "touch vs no touch (A92/A21 vs A0) not testable from these data")
         )
     checks.append(_configurations_check(successes, eval_epochs or {}, level, min_effect))
+    deciding = require_importance or importance_resample == "seeds"
     ci = None if importance_ci is None else np.asarray(importance_ci, dtype=float)
     if ci is not None and ci.size and np.isfinite(ci).all():
         names = list(channel_names) if channel_names is not None else [str(j) for j in range(len(ci))]
@@ -329,7 +336,7 @@ def assess_signal(
                 f"{len(excl)} of {len(ci)} channels have a {100 * ci_level:g}% bootstrap interval "
                 "excluding 0" + (f" ({', '.join(excl)})" if excl else ": every interval contains 0"),
                 {"excluding_zero": excl, "n_channels": len(ci), "ci_level": ci_level},
-                advisory=not require_importance,
+                advisory=not deciding,
             )
         )
     else:
@@ -338,7 +345,7 @@ def assess_signal(
                 "importance",
                 None,
                 "no bootstrap intervals of the importance",
-                advisory=not require_importance,
+                advisory=not deciding,
             )
         )
     assessed = [c for c in checks if c.passed is not None and not c.advisory]
