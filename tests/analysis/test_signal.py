@@ -181,6 +181,8 @@ def test_a_clear_signal_still_recommends(capsys, tmp_path):
     assert rc == 0 and "cost-effective optimum" in out and "NO SIGNAL" not in out
     page = build_report(st, tmp_path / "rep").read_text()
     assert 'id="no-signal-banner"' not in page and 'class="rec"' in page and 'data-separable="true"' in page
+    # Fig. 6b says how its classes were decided (issue 14 item 4)
+    assert "bootstrap interval (seeds resampled, design kept): redundant when it contains 0" in page
 
 
 def test_an_old_result_without_a_verdict_is_assessed_from_its_numbers():

@@ -413,7 +413,8 @@ def _sections(data: ReportData, figs: _Figures, syn: bool) -> dict[str, str]:
             P.plot_importance(imp),
             "fig6b_importance",
             "Fig. 6b. Lasso importance per channel, % of the largest positive coefficient; "
-            f"red = beneficial, blue = detrimental, grey = redundant; whiskers = interval.{syn_cap}"
+            f"red = beneficial, blue = detrimental, grey = redundant; whiskers = interval. "
+            f"{_class_rule(data.raw.get('importance') or {})}{syn_cap}"
             + ("" if sig.separable else _NOISE_CAP),
             "importance bars",
         )
@@ -586,6 +587,18 @@ _TITLES = {
     "cost-gap": "Performance–cost gap",
     "provenance": "Provenance",
 }
+
+
+def _class_rule(imp: dict) -> str:
+    """How the importance's classes were decided (issue 14 item 4), for the caption."""
+    if imp.get("classify") == "interval":
+        level = imp.get("ci_level") or 0.95
+        how = {"seeds": "seeds resampled, design kept", "configurations": "configurations resampled"}
+        src = how.get(imp.get("resample"), "bootstrap")
+        return f"Class from the {100 * level:g}% bootstrap interval ({src}): redundant when it contains 0."
+    if imp.get("classify") == "sign":
+        return "Class from the sign of the coefficient (the paper's rule)."
+    return ""
 
 
 _NOISE_CAP = ' <b style="color:#b3261e">[NOT SEPARABLE FROM NOISE]</b>'
