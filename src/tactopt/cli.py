@@ -76,9 +76,10 @@ STRATEGY_HELP = (
 EXECUTOR_HELP = "inline, pool or ray"
 #: Caps on counts that otherwise make a command run for hours: 2^21 configurations exist,
 #: but a study evaluates tens to hundreds (the paper: 24), and each suggestion costs a
-#: surrogate fit.
+#: surrogate fit (uncertainty: ~1.6 s a proposal on a loaded 2-core machine, so a batch of
+#: 64 stays within minutes). Strategies may cap max_evals lower (their own error).
 MAX_EVALS = 1000
-MAX_BATCH = 256
+MAX_BATCH = 64
 MAX_BOOTSTRAP = 10_000
 
 

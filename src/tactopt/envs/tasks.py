@@ -21,7 +21,7 @@ class Task:
 
     def env_id(self, touch: TouchMode = TouchMode.BOOLEAN, dense: bool = False) -> str:
         if dense and self.env_stem.startswith("Tactopt"):
-            raise ValueError(f"task {self.name!r} has no dense-reward variant")
+            raise InputError(f"task {self.name!r} has no dense-reward variant")
         kind = "BooleanTouchSensors" if TouchMode(touch) is TouchMode.BOOLEAN else "ContinuousTouchSensors"
         return f"{self.env_stem}_{kind}{'Dense' if dense else ''}-v1"
 
