@@ -113,3 +113,46 @@ def test_bad_input(source, tmp_path):
     with pytest.raises(MaskDistributionError, match="not a subset"):
         AmortizedEvaluator(st, mask_dist="list:A21[Thumb2];A62")
     assert len(st.runs()) == n_runs  # nothing written
+
+
+def test_the_pipeline_runs_on_amortized_estimates(source):
+    """Subsets of A21 amortized on the (already trained) conditioned run; A92..A29 by the fallback."""
+    from tactopt.analysis.evaluators import ConfigResult, SeedResult
+    from tactopt.analysis.pipeline import run_pipeline
+
+    class Retrained:
+        """A stand-in for the retraining fallback (the rl evaluator), which it counts."""
+
+        name, synthetic, asked = "rl", False, []
+
+        def evaluate(self, requests):
+            self.asked += [r.config for r in requests]
+            return [
+                ConfigResult(r.config, r.task, r.budget, (SeedResult(r.config, r.task, 0, 0.1, (0.1,) * 50),))
+                for r in requests
+            ]
+
+    st, src = source
+    fallback = Retrained()
+    ev = AmortizedEvaluator(st, episodes=50, fallback=fallback, executor="inline", procs=1)
+    res = run_pipeline(
+        st,
+        task=TASK,
+        budget="smoke",
+        evaluator=ev,
+        seeds=(0,),
+        max_evals=12,
+        verify_tasks=(TASK,),
+        n_bootstrap=10,
+    )
+    assert res.data["evaluator"] == "amortized"
+    by_config = {c["config"]: c for c in res.data["stage1"]["configs"]}
+    for name in ("A21", "A0"):
+        rec = st.get(by_config[name]["keys"][0])
+        assert rec.spec.evaluator == "amortized" and rec.spec.params["source_key"] == src.key
+    assert set(fallback.asked) == {"A92", "A62", "A39", "A29"}  # outside A21: retrained
+    assert len(res.data["design"]) >= 10
+    amortized = st.runs(evaluator="amortized")
+    assert {r.spec.params["source_key"] for r in amortized} == {src.key}  # no second source trained
+    assert {r.spec.config for r in amortized} >= {d["config"] for d in res.data["design"]}
+    assert len(res.data["stats"]) > 0  # the t-tests pair 50 blocks of every configuration
