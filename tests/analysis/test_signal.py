@@ -137,6 +137,14 @@ def test_no_recommendation_from_all_zero_or_all_equal_results(capsys, tmp_path, 
     assert r.data["cost_gap"]["recommended_budget"] is None
     assert r.data["cost_gap"]["recommended_config"] is None
 
+    # what `tactopt pipeline` prints at its end
+    from tactopt.cli import _print_pipeline_summary
+
+    capsys.readouterr()
+    _print_pipeline_summary(r.data, str(db))
+    out = capsys.readouterr().out
+    assert "NO SIGNAL" in out and "no recommendation" in out and "cost-gap optimum" not in out
+
     rc, out, err = run(capsys, "guide", "--store", db, "--sensors", "5")
     assert rc == 0, err
     assert "NO SIGNAL" in out and "no recommendation" in out
