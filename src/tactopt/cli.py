@@ -982,7 +982,9 @@ def guide(
 
     Marks the cost-effective optimum (largest gap) and, with --sensors K, the best
     configuration within K sensors. A cost model given here re-ranks the stored result
-    without retraining."""
+    without retraining. When the data cannot separate configurations (all success about 0,
+    A92/A21 indistinguishable from A0, ...) it says so, shows the evidence and recommends
+    nothing."""
     from tactopt.analysis.costgap import check_budget, cost_gap_from_dict
     from tactopt.analysis.signal import signal_from_result
     from tactopt.report.data import find_pipeline_result
