@@ -45,7 +45,17 @@ def _agent_from_checkpoint(path):
     args = DDPGHerArgs(**spec.params["args"])
     a = ck["agent"]
     agent = DDPGHer(
-        a["o_norm"]["mean"].shape[0], 7, 20, 10, args, 256, 1000, lambda *x: None, seed=0, max_u=1.0
+        a["o_norm"]["mean"].shape[0],
+        7,
+        20,
+        10,
+        args,
+        256,
+        1000,
+        lambda *x: None,
+        seed=0,
+        max_u=1.0,
+        n_bool=a["buffer"]["n_bool"],
     )
     agent.load_state_dict(a)
     return agent

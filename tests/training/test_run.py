@@ -83,3 +83,15 @@ def test_killed_run_resumes_from_its_checkpoint_exactly(tmp_path):
         }
     assert done.result["eval_successes"] == ref.result["eval_successes"]
     assert done.result["env_steps"] == ref.result["env_steps"]
+
+
+def test_a_run_of_an_older_learner_is_not_resumed_with_this_one(tmp_path):
+    spec = _spec(epochs=1)
+    old = {k: v for k, v in spec.params.items() if k != "learner"}  # params as version 1 wrote them
+    old_spec = RunSpec(spec.task, spec.config, spec.seed, spec.budget, params=old)
+    assert old_spec.key != spec.key  # the learner version is part of the run key
+    store = open_store(tmp_path / "r.db")
+    with pytest.raises(ValueError, match="learner version 1"):
+        train_spec(old_spec, store, tmp_path / "art", tensorboard=False)
+    assert store.get(old_spec.key).state is RunState.FAILED
+    assert not (tmp_path / "art" / "checkpoint.pt").exists()

@@ -52,6 +52,8 @@ class Budget:
     """deterministic episodes per evaluation epoch"""
     buffer_size: int = 1_000_000
     """replay capacity in transitions (capped further at the run's total)"""
+    replacement: str = "random"
+    """replay rule once full: ``random`` slots (Baselines) or ``fifo`` (the oldest first)"""
     max_episode_steps: int | None = None
     """episode length T; None keeps the env's (100 for the hand tasks)"""
 
@@ -70,6 +72,10 @@ class Budget:
             v = getattr(self, f)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise BudgetError(f"budget {self.name!r}: {f} must be a positive integer, got {v!r}")
+        if self.replacement not in ("random", "fifo"):
+            raise BudgetError(
+                f"budget {self.name!r}: replacement must be 'random' or 'fifo', got {self.replacement!r}"
+            )
         if self.max_episode_steps is not None and self.max_episode_steps < 1:
             raise BudgetError(f"budget {self.name!r}: max_episode_steps must be positive or None")
 
@@ -102,8 +108,18 @@ BUDGETS: dict[str, Budget] = {
     b.name: b
     for b in [
         # Section III-C: 12 parallel threads, 200 epochs of 100 cycles; Baselines' n_batches 40,
-        # rollout_batch_size 2, n_test_rollouts 10. Evaluation: 50 epochs x 10 episodes x 12.
-        Budget("paper", epochs=200, cycles=100, workers=12, eval_episodes=120),
+        # rollout_batch_size 2, n_test_rollouts 10 (x 2 episodes = 20 test episodes a worker),
+        # buffer_size 1e6 per worker with random replacement. Evaluation: 50 epochs x 10
+        # episodes x 12.
+        Budget(
+            "paper",
+            epochs=200,
+            cycles=100,
+            workers=12,
+            test_episodes_per_worker=20,
+            eval_episodes=120,
+            buffer_size=12_000_000,
+        ),
         # Calibrated on 2 cores so A92 block-rotate-z clearly learns (docs/training.md).
         Budget("quick", epochs=40, cycles=25, workers=2, eval_episodes=10, buffer_size=500_000),
         # `tactopt demo` (`make demo`): every stage of the pipeline on real training within

@@ -8,8 +8,13 @@ observation normaliser, actor and critic, the episode replay buffer with vectori
 
 Fidelity to ``baselines/her`` (Plappert et al. 2018, "Multi-Goal Reinforcement Learning"):
 
-* actor and critic 3x256 ReLU; actor output ``tanh * max_u``; critic input ``[o, g, u/max_u]``
+* actor and critic 3x256 ReLU; actor output ``tanh * max_u``; critic input ``[o, g, u/max_u]``;
+  Xavier-uniform weights and zero biases (Baselines' ``tf.layers.dense`` with
+  ``xavier_initializer``), not PyTorch's default
 * Adam 1e-3 for both; polyak 0.95, target nets updated once per *cycle* (after the batches)
+* both gradients from the same pre-update networks, then both steps: Baselines computes the
+  critic and actor gradients in one ``sess.run`` before applying either, so the actor's
+  gradient is taken through the critic as it was *before* this batch's critic step
 * critic target ``r + gamma Q'(o2, g, pi'(o2, g))`` clipped to ``[-1/(1-gamma), 0]``; no
   terminal flags (the hand tasks have no terminal states)
 * actor loss ``-Q(o, g, pi) + action_l2 * mean((pi/max_u)^2)`` with ``action_l2 = 1``
@@ -18,6 +23,8 @@ Fidelity to ``baselines/her`` (Plappert et al. 2018, "Multi-Goal Reinforcement L
   batch of episodes, as Baselines' ``_update_normalizer`` does
 * exploration: Gaussian noise 0.2 * max_u, then a uniformly random action w.p. 0.3
 * HER 'future' with k = 4, i.e. a relabelling probability 1 - 1/(1+k) = 0.8
+* replay: once full, new episodes overwrite uniformly random slots (Baselines'
+  ``ReplayBuffer._get_storage_idx``); ``replacement="fifo"`` keeps the older ring instead
 
 One deliberate difference: Baselines averages gradients over MPI workers (each sampling its
 own batch of 256 from its own buffer). Averaged gradients over W batches of 256 are the
@@ -182,6 +189,10 @@ def mlp(n_in: int, n_out: int, hidden: int, layers: int) -> nn.Sequential:
     for i in range(layers):
         mods += [nn.Linear(n_in if i == 0 else hidden, hidden), nn.ReLU()]
     mods.append(nn.Linear(hidden, n_out))
+    for m in mods:
+        if isinstance(m, nn.Linear):  # Baselines: tf xavier_initializer() kernels, zero biases
+            nn.init.xavier_uniform_(m.weight)
+            nn.init.zeros_(m.bias)
     return nn.Sequential(*mods)
 
 
@@ -208,34 +219,125 @@ class Critic(nn.Module):
 # ------------------------------------------------------------------------------------------
 
 
-class EpisodeReplay:
-    """Whole episodes in float32 ring arrays: ``o, ag`` have T+1 steps, ``g, u`` have T.
+REPLACEMENTS = ("random", "fifo")
 
-    ``capacity`` counts transitions (Baselines' ``buffer_size``); it holds
-    ``capacity // T`` episodes, the oldest overwritten first.
+
+def her_indices(
+    n: int, horizon: int, rng: np.random.Generator, future_p: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Baselines' ``_sample_her_transitions`` indices for ``n`` transitions of sampled episodes.
+
+    ``t ~ U{0..T-1}``; a fraction ``future_p`` is relabelled (``her``) with the goal achieved at
+    ``future_t = t + 1 + floor(U * (T - t))``, later in the same episode.
+    """
+    t = rng.integers(0, horizon, size=n)
+    her = rng.uniform(size=n) < future_p
+    future_t = t + 1 + (rng.uniform(size=n) * (horizon - t)).astype(np.int64)
+    return t, her, future_t
+
+
+class EpisodeReplay:
+    """Whole episodes: ``o, ag`` have T+1 steps, ``g, u`` have T.
+
+    ``capacity`` counts transitions (Baselines' ``buffer_size``); it holds ``capacity // T``
+    episodes, filled in order. Once full, ``replacement="random"`` (Baselines'
+    ``ReplayBuffer._get_storage_idx``) writes new episodes to uniformly random slots (drawn
+    with replacement, as Baselines does; a batch that overflows a nearly full buffer fills
+    the free slots first), ``"fifo"`` overwrites the oldest first (a ring).
+
+    Compact storage: the last ``n_bool`` entries of ``o`` (Boolean touch channels and
+    presence masks, exactly 0 or 1; :meth:`store` checks it) are kept as bits
+    (``np.packbits``), everything else as float32. :meth:`sample` returns float32
+    observations either way; :attr:`nbytes` is what the arrays hold.
     """
 
-    def __init__(self, capacity: int, horizon: int, obs_dim: int, goal_dim: int, act_dim: int):
-        self.T = horizon
+    def __init__(
+        self,
+        capacity: int,
+        horizon: int,
+        obs_dim: int,
+        goal_dim: int,
+        act_dim: int,
+        replacement: str = "random",
+        n_bool: int = 0,
+    ):
+        if replacement not in REPLACEMENTS:
+            raise ValueError(f"replacement must be one of {REPLACEMENTS}, got {replacement!r}")
+        if not 0 <= n_bool <= obs_dim:
+            raise ValueError(f"n_bool must be in 0..{obs_dim}, got {n_bool}")
+        self.T, self.replacement, self.n_bool = horizon, replacement, int(n_bool)
         self.max_episodes = max(1, capacity // horizon)
         n = self.max_episodes
-        self.o = np.zeros((n, horizon + 1, obs_dim), np.float32)
+        self.o = np.zeros((n, horizon + 1, obs_dim - self.n_bool), np.float32)
+        self.o_bits = np.zeros((n, horizon + 1, (self.n_bool + 7) // 8), np.uint8)
         self.ag = np.zeros((n, horizon + 1, goal_dim), np.float32)
         self.g = np.zeros((n, horizon, goal_dim), np.float32)
         self.u = np.zeros((n, horizon, act_dim), np.float32)
-        self.n_stored = 0  # episodes currently held
-        self.next = 0  # ring position of the next episode
+        self.n_stored = 0  # episodes currently held (slots 0..n_stored-1)
+        self.next = 0  # fifo: ring position of the next episode
         self.n_transitions = 0  # ever stored
 
-    def store(self, o: np.ndarray, ag: np.ndarray, g: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Store a batch of episodes (leading axis); returns their slots."""
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the storage arrays (all of them, allocated at construction)."""
+        return sum(a.nbytes for a in (self.o, self.o_bits, self.ag, self.g, self.u))
+
+    def _slots(self, b: int, rng: np.random.Generator | None) -> np.ndarray:
+        n, size = self.n_stored, self.max_episodes
+        if self.replacement == "fifo":
+            return (self.next + np.arange(b)) % size
+        if b > size:
+            raise ValueError(f"a batch of {b} episodes does not fit a buffer of {size} episodes")
+        if n + b <= size:
+            return np.arange(n, n + b)
+        if rng is None:
+            raise ValueError("random replacement needs an rng once the buffer is full")
+        if n < size:  # fill the free slots, the overflow replaces random stored ones
+            return np.concatenate([np.arange(n, size), rng.integers(0, n, size=b - (size - n))])
+        return rng.integers(0, size, size=b)
+
+    def _pack(self, o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        o = np.asarray(o)
+        nf = o.shape[-1] - self.n_bool
+        if not self.n_bool:
+            return o, self.o_bits[:0]
+        bits = o[..., nf:]
+        if not ((bits == 0) | (bits == 1)).all():
+            raise ValueError(
+                f"the last {self.n_bool} observation entries must be 0 or 1 to be stored as bits"
+            )
+        return o[..., :nf], np.packbits(bits.astype(np.uint8), axis=-1, bitorder="little")
+
+    def store(
+        self,
+        o: np.ndarray,
+        ag: np.ndarray,
+        g: np.ndarray,
+        u: np.ndarray,
+        rng: np.random.Generator | None = None,
+    ) -> np.ndarray:
+        """Store a batch of episodes (leading axis); returns their slots.
+
+        ``rng`` draws the slots of random replacement (needed once the buffer is full).
+        """
         b = o.shape[0]
-        idx = (self.next + np.arange(b)) % self.max_episodes
-        self.o[idx], self.ag[idx], self.g[idx], self.u[idx] = o, ag, g, u
+        idx = self._slots(b, rng)
+        of, ob = self._pack(o)
+        self.o[idx], self.ag[idx], self.g[idx], self.u[idx] = of, ag, g, u
+        if self.n_bool:
+            self.o_bits[idx] = ob
         self.next = int((self.next + b) % self.max_episodes)
         self.n_stored = min(self.max_episodes, self.n_stored + b)
         self.n_transitions += b * self.T
         return idx
+
+    def obs(self, ep: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Float32 observations ``o[ep, t]`` (the bit-packed entries unpacked)."""
+        x = self.o[ep, t]
+        if not self.n_bool:
+            return x
+        bits = np.unpackbits(self.o_bits[ep, t], axis=-1, count=self.n_bool, bitorder="little")
+        return np.concatenate([x, bits.astype(np.float32)], axis=-1)
 
     def sample(
         self,
@@ -247,29 +349,29 @@ class EpisodeReplay:
     ) -> dict[str, np.ndarray]:
         """A batch of transitions, a fraction ``future_p`` relabelled with a future achieved goal.
 
-        Baselines' ``_sample_her_transitions``: t ~ U{0..T-1}; for relabelled ones the new goal
-        is ``ag[t + 1 + floor(U * (T - t))]``, a goal achieved later in the same episode;
-        rewards are recomputed through the env's vectorised ``compute_reward``.
+        Baselines' ``_sample_her_transitions`` (:func:`her_indices`) over the stored episodes
+        (or the slots ``episodes``); rewards are recomputed through the env's vectorised
+        ``compute_reward``.
         """
         pool = np.arange(self.n_stored) if episodes is None else episodes
         ep = pool[rng.integers(0, len(pool), size=batch)]
-        t = rng.integers(0, self.T, size=batch)
+        t, her, future_t = her_indices(batch, self.T, rng, future_p)
         g = self.g[ep, t].copy()
-        her = rng.uniform(size=batch) < future_p
-        future_t = t + 1 + (rng.uniform(size=batch) * (self.T - t)).astype(np.int64)
         g[her] = self.ag[ep[her], future_t[her]]
-        ag2 = self.ag[ep, t + 1]
-        r = np.asarray(reward_fn(ag2, g, None), np.float32)
-        return {"o": self.o[ep, t], "o2": self.o[ep, t + 1], "g": g, "u": self.u[ep, t], "r": r}
+        r = np.asarray(reward_fn(self.ag[ep, t + 1], g, None), np.float32)
+        return {"o": self.obs(ep, t), "o2": self.obs(ep, t + 1), "g": g, "u": self.u[ep, t], "r": r}
 
     def state_dict(self) -> dict:
-        """The filled part only (the ring order is kept through ``next``)."""
+        """The filled part only, as it is stored (bits packed).
+
+        Arrays go out as torch tensors sharing the buffer's memory, so ``torch.save`` writes
+        them without the full in-memory copy pickling a numpy array makes.
+        """
         n = self.n_stored
         return {
-            "o": self.o[:n],
-            "ag": self.ag[:n],
-            "g": self.g[:n],
-            "u": self.u[:n],
+            **{k: torch.from_numpy(getattr(self, k)[:n]) for k in ("o", "o_bits", "ag", "g", "u")},
+            "replacement": self.replacement,
+            "n_bool": self.n_bool,
             "n_stored": n,
             "next": self.next,
             "n_transitions": self.n_transitions,
@@ -279,7 +381,13 @@ class EpisodeReplay:
         n = int(d["n_stored"])
         if n > self.max_episodes:
             raise ValueError(f"checkpointed buffer holds {n} episodes; this one {self.max_episodes}")
-        self.o[:n], self.ag[:n], self.g[:n], self.u[:n] = d["o"], d["ag"], d["g"], d["u"]
+        if (d["replacement"], int(d["n_bool"])) != (self.replacement, self.n_bool):
+            raise ValueError(
+                f"checkpointed buffer is {d['replacement']} with {d['n_bool']} bit entries;"
+                f" this one {self.replacement} with {self.n_bool}"
+            )
+        for k in ("o", "o_bits", "ag", "g", "u"):
+            getattr(self, k)[:n] = np.asarray(d[k])
         self.n_stored, self.next, self.n_transitions = n, int(d["next"]), int(d["n_transitions"])
 
 
@@ -304,6 +412,9 @@ class DDPGHer:
     masked_channels : ``n`` > 0 for a configuration-conditioned observation, whose last
         ``2n`` entries are touch channels and their presence mask (:class:`MaskedNormalizer`).
         HER relabels goals only, so every sampled transition keeps its episode's mask.
+    replacement : the buffer's rule once full, ``random`` (Baselines) or ``fifo``
+        (:class:`EpisodeReplay`).
+    n_bool : trailing observation entries that are Boolean (stored as bits).
     """
 
     def __init__(
@@ -319,6 +430,8 @@ class DDPGHer:
         seed: int,
         max_u: float = 1.0,
         masked_channels: int = 0,
+        replacement: str = "random",
+        n_bool: int = 0,
     ):
         self.args, self.T, self.batch_size, self.max_u = args, horizon, batch_size, max_u
         self.gamma = args.discount(horizon)
@@ -345,7 +458,7 @@ class DDPGHer:
             else Normalizer(obs_dim, args.norm_eps, args.norm_clip)
         )
         self.g_norm = Normalizer(goal_dim, args.norm_eps, args.norm_clip)
-        self.buffer = EpisodeReplay(buffer_size, horizon, obs_dim, goal_dim, act_dim)
+        self.buffer = EpisodeReplay(buffer_size, horizon, obs_dim, goal_dim, act_dim, replacement, n_bool)
         self.act_dim = act_dim
 
     # -- acting ----------------------------------------------------------------------------
@@ -374,18 +487,30 @@ class DDPGHer:
     # -- storing ---------------------------------------------------------------------------
 
     def store_episodes(self, o: np.ndarray, ag: np.ndarray, g: np.ndarray, u: np.ndarray) -> None:
-        """Store episodes and update the normalisers with HER-relabelled samples of them."""
-        slots = self.buffer.store(o, ag, g, u)
-        n = o.shape[0] * self.T  # Baselines: num_normalizing_transitions = episodes * T
-        tr = self.buffer.sample(n, self.rng, self.future_p, self.reward_fn, episodes=slots)
+        """Store episodes and update the normalisers with HER-relabelled samples of them.
+
+        As Baselines' ``_update_normalizer``, the samples come from the new episodes
+        themselves (not from their buffer slots, which random replacement may share).
+        """
+        self.buffer.store(o, ag, g, u, self.rng)
+        b = o.shape[0]
+        n = b * self.T  # Baselines: num_normalizing_transitions = episodes * T
+        ep = self.rng.integers(0, b, size=n)
+        t, her, future_t = her_indices(n, self.T, self.rng, self.future_p)
+        og = np.asarray(g, np.float32)[ep, t]
+        og[her] = np.asarray(ag, np.float32)[ep[her], future_t[her]]
         c = self.args.clip_obs
-        self.o_norm.update(np.clip(tr["o"], -c, c))
-        self.g_norm.update(np.clip(tr["g"], -c, c))
+        self.o_norm.update(np.clip(np.asarray(o, np.float32)[ep, t], -c, c))
+        self.g_norm.update(np.clip(og, -c, c))
 
     # -- learning --------------------------------------------------------------------------
 
     def train_batch(self) -> dict[str, float]:
-        """One optimisation step of critic then actor on a HER batch."""
+        """One optimisation step of critic and actor on a HER batch.
+
+        As Baselines' single ``sess.run``: both gradients are computed from the pre-update
+        networks (the actor's through the critic before its step), then both are applied.
+        """
         b = self.buffer.sample(self.batch_size, self.rng, self.future_p, self.reward_fn)
         og, og2 = self._inputs(b["o"], b["g"]), self._inputs(b["o2"], b["g"])
         u = torch.as_tensor(b["u"])
@@ -398,17 +523,22 @@ class DDPGHer:
         critic_loss = torch.mean((y - q) ** 2)
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
-        self.critic_opt.step()
 
-        self.critic.requires_grad_(False)  # the actor step needs dQ/du, not dQ/dw
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.args.bf16):
-            pi = self.actor(og)
-            q_pi = self.critic(og, pi).float()
-        actor_loss = -q_pi.mean() + self.args.action_l2 * torch.mean(torch.square(pi.float() / self.max_u))
-        self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
+        # the critic is not stepped yet: the actor's gradient goes through the same critic
+        self.critic.requires_grad_(False)  # the actor needs dQ/du, not dQ/dw
+        try:
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.args.bf16):
+                pi = self.actor(og)
+                q_pi = self.critic(og, pi).float()
+            actor_loss = -q_pi.mean() + self.args.action_l2 * torch.mean(
+                torch.square(pi.float() / self.max_u)
+            )
+            self.actor_opt.zero_grad(set_to_none=True)
+            actor_loss.backward()
+        finally:
+            self.critic.requires_grad_(True)
+        self.critic_opt.step()
         self.actor_opt.step()
-        self.critic.requires_grad_(True)
         return {
             "critic_loss": critic_loss.item(),
             "actor_loss": actor_loss.item(),

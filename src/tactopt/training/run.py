@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from tactopt.sensors.shadow import NON_TOUCH_OBS_DIM
 from tactopt.store import RunRecord, RunSpec, RunState, Store, StoreError
 from tactopt.training.budget import Budget
 from tactopt.training.callbacks import CallbackList, TrainingCallback
@@ -45,6 +46,10 @@ from tactopt.training.policy import POLICY_FILE, save_policy
 log = logging.getLogger(__name__)
 
 ALGO = "ddpg_her"
+#: The learner's behaviour version, in every run's params (so in its key). 2: Xavier init,
+#: actor and critic gradients from the pre-update nets, Baselines' random replay replacement
+#: with bit-packed Boolean entries. Runs of another version are not resumed by this code.
+LEARNER_VERSION = 2
 CHECKPOINT = "checkpoint.pt"
 
 
@@ -62,6 +67,7 @@ def run_params(
     """
     params = {
         "algo": ALGO,
+        "learner": LEARNER_VERSION,
         "args": args.to_dict(),
         "budget": budget.to_dict(),
         "touch": touch,
@@ -85,6 +91,17 @@ def env_config(spec: RunSpec):
 def masked_channels(params: Mapping[str, Any]) -> int:
     """Touch channels of a conditioned run's observation (0 for an ordinary run)."""
     return int(params["n_channels"]) if params.get("conditioning") is not None else 0
+
+
+def bool_entries(params: Mapping[str, Any], obs_dim: int) -> int:
+    """Trailing observation entries that are exactly 0/1 (kept as bits in the replay buffer).
+
+    Boolean touch: every channel (and a conditioned run's mask), i.e. all but the 61 robot and
+    object entries; continuous touch: a conditioned run's mask only.
+    """
+    if params.get("touch", "boolean") == "boolean":
+        return obs_dim - NON_TOUCH_OBS_DIM
+    return masked_channels(params)
 
 
 def worker_id() -> str:
@@ -258,6 +275,11 @@ def _train(
     params = spec.params
     if params.get("algo") != ALGO:
         raise ValueError(f"run {spec.key}: params['algo'] is {params.get('algo')!r}, expected {ALGO!r}")
+    if params.get("learner", 1) != LEARNER_VERSION:  # runs before the version was recorded: 1
+        raise ValueError(
+            f"run {spec.key} was started by learner version {params.get('learner', 1)}; this tactopt"
+            f" trains version {LEARNER_VERSION} and does not resume it (start a new run)"
+        )
     budget = Budget.from_dict(params["budget"])
     args = DDPGHerArgs(**params["args"])
     if torch_threads:
@@ -295,6 +317,8 @@ def _train(
             seed=streams.agent,
             max_u=pool.max_u,
             masked_channels=masked_channels(params),
+            replacement=budget.replacement,
+            n_bool=bool_entries(params, pool.obs_dim),
         )
         agent = new_agent()
 
@@ -352,6 +376,7 @@ def _train(
                     "epoch_time": float(time.perf_counter() - t_epoch),
                     **{k: float(np.mean([d[k] for d in losses])) for k in losses[0]},
                 }
+                # logged before the checkpoint is written: _load_checkpoint relies on it
                 store.log_epoch(spec.key, epoch, metrics)
                 if writer is not None:
                     for k, v in metrics.items():
