@@ -199,6 +199,8 @@ CASES = [
     ("export-onto-dir", {"s.db": STORE, "o.csv": DIR}, ["export", "o.csv", "--store", "s.db"], "'o.csv'"),
     ("export-under-file", {"s.db": STORE, "f": "x"}, ["export", "f/o.csv", "--store", "s.db"], "'f/o.csv'"),
     ("pipeline-report-is-file", {"rep": "x"}, ["--report", "rep"], "'rep' is an existing file"),
+    ("export-no-store", {}, ["export", "o.csv", "--store", "s.db"], "'s.db' does not exist"),
+    ("export-new-folder-no-store", {}, ["export", "new/o.csv", "--store", "s.db"], "'s.db' does not exist"),
     # -- command-line values ----------------------------------------------------------
     ("train-unknown-task", {}, ["train", "--task", "nope"], "'nope'"),
     ("train-unknown-budget", {}, ["train", "--budget", "huge"], "'huge'"),
