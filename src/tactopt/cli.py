@@ -456,27 +456,29 @@ def runs(
 
 
 def _runs_table(df, store: str) -> Table:
-    """The key columns of ``list_runs`` narrow enough for an 80-column terminal."""
-    evaluators = sorted(set(df["evaluator"]))
-    one_eval = len(evaluators) == 1
-    title = f"{len(df)} runs in {store}" + (f" (evaluator {evaluators[0]})" if one_eval else "")
-    t = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 1))
+    """The key columns of ``list_runs`` narrow enough for an 80-column terminal.
+
+    A budget or evaluator shared by every run goes into the title instead of a column, and
+    columns are one space apart, which leaves the configuration room to read."""
+    shared = {c: sorted(set(df[c])) for c in ("budget", "evaluator")}
+    shared = {c: v[0] for c, v in shared.items() if len(v) == 1}
+    title = f"{len(df)} runs in {store}" + "".join(f", {c} {v}" for c, v in shared.items())
+    t = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 0), header_style="bold")
     t.add_column("key", no_wrap=True)
-    for c in ("task", "config"):
-        t.add_column(c, overflow="fold")
+    t.add_column("task", overflow="fold", max_width=16)
+    t.add_column("config", overflow="fold", ratio=1)
     t.add_column("seed", justify="right", no_wrap=True)
-    t.add_column("budget", overflow="fold")
-    if not one_eval:
-        t.add_column("eval", overflow="fold")
+    for c in ("budget", "evaluator"):
+        if c not in shared:
+            t.add_column(c, overflow="fold")
     for c in ("state", "epochs", "success", "time"):
         t.add_column(c, justify="left" if c == "state" else "right", no_wrap=True)
     for _, r in df.iterrows():
         success = r.get("final_success")
         if success is None or success != success:  # None or NaN: not complete
             success = r.get("test_success")
-        cells = [str(r["key"])[:8], str(r["task"]), str(r["config"]), _count(r["seed"]), str(r["budget"])]
-        if not one_eval:
-            cells.append(str(r["evaluator"]))
+        cells = [str(r["key"])[:8], str(r["task"]), str(r["config"]), _count(r["seed"])]
+        cells += [str(r[c]) for c in ("budget", "evaluator") if c not in shared]
         cells += [
             str(r["state"]),
             f"{_count(r['epochs'])}/{_count(r['epochs_total'])}",
