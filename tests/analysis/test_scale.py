@@ -231,3 +231,23 @@ def test_uncertainty_refuses_a_gp_budget_beyond_its_cap():
         make_strategy("uncertainty", max_evals=MAX_GP_EVALS + 1)
     # the other strategies have no GP and no such cap
     assert make_strategy("random", max_evals=10 * MAX_GP_EVALS).max_evals == 10 * MAX_GP_EVALS
+
+
+def test_seed_bootstrap_through_moments_equals_plain_fits():
+    # resample="seeds" keeps the design: its fits through the moments are the plain Lasso fits
+    rng = np.random.default_rng(10)
+    G = 120
+    X = np.repeat(rng.integers(0, 2, (G, 21)), 3, axis=0).astype(float)
+    y = X @ np.linspace(0.06, -0.03, 21) + 0.3 + rng.normal(0, 0.05, len(X))
+    imp = LassoImportance(n_bootstrap=20, random_state=3, resample="seeds").fit(X, y)
+    g = np.unique(X.astype(np.int8), axis=0, return_inverse=True)[1].ravel()
+    order = np.argsort(g, kind="stable")
+    sizes = np.bincount(g)
+    starts = np.r_[0, np.cumsum(sizes)[:-1]]
+    Xc, ys, slot = X[order[starts]], y[order], np.repeat(np.arange(G), sizes)
+    draws = np.random.default_rng(3)
+    for b in range(20):  # the same draws, each fitted on the G configuration rows
+        rows = starts[slot] + draws.integers(0, sizes[slot])
+        yb = np.bincount(slot, weights=ys[rows], minlength=G) / sizes
+        ref = Lasso(alpha=0.001, max_iter=1000, tol=1e-4).fit(Xc, yb).coef_
+        np.testing.assert_allclose(imp.bootstrap_coef_[b], ref, atol=1e-9)

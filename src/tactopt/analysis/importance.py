@@ -218,11 +218,15 @@ class LassoImportance(BaseEstimator):
         rng = np.random.default_rng(self.random_state)
         G = len(sizes)
         slot = np.repeat(np.arange(G), sizes)  # the configuration of each drawn row
+        # The design is kept, so its moments are the same in every replicate: computed once,
+        # and each replicate's fit goes through the moments (O(rows), not a Lasso over G rows).
+        ones = np.ones(G)
+        xx, x_sum, _ = _BinaryMoments(Xc)(ones, ones)
         boot = np.empty((self.n_bootstrap, N_A21))
         for b in range(self.n_bootstrap):
             rows = starts[slot] + rng.integers(0, sizes[slot])
             yb = np.bincount(slot, weights=ys[rows], minlength=G) / sizes
-            boot[b] = self._lasso(Xc, yb).coef_
+            boot[b] = self._fit_moments(G, xx, x_sum, Xc.T @ yb, yb).coef_
         return boot
 
     def _bootstrap(self, Xc, ys, starts, sizes) -> np.ndarray:
@@ -257,13 +261,17 @@ class LassoImportance(BaseEstimator):
             counts = np.bincount(pick, minlength=G).astype(float)
             y_sums = np.bincount(pick, weights=yb, minlength=G)
             xx, x_sum, xy = moments(counts, y_sums)
-            mx, my = x_sum / G, yb.mean()
-            cov = np.empty((N_A21 + 1, N_A21 + 1))
-            cov[:-1, :-1] = xx / G - np.outer(mx, mx)
-            cov[:-1, -1] = cov[-1, :-1] = xy / G - mx * my
-            cov[-1, -1] = yb.var()
-            boot[b] = self._lasso_from_moments(np.append(mx, my), cov).coef_
+            boot[b] = self._fit_moments(G, xx, x_sum, xy, yb).coef_
         return boot
+
+    def _fit_moments(self, n, xx, x_sum, xy, y) -> Lasso:
+        """Eq. (4) on ``n`` rows with sums ``X'X = xx``, ``X'1 = x_sum``, ``X'y = xy`` and targets ``y``."""
+        mx, my = x_sum / n, y.mean()
+        cov = np.empty((N_A21 + 1, N_A21 + 1))
+        cov[:-1, :-1] = xx / n - np.outer(mx, mx)
+        cov[:-1, -1] = cov[-1, :-1] = xy / n - mx * my
+        cov[-1, -1] = y.var()
+        return self._lasso_from_moments(np.append(mx, my), cov)
 
     def _lasso_from_moments(self, mean, cov) -> Lasso:
         """Eq. (4) for data with column means ``mean`` and covariance ``cov`` of ``[X, y]``.
