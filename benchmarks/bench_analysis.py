@@ -20,7 +20,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
+import subprocess
+import sys
 import time
 import warnings
 from pathlib import Path
@@ -121,6 +124,13 @@ def time_suggestions(n_train: int, reps: int = 3) -> dict:
     return out
 
 
+def _commit() -> str | None:
+    try:
+        return subprocess.check_output(["git", "rev-parse", "HEAD"], text=True).strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--landscapes", type=int, default=6)
@@ -128,6 +138,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--random-reps", type=int, default=3)
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "analysis.json"))
     args = ap.parse_args(argv)
+    load_before = os.getloadavg()
     warnings.simplefilter("ignore")
     n_max = max(args.n_evals)
     t_start = time.perf_counter()
@@ -167,6 +178,10 @@ def main(argv=None) -> dict:
     gp_info = [r["info"] for r in raw if "info" in r and "final_length_scale" in r["info"]]
     timing = {str(n): time_suggestions(n) for n in (22, 32)}
     result = {
+        "command": " ".join([sys.executable, *sys.argv]),
+        "git_commit": _commit(),
+        "loadavg_before": load_before,
+        "loadavg_after": os.getloadavg(),
         "benchmark": "bench_analysis",
         "version": __version__,
         "default_strategy": DEFAULT_STRATEGY,
@@ -179,7 +194,7 @@ def main(argv=None) -> dict:
         "machine": {
             "python": platform.python_version(),
             "processor": platform.processor(),
-            "cpu_count": __import__("os").cpu_count(),
+            "cpu_count": os.cpu_count(),
         },
         "wall_s": time.perf_counter() - t_start,
         "raw": [{k: v for k, v in r.items() if k != "info"} for r in raw],

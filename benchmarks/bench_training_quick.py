@@ -8,7 +8,8 @@ Trains one run through :func:`tactopt.runner.train_one` (so a killed benchmark r
 checkpoint when run again with the same ``--store``), then writes every epoch's metrics and
 the final evaluation to ``benchmarks/results/training_quick.json``. ``--epochs`` overrides the
 preset's epoch count (the first epochs of a longer run are those of a shorter one: the replay
-buffer never fills at this budget, so nothing else changes).
+buffer never fills at this budget, so nothing else changes). The file records the command
+line, the git commit, the machine and its load average before and after.
 """
 
 from __future__ import annotations
@@ -17,12 +18,22 @@ import argparse
 import json
 import logging
 import os
+import platform
+import subprocess
+import sys
 import time
 from pathlib import Path
 
 from tactopt.runner import train_one
 from tactopt.store import open_store
 from tactopt.training import get_budget
+
+
+def _commit() -> str | None:
+    try:
+        return subprocess.check_output(["git", "rev-parse", "HEAD"], text=True).strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
 
 
 def main(argv=None):
@@ -40,12 +51,18 @@ def main(argv=None):
     if a.epochs:
         budget = budget.with_(name=f"quick-{a.epochs}ep", epochs=a.epochs)
     store = open_store(a.store)
+    load_before = os.getloadavg()
     t0 = time.time()
     rec = train_one(a.task, a.config, a.seed, budget, store, env_procs=a.env_procs, torch_threads=1)
     if rec.error:
         raise SystemExit(rec.error)
     epochs = store.epochs(rec.key)
     out = {
+        "command": " ".join([sys.executable, *sys.argv]),
+        "git_commit": _commit(),
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        "loadavg_before": load_before,
+        "loadavg_after": os.getloadavg(),
         "task": a.task,
         "config": a.config,
         "seed": a.seed,
@@ -53,7 +70,6 @@ def main(argv=None):
         "key": rec.key,
         "result": rec.result,
         "cpus": os.cpu_count(),
-        "load_avg_end": os.getloadavg(),
         "session_wall_s": time.time() - t0,
         "curve": [
             {k: e[k] for k in ("epoch", "env_steps", "wall_time", "test_success", "train_success")}
