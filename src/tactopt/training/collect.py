@@ -5,9 +5,10 @@ envs per step. Two steppers do the stepping (:class:`tactopt.envs.batched.Steppe
 
 * ``batched`` (default): one :class:`tactopt.envs.batched.BatchedHandEnv`, ``n_envs``
   ``MjData`` of one model, ``mj_step`` on ``procs`` threads and the rest vectorised in numpy;
-  the same episodes as ``gym``, bit for bit (``tests/envs/test_batched.py``), about twice as
-  fast (``benchmarks/bench_stepper.py``). Threads, not processes: with upstream's Python gone
-  a step is almost all ``mj_step``, which releases the GIL.
+  the same episodes as ``gym`` (``tests/envs/test_batched.py``), 1.87x its speed on 2
+  processes in ``benchmarks/results/stepper.json`` (measured while other jobs shared the
+  cores). Threads, not processes: with upstream's Python gone a step is almost all
+  ``mj_step`` (96%, profiled), which releases the GIL.
 * ``gym``: the Gymnasium-Robotics envs themselves, the reference. Each process steps its slice
   of envs and sends back one message for the whole slice; the calling process steps a slice
   itself while the others step theirs, so ``procs=2`` uses one helper process and 2 cores.
