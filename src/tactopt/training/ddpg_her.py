@@ -29,7 +29,10 @@ Fidelity to ``baselines/her`` (Plappert et al. 2018, "Multi-Goal Reinforcement L
 One deliberate difference: Baselines averages gradients over MPI workers (each sampling its
 own batch of 256 from its own buffer). Averaged gradients over W batches of 256 are the
 gradient of one batch of ``W*256``, so here one learner takes batches of
-``batch_size * workers`` from one shared buffer. On CPUs with AMX, those large batches run in
+``batch_size * workers`` from one shared buffer holding the W workers' capacity (12e6
+transitions at the paper preset; its episodes are replaced at random across all of them, not
+per worker). Observation entries that are Boolean are stored as bits (memory, measured:
+``docs/training.md``); sampling returns the same float32 values. On CPUs with AMX, those large batches run in
 bfloat16 autocast about 2.7x faster than float32 (see ``docs/training.md``); the master weights,
 the Adam state, the losses and the targets stay float32.
 """
