@@ -99,6 +99,8 @@ def main(argv=None):
         },
         "source_run_training_cpu_excluded": "the conditioned run is trained once before (not timed here)",
     }
+    out["load_avg_after"] = os.getloadavg()
+    _write(out, a.out)  # the amortized figure survives a baseline cut short
     if a.baseline_budget:
         bb = get_budget(a.baseline_budget)
         if a.baseline_epochs:
@@ -122,10 +124,14 @@ def main(argv=None):
             "measured": True,
         }
         out["speedup_cpu"] = cpu_b / out["amortized"]["cpu_s_per_config"]
-    out["load_avg_after"] = os.getloadavg()
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out).write_text(json.dumps(out, indent=2) + "\n")
+        out["load_avg_after"] = os.getloadavg()
+        _write(out, a.out)
     print(json.dumps(out, indent=2))
+
+
+def _write(out: dict, path: str) -> None:
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(out, indent=2) + "\n")
 
 
 if __name__ == "__main__":
