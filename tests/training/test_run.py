@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import torch
 
 from tactopt.configs import resolve
 from tactopt.store import RunSpec, RunState, open_store
@@ -41,6 +42,11 @@ def test_smoke_run_writes_a_complete_run(tmp_path):
     tb = EventAccumulator(str(tmp_path / "art" / "tb")).Reload()
     assert [ev.step for ev in tb.Scalars("test_success")] == [e["env_steps"] for e in eps]
     assert [ev.value for ev in tb.Scalars("epoch")] == [0, 1]
+    # Boolean touch: every channel is kept as a bit in the buffer (the 61 others as float32)
+    buf = torch.load(tmp_path / "art" / "checkpoint.pt", weights_only=False)["agent"]["buffer"]
+    n = resolve("A21[Thumb2,Ring2]").n_channels
+    assert (buf["n_bool"], buf["replacement"]) == (n, "random")
+    assert buf["o"].shape[-1] == 61 and buf["o_bits"].shape[-1] == (n + 7) // 8
     # a complete run is returned as is, not retrained
     again = train_spec(spec, store, tmp_path / "art")
     assert again.finished_at == rec.finished_at
