@@ -251,3 +251,22 @@ def test_seed_bootstrap_through_moments_equals_plain_fits():
         yb = np.bincount(slot, weights=ys[rows], minlength=G) / sizes
         ref = Lasso(alpha=0.001, max_iter=1000, tol=1e-4).fit(Xc, yb).coef_
         np.testing.assert_allclose(imp.bootstrap_coef_[b], ref, atol=1e-9)
+
+
+def test_array_anova_and_means_are_scipys():
+    from scipy.stats import f_oneway
+
+    from tactopt.analysis.signal import _group_means, _one_way_anova
+
+    rng = np.random.default_rng(11)
+    vals = [rng.normal(rng.random(), 0.1, rng.integers(2, 9)) for _ in range(40)]
+    f, p, means = _one_way_anova(vals)
+    ref = f_oneway(*vals)
+    assert f == pytest.approx(ref.statistic, rel=1e-9) and p == pytest.approx(
+        ref.pvalue, rel=1e-6, abs=1e-300
+    )
+    np.testing.assert_allclose(means, [v.mean() for v in vals], rtol=1e-12)
+    got = _group_means({"a": [0.1, 0.3], "b": [], "c": np.array([0.5])})
+    assert got == pytest.approx({"a": 0.2, "c": 0.5})
+    assert _one_way_anova([np.array([1.0, 1.0]), np.array([1.0, 1.0])])[:2] == (0.0, 1.0)
+    assert _one_way_anova([np.array([1.0, 1.0]), np.array([2.0, 2.0])])[:2] == (np.inf, 0.0)

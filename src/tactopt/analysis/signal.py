@@ -262,7 +262,7 @@ def assess_signal(
     -------
     SignalVerdict
     """
-    means = {k: float(np.mean(v)) for k, v in successes.items() if len(np.ravel(v))}
+    means = _group_means(successes)
     checks = []
     if means:
         best = max(means, key=means.get)
@@ -353,6 +353,37 @@ def assess_signal(
     return SignalVerdict(separable, tuple(checks), floor=floor, level=level, min_effect=min_effect)
 
 
+def _group_means(successes: Mapping) -> dict:
+    """Mean of each non-empty group, by one pass over all values (100k groups: not 100k np.mean calls)."""
+    arrs = {k: np.ravel(np.asarray(v, dtype=float)) for k, v in successes.items()}
+    arrs = {k: a for k, a in arrs.items() if len(a)}
+    if not arrs:
+        return {}
+    sizes = np.array([len(a) for a in arrs.values()])
+    sums = np.add.reduceat(np.concatenate(list(arrs.values())), np.r_[0, np.cumsum(sizes)[:-1]])
+    return dict(zip(arrs, (sums / sizes).tolist()))
+
+
+def _one_way_anova(vals: Sequence[np.ndarray]) -> tuple[float, float, np.ndarray]:
+    """F, p and the group means of a one-way ANOVA over groups of 2+ values.
+
+    The F and p of :func:`scipy.stats.f_oneway` in array form (that loops over the groups
+    in Python: seconds at 20k configurations). Every value equal to its group's mean makes
+    F 0/0 or infinite: F = 0, p = 1 when the means are equal too, else F = inf, p = 0.
+    """
+    sizes = np.array([len(v) for v in vals])
+    allv = np.concatenate(vals)
+    gid = np.repeat(np.arange(len(vals)), sizes)
+    means = np.bincount(gid, weights=allv) / sizes
+    within = float(((allv - means[gid]) ** 2).sum())
+    if within == 0:
+        return (0.0, 1.0, means) if np.ptp(means) == 0 else (np.inf, 0.0, means)
+    k, n = len(vals), len(allv)
+    between = float((sizes * (means - allv.mean()) ** 2).sum())
+    f = (between / (k - 1)) / (within / (n - k))
+    return float(f), float(_st.f.sf(f, k - 1, n - k)), means
+
+
 def _configurations_check(
     successes: Mapping, eval_epochs: Mapping, level: float, min_effect: float
 ) -> SignalCheck:
@@ -367,13 +398,7 @@ def _configurations_check(
     if len(groups) < 2:
         return SignalCheck("configurations", None, "no configuration has 2 replicates to test between/within")
     vals = list(groups.values())
-    within = sum(float(((v - v.mean()) ** 2).sum()) for v in vals)
-    means = np.array([v.mean() for v in vals])
-    if within == 0:  # every replicate equals its configuration's mean: F is 0/0 or infinite
-        f, p = (0.0, 1.0) if np.ptp(means) == 0 else (np.inf, 0.0)
-    else:
-        res = _st.f_oneway(*vals)
-        f, p = float(res.statistic), float(res.pvalue)
+    f, p, means = _one_way_anova(vals)
     spread = float(np.ptp(means))
     ok = bool(p < level and spread >= min_effect)
     n = sum(len(v) for v in vals)
