@@ -59,11 +59,16 @@ def test_pool_records_a_worker_that_dies(tmp_path, monkeypatch):
     store = open_store(tmp_path / "r.db")
     spec = _specs(1)[0]
     # the spawned worker starts a fresh interpreter: make it die there, after claiming the run,
-    # through a sitecustomize on its PYTHONPATH
+    # through a sitecustomize on its PYTHONPATH. Only in the worker: every other Python started
+    # with this PYTHONPATH runs it too (importing mujoco starts one to probe glfw, which would
+    # import mujoco again, and so on without end)
     hook = tmp_path / "hook"
     hook.mkdir()
     (hook / "sitecustomize.py").write_text(
-        "import os\nimport tactopt.training.run as r\nr._train = lambda *a, **k: os._exit(3)\n"
+        "import os, sys\n"
+        "if '--multiprocessing-fork' in sys.argv:\n"
+        "    import tactopt.training.run as r\n"
+        "    r._train = lambda *a, **k: os._exit(3)\n"
     )
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(hook), os.environ.get("PYTHONPATH", "")]))
     recs = run_specs([spec], store, executor="pool", jobs=1, progress=False, tensorboard=False, poll_s=0.2)
