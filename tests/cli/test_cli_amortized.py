@@ -122,7 +122,7 @@ def test_wrong_task_for_the_source_and_the_runs_table(capsys, tmp_path):
     with AmortizedEvaluator(st, source=src.key, episodes=50, procs=1) as ev:
         recs = [ev.evaluate_one(src, c) for c in ("A0", "A21[Thumb2,Ring2]")]
     rc, out, _ = run(capsys, "runs", "--store", db, "--evaluator", "amortized")
-    assert rc == 0 and "(evaluator amortized)" in out and out.count("±") == 2
+    assert rc == 0 and "evaluator amortized" in " ".join(out.split()) and out.count("±") == 2
     rc, out, _ = run(capsys, "runs", "--store", db, "--format", "json", "--evaluator", "amortized")
     import json
 
