@@ -32,9 +32,11 @@ gradient of one batch of ``W*256``, so here one learner takes batches of
 ``batch_size * workers`` from one shared buffer holding the W workers' capacity (12e6
 transitions at the paper preset; its episodes are replaced at random across all of them, not
 per worker). Observation entries that are Boolean are stored as bits (memory, measured:
-``docs/training.md``); sampling returns the same float32 values. On CPUs with AMX, those large batches run in
-bfloat16 autocast about 2.7x faster than float32 (see ``docs/training.md``); the master weights,
-the Adam state, the losses and the targets stay float32.
+``docs/training.md``); sampling returns the same float32 values. The learner runs in float32
+by default. ``bf16=True`` turns on bfloat16 autocast for the forward/backward passes (master
+weights, Adam state, losses and targets stay float32): on a CPU with AMX it was measured 2.7x
+faster at batch 3072, on a CPU without it (AVX2 only) 8.2x *slower*
+(``benchmarks/results/learner_precision.json``); its effect on learning is not measured yet.
 """
 
 from __future__ import annotations
@@ -73,8 +75,10 @@ class DDPGHerArgs:
     random_eps: float = 0.3
     replay_k: int = 4
     """HER 'future' ratio: relabel with probability ``1 - 1/(1+k)``"""
-    bf16: bool = True
-    """bfloat16 autocast for the forward/backward passes (float32 master weights)"""
+    bf16: bool = False
+    """bfloat16 autocast for the forward/backward passes (float32 master weights). Off by
+    default: it only pays on CPUs with AMX, and is 8x slower where PyTorch emulates it
+    (``benchmarks/bench_learner_precision.py``)"""
 
     def to_dict(self) -> dict:
         return asdict(self)
