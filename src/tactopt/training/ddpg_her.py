@@ -35,7 +35,7 @@ per worker). Observation entries that are Boolean are stored as bits (memory, me
 ``docs/training.md``); sampling returns the same float32 values. The learner runs in float32
 by default. ``bf16=True`` turns on bfloat16 autocast for the forward/backward passes (master
 weights, Adam state, losses and targets stay float32): on a CPU with AMX it was measured 2.7x
-faster at batch 3072, on a CPU without it (AVX2 only) 8.2x *slower*
+faster at batch 3072, on a CPU without it (AVX2 only) 8-11x *slower*
 (``benchmarks/results/learner_precision.json``); its effect on learning is not measured yet.
 """
 
@@ -77,7 +77,7 @@ class DDPGHerArgs:
     """HER 'future' ratio: relabel with probability ``1 - 1/(1+k)``"""
     bf16: bool = False
     """bfloat16 autocast for the forward/backward passes (float32 master weights). Off by
-    default: it only pays on CPUs with AMX, and is 8x slower where PyTorch emulates it
+    default: it only pays on CPUs with AMX, and is 8-11x slower where PyTorch emulates it
     (``benchmarks/bench_learner_precision.py``)"""
 
     def to_dict(self) -> dict:
