@@ -390,3 +390,31 @@ def resolve(spec: str | Config) -> Config:
 
 def canonical_name(spec: str | Config) -> str:
     return resolve(spec).name
+
+
+def is_named(config: Config) -> bool:
+    """Whether ``config.name`` alone rebuilds ``config`` without reading a file.
+
+    True for the built-ins, ``BASE[...]`` subsets and A21 masks in canonical form. A run spec
+    stores such a configuration by its name only, which keeps the run keys it had before
+    specs carried channels; any other one (a config file's, a hand-built :class:`Config`) is
+    stored with its channels, since its name may not resolve again or may be shared by a
+    different configuration.
+
+    Parameters
+    ----------
+    config : the configuration to test.
+
+    Returns
+    -------
+    bool
+        True when ``resolve(config.name) == config``, names ending in ``.toml``/``.json``
+        excluded (resolving those would read whatever file has that name).
+    """
+    name = config.name
+    if Path(name).suffix.lower() in (".toml", ".json"):
+        return False
+    try:
+        return resolve(name) == config
+    except ConfigError:
+        return False

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from tactopt.configs import resolve
+from tactopt.configs import Config, is_named, resolve
 from tactopt.envs import TouchMode, resolve_task
 from tactopt.errors import InputError
 from tactopt.store import RunSpec
@@ -11,7 +11,7 @@ from tactopt.training import Budget, DDPGHerArgs, get_budget, run_params
 
 def make_spec(
     task: str,
-    config: str,
+    config: str | Config,
     seed: int,
     budget: str | Budget,
     args: DDPGHerArgs | None = None,
@@ -23,8 +23,10 @@ def make_spec(
     Parameters
     ----------
     task : short task name (:data:`tactopt.envs.TASKS`); unknown -> ``ValueError`` listing them.
-    config : configuration spec (``A21``, ``A21[Thumb2,Ring2]``, a mask, a config file);
-        stored under its canonical name; invalid -> :class:`tactopt.configs.ConfigError`.
+    config : configuration spec (``A21``, ``A21[Thumb2,Ring2]``, a mask, a config file) or a
+        :class:`tactopt.configs.Config`; stored under its canonical name, and, unless that name
+        alone rebuilds it (:func:`tactopt.configs.is_named`), with its channels' sensors in
+        ``params["config"]``; invalid -> :class:`tactopt.configs.ConfigError`.
     seed : random seed.
     budget : preset name (``paper``, ``quick``, ``smoke``) or a :class:`Budget`; unknown ->
         :class:`tactopt.training.BudgetError` listing the presets.
@@ -53,4 +55,8 @@ def make_spec(
             conditioning = MaskDistribution.parse(str(conditioning))
         ConditionedConfig(cfg, conditioning)  # validates: a list of subsets of this base
     params = run_params(b, args or DDPGHerArgs(), cfg.n_channels, touch, conditioning)
+    if not is_named(cfg):
+        # a file's name may not resolve again, and two files may share one: the spec (so the
+        # key) carries the channels, and the worker rebuilds the Config from them
+        params["config"] = cfg.to_dict()
     return RunSpec(task=task, config=cfg.name, seed=int(seed), budget=b.name, evaluator="rl", params=params)

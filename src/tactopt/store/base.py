@@ -43,7 +43,9 @@ class RunSpec:
     Parameters
     ----------
     task : short task name (``block``, ``egg``, ...).
-    config : canonical configuration name (``A21``, ``A21[Thumb2,Ring2]``, a file's name).
+    config : canonical configuration name (``A21``, ``A21[Thumb2,Ring2]``, a file's name; a
+        name that does not rebuild the configuration comes with its channels in
+        ``params["config"]``, see :func:`tactopt.runner.make_spec`).
     seed : random seed.
     budget : budget preset name (``smoke``, ``quick``, ``paper``, ...).
     evaluator : ``rl`` for real training, ``synthetic`` for the known-answer landscape.

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from tactopt.configs import Config, config_from_dict, resolve
 from tactopt.sensors.shadow import NON_TOUCH_OBS_DIM
 from tactopt.store import RunRecord, RunSpec, RunState, Store, StoreError
 from tactopt.training.budget import Budget
@@ -78,14 +79,35 @@ def run_params(
     return params
 
 
+def spec_config(spec: RunSpec) -> Config:
+    """The run's configuration, rebuilt from the spec alone (never from a file path).
+
+    Parameters
+    ----------
+    spec : a training run's spec (:func:`tactopt.runner.make_spec`).
+
+    Returns
+    -------
+    Config
+        From ``params["config"]`` (the channels and their sensors) where the spec carries
+        them, else from the canonical name in ``spec.config`` (a built-in, ``BASE[...]``
+        or mask; see :func:`tactopt.configs.is_named`).
+    """
+    stored = spec.params.get("config")
+    if stored is not None:
+        return config_from_dict(stored, source=f"run {spec.key}")
+    return resolve(spec.config)
+
+
 def env_config(spec: RunSpec):
     """What the run's envs are built with: its config, or its conditioned base + mask distribution."""
+    config = spec_config(spec)
     cond = spec.params.get("conditioning")
     if cond is None:
-        return spec.config
+        return config
     from tactopt.conditioning import ConditionedConfig, MaskDistribution
 
-    return ConditionedConfig(spec.config, MaskDistribution.from_dict(cond))
+    return ConditionedConfig(config, MaskDistribution.from_dict(cond))
 
 
 def masked_channels(params: Mapping[str, Any]) -> int:

@@ -106,11 +106,13 @@ def run_zero_shot(
     if not store.claim(spec.key, steal=True):
         return store.get(spec.key)
     try:
+        from tactopt.training.run import spec_config  # as zero_shot: torch only when used
+
         horizon = src.spec.params.get("budget", {}).get("max_episode_steps")
         result = zero_shot(
             ckpt,
             task,
-            src.spec.config,
+            spec_config(src.spec),
             episodes=episodes,
             seed=int(src.spec.seed),
             max_episode_steps=horizon,
