@@ -967,6 +967,49 @@ def importance(
     _print_pipeline_summary({"id": "-", "task": task or "-", "budget": "-", "importance": res}, str(runs_csv))
 
 
+class PredictModelOpt(str, enum.Enum):
+    """``tactopt.analysis.predict.PredictModel`` (spelled out: sklearn is heavy for `--help`)."""
+
+    lasso = "lasso"
+    gp = "gp"
+
+
+@app.command()
+def predict(
+    configs: list[str] = typer.Argument(
+        ..., help="A21 subsets to predict: A21[Thumb2,Ring2], A21, A0, 21-character 0/1 masks."
+    ),
+    runs_csv: Path = typer.Option(
+        Path("runs.csv"), "--runs", help="CSV of evaluated runs: config, success[, task, seed]."
+    ),
+    fmt: Format = typer.Option(Format.table, "--format", help="table or json"),
+    model: PredictModelOpt = typer.Option(
+        PredictModelOpt.lasso, "--model", help="lasso (Eq. 4, bootstrap interval; default) or gp (Eq. 2)."
+    ),
+    task: str | None = typer.Option(None, help=f"Only use rows of this task: {TASK_HELP}."),
+):
+    """Predicted success of any layout, with a 95% interval, from the runs already trained.
+
+    JSON: [{"config", "mask", "mean", "lo", "hi", "level", "model", "trained"}]."""
+    from tactopt.analysis.predict import predict_configs
+    from tactopt.envs import resolve_task
+
+    if not runs_csv.exists():  # a directory, binary file ... are named by read_runs_csv
+        raise UsageError(f"runs file {str(runs_csv)!r} does not exist")
+    if task is not None:
+        resolve_task(task)
+    preds = predict_configs(runs_csv, configs, model=model.value, task=task)
+    if fmt is Format.json:
+        print(json.dumps([p.to_dict() for p in preds], indent=2))
+        return
+    t = Table(title=f"predicted success ({model.value}, 95% interval) from {runs_csv}")
+    for c in ("config", "mean", "interval", "trained"):
+        t.add_column(c)
+    for p in preds:
+        t.add_row(p.config, f"{p.mean:.3f}", f"[{p.lo:.3f}, {p.hi:.3f}]", "yes" if p.trained else "no")
+    out.print(t)
+
+
 @app.command()
 def guide(
     sensors: int | None = typer.Option(
