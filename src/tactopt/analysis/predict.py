@@ -22,8 +22,8 @@ isotropic RBF kernel over Hamming distance finds no near neighbour, its length s
 collapses and the GP predicts about the training mean everywhere; the additive model is
 what such a design estimates. Measured (``benchmarks/bench_predict.py``, 6 landscapes,
 24 configurations x 3 seeds, 200 held-out configurations): Lasso Spearman 0.94 (worst
-0.91), GP 0.37 (worst 0.0, a constant), no better than the constant baseline
-(``benchmarks/results/predict.json``). The GP remains an option for data from dense or
+0.91), GP 0.37 (worst 0.0, a constant), whose mean absolute error (0.042) is the
+constant baseline's (0.043), against the Lasso's 0.015 (``benchmarks/results/predict.json``). The GP remains an option for data from dense or
 local (active-learning) designs.
 
 ``benchmarks/bench_predict.py`` measures both on held-out configurations of synthetic
