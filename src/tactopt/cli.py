@@ -24,6 +24,7 @@ from rich.console import Console
 from rich.table import Table
 
 from tactopt.errors import InputError, TactoptError
+from tactopt.method import Method
 from tactopt.store.base import RunState
 
 app = typer.Typer(
@@ -46,6 +47,12 @@ err = Console(stderr=True)
 
 class UsageError(InputError):
     """Bad user input found by the CLI itself; printed as `error: ...`, exit status 2."""
+
+
+METHOD_HELP = (
+    "default (ours: Plackett-Burman design, interval partition) or paper (exactly Sec. IV: "
+    "B1-B10, GP max-variance to std < 0.05 or C10, Lasso 0.001 with the sign rule; docs/method.md)."
+)
 
 
 class Format(str, enum.Enum):
@@ -594,6 +601,7 @@ def pipeline(
         help="amortized only: key of a complete conditioned run to evaluate on (its task and seed) "
         "instead of training one.",
     ),
+    method: Method = typer.Option(Method.default, "--method", help=METHOD_HELP),
 ):
     """Run the whole selection pipeline, resumably (rerun to continue where it stopped).
 
@@ -619,6 +627,7 @@ def pipeline(
         store=store,
         report=report,
         amortized={"base": base, "mask_dist": mask_dist, "episodes": amortized_episodes, "source": source},
+        method=method,
     )
 
 
@@ -643,6 +652,7 @@ def _pipeline(
     store,
     report,
     amortized=None,
+    method=Method.default,
 ):
     import time
 
@@ -657,6 +667,14 @@ def _pipeline(
     if evaluator not in ("rl", "synthetic", "amortized"):
         raise UsageError(f"--evaluator {evaluator!r}: choose rl, synthetic or amortized")
     seed_list = _seeds(seeds)
+    if method is Method.paper and strategy is not None:
+        raise UsageError(
+            f"--strategy {strategy!r} does not apply to --method paper (its stage 2 is Sec. IV-B)"
+        )
+    if method is Method.paper and max_evals != 24:
+        raise UsageError(
+            f"--max-evals {max_evals} does not apply to --method paper (it stops at C10 or std < 0.05)"
+        )
     amortized = dict(amortized or {})
     if evaluator == "amortized":
         from tactopt.conditioning import ConditionedConfig, MaskDistribution
@@ -723,6 +741,7 @@ def _pipeline(
         verify_tasks=verify,
         transfer=pairs,
         cost_model=cm,
+        method=method,
     )
     if evaluator == "rl":
         # run_specs draws a live table of each batch's jobs; stage changes print as lines
@@ -876,6 +895,15 @@ def _print_pipeline_summary(data: dict, store: str) -> None:
             f"cost-gap optimum: {cg.get('recommended_budget')} sensors -> {cg.get('recommended_config')}",
             highlight=False,
         )
+    pg = data.get("paper_cost_gap")
+    if pg:
+        out.print(
+            f"paper cost gap (Fig. 6, over {', '.join(pg.get('tasks', []))}): optimum {pg.get('optimum')}",
+            highlight=False,
+        )
+    al = data.get("active_learning") or {}
+    if al.get("stop_detail"):
+        out.print(f"stage 2 stopped: {al['stop_detail']}", highlight=False)
     out.print(
         f"results in {store} (pipeline id {data['id']}); `tactopt report --store {store} --out DIR` draws them"
     )
@@ -916,6 +944,7 @@ def suggest(
         None, min=1, max=MAX_EVALS, help="Evaluation cap for the stopping rule (default: the strategy's)."
     ),
     task: str | None = typer.Option(None, help=f"Only use rows of this task: {TASK_HELP}."),
+    method: Method = typer.Option(Method.default, "--method", help=METHOD_HELP),
 ):
     """Ask: the next configuration(s) to train, as JSON, for users who train elsewhere.
 
@@ -924,10 +953,13 @@ def suggest(
     from tactopt.analysis.strategies import DEFAULT_STRATEGY
     from tactopt.envs import resolve_task
 
+    if method is Method.paper and (strategy is not None or max_evals is not None):
+        opt = f"--strategy {strategy!r}" if strategy is not None else f"--max-evals {max_evals}"
+        raise UsageError(f"{opt} does not apply to --method paper (B1..B10, then GP picks to C10)")
     if task is not None:
         resolve_task(task)
     res = suggest_from_csv(
-        runs_csv, n=n, strategy=strategy or DEFAULT_STRATEGY, max_evals=max_evals, task=task
+        runs_csv, n=n, strategy=strategy or DEFAULT_STRATEGY, max_evals=max_evals, task=task, method=method
     )
     print(json.dumps(res, indent=2))
 
@@ -947,6 +979,7 @@ def importance(
         "--four-finger",
         help="Also map the ranking to a four-fingered hand (Allegro/LEAP rule, Sec. V-C).",
     ),
+    method: Method = typer.Option(Method.default, "--method", help=METHOD_HELP),
 ):
     """Tell: per-sensor Lasso importance (Eq. 4), the three-way partition and D1..D6 from a CSV."""
     from tactopt.analysis.pipeline import importance_from_csv
@@ -956,7 +989,7 @@ def importance(
         raise UsageError(f"runs file {str(runs_csv)!r} does not exist")
     if task is not None:
         resolve_task(task)
-    res = importance_from_csv(runs_csv, n_bootstrap=n_bootstrap, task=task)
+    res = importance_from_csv(runs_csv, n_bootstrap=n_bootstrap, task=task, method=method)
     if four_finger:
         from tactopt.analysis.crossrobot import four_finger_importance
 

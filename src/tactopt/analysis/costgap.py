@@ -15,7 +15,10 @@ configurations at all (:mod:`tactopt.analysis.signal`): then nothing is recommen
 ``recommended_budget`` is ``None``. ``minmax`` is the default because with
 Eq. (1)'s ratio the sensor-free configuration already scores ``S(A0)/S_max`` (about 0.67
 on Block) at zero cost, so the gap would always recommend no sensors; measuring the
-performance *gained over A0* is what makes the paper's D3 the optimum.
+performance *gained over A0* avoids that. This is tactopt's choice, not the paper's
+(it was first picked because it made the paper's D3 the optimum); ``--method paper`` uses
+Eq. (1) here and the paper's Fig. 6 gap (:func:`tactopt.analysis.paper.paper_cost_gap`);
+see docs/method.md.
 
 Cost models
 -----------

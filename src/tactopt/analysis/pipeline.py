@@ -28,6 +28,7 @@ strings in ``tactopt.configs.A21_CHANNELS`` order; ``config`` fields are canonic
     {
       "schema": "tactopt.pipeline/1",
       "id": str,                      # pipeline id (store meta key)
+      "method": "default" | "paper",  # paper: exactly Sec. IV (tactopt.analysis.paper)
       "task": str, "budget": str, "evaluator": "synthetic" | "rl",
       "seeds": [int], "strategy": str, "max_evals": int, "batch_size": int,
       "verify_tasks": [str],
@@ -47,7 +48,10 @@ strings in ``tactopt.configs.A21_CHANNELS`` order; ``config`` fields are canonic
                   "mean_success": float, "per_seed": [float], "order": int}],
       "active_learning": {"max_std_history": [[n_evaluated, max_std]],    # latent std over all
                           "mean_std_history": [[n_evaluated, mean_std]],  # 2^21 subsets; GP
-                          "length_scale_history": [[n_evaluated, l]]},   # strategies only, else []
+                          "length_scale_history": [[n_evaluated, l]],   # strategies only, else []
+                          "stop_reason": "max_std_below_threshold" | "c_configurations_exhausted"
+                                         | "max_evals",   # the first two: method paper only
+                          "stop_detail": str},
       "importance": {
         "alpha": float, "intercept": float, "n_configs": int, "n_observations": int,
         "classify": "interval"|"sign", "ci_level": float,    # how "class" is decided
@@ -74,6 +78,8 @@ strings in ``tactopt.configs.A21_CHANNELS`` order; ``config`` fields are canonic
                    "recommended_budget": int | null, "recommended_config": str | null,
                    "normalization": "minmax"|"max", "cost_model": {...}},
                                    # null: withheld, the data cannot separate configurations
+      "paper_cost_gap": {"labels", "configs", "n_sensors", "performance", "cost", "gap",
+                         "tasks", "optimum", "optimum_config", ...},   # method paper only
       "signal": {"separable": bool, "summary": str, "floor": float, "level": float,
                  "checks": [{"name": "success_floor"|"spread"|"anchors"|"importance",
                              "passed": bool | null, "detail": str, "values": {...}}]},
@@ -98,8 +104,10 @@ from typing import Any
 
 import numpy as np
 
+from tactopt.analysis import paper as paper_method
 from tactopt.analysis.costgap import CostGap, CostModel, cost_gap
 from tactopt.analysis.csvio import read_runs_csv
+from tactopt.analysis.designs import b_design
 from tactopt.analysis.evaluators import ConfigResult, EvalRequest, Evaluator, RLEvaluator, SyntheticEvaluator
 from tactopt.analysis.importance import LassoImportance, groups_to_dict, verification_groups
 from tactopt.analysis.landscape import COARSE_CHANNELS, SyntheticLandscape
@@ -116,6 +124,7 @@ from tactopt.configs import (
     resolve,
 )
 from tactopt.errors import InputError
+from tactopt.method import Method, parse_method
 from tactopt.store import Store
 
 log = logging.getLogger(__name__)
@@ -214,6 +223,7 @@ def run_pipeline(
     evaluator_params: dict | None = None,
     pipeline_key: str | None = None,
     progress: ProgressFn | None = None,
+    method: str | Method = Method.default,
 ) -> PipelineResult:
     """Run every stage of the selection pipeline (see the module docstring).
 
@@ -257,11 +267,24 @@ def run_pipeline(
         Override the derived id.
     progress : callable, optional
         ``progress(event, info)`` with events ``stage`` and ``evaluated``.
+    method : {"default", "paper"}
+        ``paper``: exactly Sec. IV (:mod:`tactopt.analysis.paper`): ``B1..B10`` then GP
+        uncertainty sampling until std < 0.05 or ``C10`` (``strategy`` and ``max_evals``
+        must be left at their defaults and are ignored), Lasso ``lambda = 0.001`` with the
+        sign partition, and the paper's cost gap beside the per-budget one.
 
     Returns
     -------
     PipelineResult
     """
+    method = parse_method(method)
+    paper = method is Method.paper
+    if paper:
+        strategy, max_evals, alpha = (
+            "paper",
+            len(b_design()[0]) + paper_method.N_ACQUISITIONS,
+            paper_method.ALPHA,
+        )
     if batch_size < 1:
         raise InputError(f"batch_size must be at least 1, got {batch_size}")
     seeds = tuple(int(s) for s in seeds)
@@ -293,6 +316,7 @@ def run_pipeline(
         # the amortized evaluator's base, mask distribution and episodes change every result
         **({"evaluator_params": ev.id_params} if hasattr(ev, "id_params") else {}),
         **({"transfer": [list(p) for p in transfer]} if transfer else {}),
+        **({"method": method.value} if paper else {}),  # default ids stay as they were
     )
     state = store.get_meta("pipeline_state", pid, None) or {"design": [], "stage": "start", "started_at": t0}
     n_eval = {"n": 0}
@@ -339,7 +363,15 @@ def run_pipeline(
 
     # -- stage 2 (Sec. IV-B): ask/tell, with the design so far replayed from meta ------
     stage("design")
-    strat = make_strategy(strategy, max_evals=max_evals, random_state=random_state, **(strategy_params or {}))
+    if paper:
+        strat = paper_method.PaperStrategy(random_state=random_state, **(strategy_params or {}))
+        for r in s1:  # A21 and A0 are evaluated configurations: they train the GP too
+            if r.config in ("A21", "A0"):
+                strat.tell(config_to_mask(resolve(r.config)), r.mean)
+    else:
+        strat = make_strategy(
+            strategy, max_evals=max_evals, random_state=random_state, **(strategy_params or {})
+        )
     design: list[dict] = []
     for entry in state["design"]:  # replay (resume)
         (r,) = evaluate([entry["config"]], task)
@@ -365,6 +397,11 @@ def run_pipeline(
             strat.tell(m, r.mean)
             design.append(_design_row(lab, r, len(design)))
     al = {k: [list(x) for x in getattr(strat, k, [])] for k in _HISTORIES}
+    # why the loop ended: the paper's rule (std < 0.05 or C10), else the evaluation cap
+    al["stop_reason"] = getattr(strat, "stop_reason", None) or "max_evals"
+    al["stop_detail"] = (
+        strat.stop_detail() if paper else f"{strat.n_told} evaluations (max_evals {max_evals})"
+    )
 
     # -- importance (Sec. IV-C, Eq. 4) ----------------------------------------------------
     stage("importance")
@@ -377,9 +414,12 @@ def run_pipeline(
             X.append(m)
             y.append(p.final_success)
             g.append(i)
-    imp = LassoImportance(alpha=alpha, n_bootstrap=n_bootstrap, random_state=random_state).fit(
-        np.array(X, float), np.array(y), groups=np.array(g)
-    )
+    imp = LassoImportance(
+        alpha=alpha,
+        n_bootstrap=n_bootstrap,
+        random_state=random_state,
+        **({"classify": paper_method.CLASSIFY} if paper else {}),
+    ).fit(np.array(X, float), np.array(y), groups=np.array(g))
     groups = verification_groups(imp.coef_)
     rank_of = {int(j): k + 1 for k, j in enumerate(imp.ranking_)}
     channels = imp.channels()
@@ -448,13 +488,26 @@ def run_pipeline(
     if not signal.separable:
         log.warning("pipeline %s: %s", pid, signal.summary)
     cg = cost_gap(
-        imp.ranking_, lambda M: np.clip(imp.predict(M), 0.0, 1.0), measured, cost_model, signal=signal
+        imp.ranking_,
+        lambda M: np.clip(imp.predict(M), 0.0, 1.0),
+        measured,
+        cost_model,
+        # the paper normalizes by Eq. (1), not by the gain over A0 (docs/method.md)
+        normalization="max" if paper else "minmax",
+        signal=signal,
     )
+    paper_gap = None
+    if paper:
+        n_of = {lab: _n_channels(c) for lab, c in zip(labels, configs)}
+        paper_gap = paper_method.paper_cost_gap(verification, n_of)
+        if not signal.separable:  # never report noise as a finding
+            paper_gap["optimum"] = paper_gap["optimum_config"] = None
 
     t1 = time.time()
     data = {
         "schema": SCHEMA,
         "id": pid,
+        "method": method.value,
         "task": task,
         "budget": budget,
         "evaluator": ev_name,
@@ -472,8 +525,11 @@ def run_pipeline(
         "stats": stats_rows,
         "signal": signal.to_dict(),
         "cost_gap": cg.to_dict(),
+        **({"paper_cost_gap": paper_gap} if paper else {}),
         "provenance": {
             "version": _version(),
+            "method": method.value + (" (the paper's Sec. IV)" if paper else " (tactopt's own)"),
+            "stage2_stop": al["stop_detail"],
             "synthetic": is_synth,
             "landscape": land.to_dict(include_truth=True, task=task) if land is not None else None,
             "wall_time_s": t1 - t0,
@@ -538,6 +594,7 @@ def suggest_from_csv(
     max_evals: int | None = None,
     task: str | None = None,
     random_state: int = 0,
+    method: str | Method = Method.default,
 ) -> dict:
     """Next configuration(s) to train, given the runs so far in ``runs.csv``.
 
@@ -554,6 +611,10 @@ def suggest_from_csv(
     task : str, optional
         Use only rows of this task.
     random_state : int
+    method : {"default", "paper"}
+        ``paper``: the paper's loop (:class:`~tactopt.analysis.paper.PaperStrategy`:
+        ``B1..B10``, then GP picks until std < 0.05 or ``C10``); ``strategy`` and
+        ``max_evals`` do not apply.
 
     Returns
     -------
@@ -562,11 +623,16 @@ def suggest_from_csv(
         "n_observations": int, "n_configs": int, "ignored_rows": [...],
         "max_std": float | None}`` (``max_std``: the GP's largest latent std, uncertainty only).
     """
+    method = parse_method(method)
     table = read_runs_csv(path, task=task)
     kw = {"random_state": random_state}
     if max_evals is not None:
         kw["max_evals"] = max_evals
-    strat = make_strategy(strategy, **kw)
+    if method is Method.paper:
+        strategy = "paper"
+        strat = paper_method.PaperStrategy(random_state=random_state)
+    else:
+        strat = make_strategy(strategy, **kw)
     masks, vals = _observations(table)
     strat.tell_many(masks, vals)
     stop = strat.should_stop()
@@ -583,6 +649,8 @@ def suggest_from_csv(
                 for m in out
             ],
             "stop": bool(stop),
+            "stop_reason": getattr(strat, "stop_reason", None) if stop else None,
+            "method": method.value,
             "strategy": strategy,
             "n_observations": len(table),
             "n_configs": len(masks),
@@ -598,8 +666,12 @@ def importance_from_csv(
     n_bootstrap: int = 200,
     task: str | None = None,
     random_state: int = 0,
+    method: str | Method = Method.default,
 ) -> dict:
     """Lasso importance (Eq. 4) and the D-groups from ``runs.csv``.
+
+    ``method="paper"``: ``lambda = 0.001`` and the sign partition of Sec. IV-C (``alpha``
+    is then ignored); the default partition is by bootstrap interval (ours).
 
     Returns
     -------
@@ -623,9 +695,14 @@ def importance_from_csv(
     tasks = sorted({t for t in table.tasks if t is not None})
     if task is None and len(tasks) > 1:
         raise InputError(f"{path}: rows of several tasks {tasks}; choose one with task=")
-    imp = LassoImportance(alpha=alpha, n_bootstrap=n_bootstrap, random_state=random_state).fit(
-        table.masks.astype(float), table.success
-    )
+    method = parse_method(method)
+    paper = method is Method.paper
+    imp = LassoImportance(
+        alpha=paper_method.ALPHA if paper else alpha,
+        n_bootstrap=n_bootstrap,
+        random_state=random_state,
+        **({"classify": paper_method.CLASSIFY} if paper else {}),
+    ).fit(table.masks.astype(float), table.success)
     groups = verification_groups(imp.coef_)
     rank_of = {int(j): k + 1 for k, j in enumerate(imp.ranking_)}
     channels = imp.channels()
@@ -649,6 +726,7 @@ def importance_from_csv(
     )
     return _clean(
         {
+            "method": method.value,
             "channels": channels,
             "signal": signal.to_dict(),
             "groups": {k: [A21_CHANNELS[j] for j in np.flatnonzero(m)] for k, m in groups.items()},
