@@ -743,9 +743,10 @@ def _pipeline(
         cost_model=cm,
         method=method,
     )
-    if evaluator == "rl":
+
+    def rl_evaluator() -> RLEvaluator:
         # run_specs draws a live table of each batch's jobs; stage changes print as lines
-        ev = RLEvaluator(
+        return RLEvaluator(
             st,
             executor=executor,
             jobs=jobs,
@@ -753,19 +754,14 @@ def _pipeline(
             transfer_episodes=transfer_episodes,
             address=address,
         )
-        res = run_pipeline(st, evaluator=ev, progress=_line_progress, **kwargs)
+
+    if evaluator == "rl":
+        res = run_pipeline(st, evaluator=rl_evaluator(), progress=_line_progress, **kwargs)
     elif evaluator == "amortized":
         from tactopt.analysis.evaluators import make_evaluator
 
         # configurations outside the base (stage 1's A92..A29) and transfers are retrained
-        fallback = RLEvaluator(
-            st,
-            executor=executor,
-            jobs=jobs,
-            progress=True,
-            transfer_episodes=transfer_episodes,
-            address=address,
-        )
+        fallback = rl_evaluator()
         if ev_amortized is not None:
             ev_amortized.fallback = fallback
             ev = ev_amortized

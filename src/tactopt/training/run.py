@@ -24,7 +24,6 @@ from __future__ import annotations
 import functools
 import logging
 import os
-import socket
 import time
 import traceback
 from collections.abc import Mapping, Sequence
@@ -38,6 +37,7 @@ import torch
 from tactopt.configs import Config, config_from_dict, resolve
 from tactopt.sensors.shadow import NON_TOUCH_OBS_DIM
 from tactopt.store import RunRecord, RunSpec, RunState, Store, StoreError
+from tactopt.store.sqlite import default_worker, worker_is_dead
 from tactopt.training.budget import Budget
 from tactopt.training.callbacks import CallbackList, TrainingCallback
 from tactopt.training.ddpg_her import DDPGHer, DDPGHerArgs
@@ -124,26 +124,6 @@ def bool_entries(params: Mapping[str, Any], obs_dim: int) -> int:
     if params.get("touch", "boolean") == "boolean":
         return obs_dim - NON_TOUCH_OBS_DIM
     return masked_channels(params)
-
-
-def worker_id() -> str:
-    return f"{socket.gethostname()}:{os.getpid()}"
-
-
-def _worker_is_dead(worker: str | None) -> bool:
-    """True for a ``host:pid`` worker on this host whose process is gone."""
-    if not worker or ":" not in worker:
-        return False
-    host, _, pid = worker.rpartition(":")
-    if host != socket.gethostname() or not pid.isdigit():
-        return False
-    try:
-        os.kill(int(pid), 0)
-    except ProcessLookupError:
-        return True
-    except PermissionError:
-        return False
-    return False
 
 
 def _atomic_save(obj: Any, path: Path) -> None:
@@ -261,12 +241,12 @@ def train_spec(
     rec = store.submit(spec)
     if rec.state is RunState.COMPLETE:
         return rec
-    me = worker_id()
+    me = default_worker()
     if not store.claim(spec.key, me, steal=False):
         rec = store.get(spec.key)
         if rec.state is RunState.COMPLETE:
             return rec
-        if not (steal or _worker_is_dead(rec.worker)) or not store.claim(spec.key, me, steal=True):
+        if not (steal or worker_is_dead(rec.worker)) or not store.claim(spec.key, me, steal=True):
             raise RunBusy(f"run {spec.key} is {rec.state.value} on worker {rec.worker}")
     try:
         result, artifacts = _train(
