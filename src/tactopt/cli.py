@@ -696,8 +696,10 @@ def pipeline(
     batch_size: int = typer.Option(
         1, min=1, max=MAX_BATCH, help="Configurations per stage-2 round (q), to keep parallel workers busy."
     ),
-    verify_tasks: str = typer.Option(
-        "block,egg,pen", help="Comma-separated tasks of the D-group verification and t-tests."
+    verify_tasks: str | None = typer.Option(
+        None,
+        help="Comma-separated tasks of the D-group verification and t-tests "
+        "(default block,egg,pen; on another --hand, --task).",
     ),
     transfer: str = typer.Option(
         "", help="Zero-shot transfer pairs SOURCE:TARGET, e.g. block:pentagonal-prism,egg:capsule (Sec. V-B)."
@@ -735,9 +737,10 @@ def pipeline(
         "instead of training one.",
     ),
     method: Method = typer.Option(Method.default, "--method", help=METHOD_HELP),
-    stage1: str = typer.Option(
-        "A92,A62,A39,A29,A21,A0",
-        help="Stage 1's configurations, comma-separated (default the paper's six). The "
+    stage1: str | None = typer.Option(
+        None,
+        help="Stage 1's configurations, comma-separated (default the paper's six, "
+        "A92,A62,A39,A29,A21,A0; on another --hand, its base and A0, e.g. A17,A0). The "
         "verification baselines are those of A92, A21, A0 listed here. With --evaluator "
         "amortized, 'A21,A0' keeps every evaluation amortized (A92..A29 would be retrained).",
     ),
@@ -907,7 +910,7 @@ def _pipeline_config(
             landscape=landscape if kind is EvaluatorKind.synthetic else None,
             cost_model=cost_model,
             method=method,
-            **_stage1(stage1, method, hand),
+            **_stage1(stage1, method, hand, task),
             runs_budget=runs_budget,
             cross_robot=tuple(_split(cross_robot)),
             retrains=retrains,
@@ -937,45 +940,45 @@ def _refuse_for_paper(method: Method, why: str, **given) -> None:
             raise UsageError(f"--{name.replace('_', '-')} {value!r} does not apply to --method paper ({why})")
 
 
-def _stage1(text: str | None, method: Method, hand: str | None = None) -> dict:
+def _stage1(text: str | None, method: Method, hand: str | None = None, task: str = "block") -> dict:
     """``--stage1``'s configurations and the baselines among them, and ``--hand``, as PipelineConfig fields."""
     hand = _hand(hand).name
-    return {**_stage1_configs(text, method, hand), "hand": hand}
+    return {**_stage1_configs(text, method, hand, task), "hand": hand}
 
 
-def _stage1_configs(text: str | None, method: Method, hand: str) -> dict:
-    from tactopt.analysis.study import STAGE1_CONFIGS, VERIFY_BASELINES
+def _stage1_configs(text: str | None, method: Method, hand: str, task: str) -> dict:
+    """Given ``--stage1``, checked against the hand; not given, nothing (PipelineConfig's hand default)."""
+    from tactopt.analysis.study import STAGE1_CONFIGS, PipelineConfig
     from tactopt.configs import canonical_name
-    from tactopt.hands import get_hand
 
     if text is None:
         return {}
-    if hand != "shadow" and text == ",".join(STAGE1_CONFIGS):
-        return {}  # the option's default: another hand's stage 1 is its base and A0
-    s1 = tuple(canonical_name(c, hand) for c in _split(text))  # an unknown name fails here
+    # an unknown name, or one of another hand (A92 on the Allegro), fails here naming it
+    s1 = tuple(canonical_name(c, hand) for c in _split(text))
     if not s1 or len(set(s1)) != len(s1):
         raise UsageError(f"--stage1 {text!r}: give each configuration once, at least one")
-    known = VERIFY_BASELINES if hand == "shadow" else (get_hand(hand).base_config, "A0")
+    known = PipelineConfig.hand_defaults(hand, task)["verify_baselines"]
     baselines = tuple(c for c in known if c in s1)
     if not baselines:
         raise UsageError(f"--stage1 {text!r}: include at least one of {', '.join(known)} (the baselines)")
-    if s1 == STAGE1_CONFIGS or (hand != "shadow" and s1 == known):
-        return {}
-    if method is Method.paper:
+    if method is Method.paper and s1 != STAGE1_CONFIGS:
         raise UsageError(f"--stage1 {text!r} does not apply to --method paper (Sec. IV-A)")
     return {"stage1_configs": s1, "verify_baselines": baselines}
 
 
-def _study_tasks(task: str, verify_tasks: str, transfer: str) -> dict:
-    """``--verify-tasks`` and ``--transfer`` parsed (PipelineConfig fields); every task named is a known one."""
+def _study_tasks(task: str, verify_tasks: str | None, transfer: str) -> dict:
+    """``--verify-tasks`` and ``--transfer`` parsed (PipelineConfig fields); every task named is a known one.
+
+    ``--verify-tasks`` not given stays None: PipelineConfig fills in the hand's default.
+    """
     from tactopt.envs import resolve_task
 
-    verify, pairs = _split(verify_tasks), _transfer_pairs(transfer)
+    verify, pairs = _split(verify_tasks or ""), _transfer_pairs(transfer)
     if len(set(verify)) != len(verify):
         raise UsageError(f"--verify-tasks {verify_tasks!r}: a task is listed twice")
     for t in [task, *verify, *(x for p in pairs for x in p)]:
         resolve_task(t)  # PipelineConfig takes any name; the env registry knows the tasks
-    return {"verify_tasks": tuple(verify), "transfer": pairs}
+    return {"verify_tasks": None if verify_tasks is None else tuple(verify), "transfer": pairs}
 
 
 def _transfer_pairs(text: str) -> tuple[tuple[str, str], ...]:

@@ -87,6 +87,53 @@ def test_config_round_trips_and_paper_fixes_its_settings():
     assert paper.method is Method.paper and paper.strategy == "paper" and paper.alpha == 0.001
 
 
+#: Hard-coded regression values: the ids these configurations had with the code before the
+#: hand defaults became None (commit af2930f, where the fields' defaults were the Shadow's
+#: values and another hand's were swapped in by comparing against them), computed with it.
+OLD_IDS = {"shadow": "p-4f0827db840d", "paper": "p-4c3b0345f60d", "allegro-rl": "p-17fad178f0e8"}
+
+
+def test_hand_defaults_fill_in_the_fields_left_at_none_and_keep_the_ids():
+    from tactopt.analysis.study import STAGE1_CONFIGS, VERIFY_BASELINES, make_pipeline_evaluator
+
+    ev = SyntheticEvaluator(None, SyntheticLandscape(seed=0))
+    cfg = PipelineConfig()
+    assert (cfg.stage1_configs, cfg.verify_baselines, cfg.verify_tasks) == (
+        STAGE1_CONFIGS,
+        VERIFY_BASELINES,
+        ("block", "egg", "pen"),
+    )
+    assert cfg.pipeline_id(ev) == OLD_IDS["shadow"]
+    explicit = dict(
+        stage1_configs=STAGE1_CONFIGS, verify_baselines=VERIFY_BASELINES, verify_tasks=cfg.verify_tasks
+    )
+    assert PipelineConfig(**explicit) == cfg  # the Shadow's defaults typed out: the same study
+    assert PipelineConfig(method="paper").pipeline_id(ev) == OLD_IDS["paper"]
+    assert PipelineConfig(method="paper", **explicit).pipeline_id(ev) == OLD_IDS["paper"]
+    allegro = PipelineConfig(hand="allegro", task="allegro-cube", evaluator="rl")
+    assert (allegro.stage1_configs, allegro.verify_baselines, allegro.verify_tasks) == (
+        ("A17", "A0"),
+        ("A17", "A0"),
+        ("allegro-cube",),
+    )
+    assert allegro.pipeline_id(make_pipeline_evaluator(allegro, None)) == OLD_IDS["allegro-rl"]
+    assert PipelineConfig.from_dict(allegro.to_dict()) == allegro
+
+
+@pytest.mark.parametrize(
+    "given, field, offender",
+    [
+        (dict(stage1_configs=("A92", "A62", "A39", "A29", "A21", "A0")), "stage1_configs", "A92"),
+        (dict(verify_baselines=("A92", "A21", "A0")), "verify_baselines", "A92"),
+        (dict(verify_tasks=("block", "egg", "pen")), "verify_tasks", "block"),
+    ],
+)
+def test_the_shadow_defaults_given_for_another_hand_are_refused_not_replaced(given, field, offender):
+    with pytest.raises(PipelineConfigError, match=f"^{field}:.*'{offender}'") as e:
+        PipelineConfig(hand="allegro", task="allegro-cube", **given)
+    assert e.value.field == field
+
+
 def test_config_keeps_the_ids_of_stored_results():
     cfg = PipelineConfig(**V1_CONFIG)
     ev = SyntheticEvaluator(None, SyntheticLandscape(seed=0))

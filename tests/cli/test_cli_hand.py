@@ -151,6 +151,17 @@ PIPE = ["pipeline", "--evaluator", "synthetic", "--budget", "smoke", "--store", 
         (PIPE + ["--hand", "allegro", "--task", "block"], {}, "block"),
         (PIPE + ["--hand", "allegro", "--task", "allegro-cube", "--stage1", "A21,A0"], {}, "A21"),
         (PIPE + ["--hand", "allegro", "--task", "allegro-cube", "--verify-tasks", "egg"], {}, "egg"),
+        # the Shadow's defaults typed out are refused on the Allegro, not swapped for A17, A0
+        (
+            PIPE + ["--hand", "allegro", "--task", "allegro-cube", "--stage1", "A92,A62,A39,A29,A21,A0"],
+            {},
+            "A92",
+        ),
+        (
+            PIPE + ["--hand", "allegro", "--task", "allegro-cube", "--verify-tasks", "block,egg,pen"],
+            {},
+            "block",
+        ),
         (PIPE + ["--hand", "nohand", "--task", "allegro-cube"], {}, "nohand"),
         (PIPE + ["--task", "allegro-cube"], {}, "allegro"),  # a Shadow study of an Allegro task
         (

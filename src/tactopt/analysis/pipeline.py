@@ -83,6 +83,11 @@ def _clean(o):
     return o
 
 
+def _tuple(values: Sequence[str] | None) -> tuple[str, ...] | None:
+    """A sequence as a tuple; None (the hand's default, :class:`PipelineConfig`) as it is."""
+    return None if values is None else tuple(values)
+
+
 def run_pipeline(
     store,
     task: str = "block",
@@ -92,7 +97,7 @@ def run_pipeline(
     strategy: str = DEFAULT_STRATEGY,
     max_evals: int = 24,
     batch_size: int = 1,
-    verify_tasks: Sequence[str] = ("block", "egg", "pen"),
+    verify_tasks: Sequence[str] | None = None,
     landscape: SyntheticLandscape | int | None = None,
     cost_model: CostModel | None = None,
     alpha: float = 0.001,
@@ -104,8 +109,8 @@ def run_pipeline(
     pipeline_key: str | None = None,
     progress: ProgressFn | None = None,
     method: str | Method = Method.default,
-    stage1_configs: Sequence[str] = STAGE1_CONFIGS,
-    verify_baselines: Sequence[str] = VERIFY_BASELINES,
+    stage1_configs: Sequence[str] | None = None,
+    verify_baselines: Sequence[str] | None = None,
     runs_budget: int | None = None,
     cross_robot: Sequence[str] = (),
     retrains: int = 0,
@@ -130,8 +135,8 @@ def run_pipeline(
         Stage-2 evaluations at most (initial design included).
     batch_size : int
         Configurations asked per stage-2 round (``q``).
-    verify_tasks : sequence of str
-        Tasks of the D-group verification and the t-tests.
+    verify_tasks : sequence of str, optional
+        Tasks of the D-group verification and the t-tests (default block, egg, pen).
     transfer : sequence of (source_task, target_task)
         Zero-shot transfer (Sec. V-B): the verification configurations trained on
         ``source_task`` are deployed on ``target_task`` without training, e.g.
@@ -157,11 +162,11 @@ def run_pipeline(
         uncertainty sampling until std < 0.05 or ``C10`` (``strategy`` and ``max_evals``
         must be left at their defaults and are ignored), Lasso ``lambda = 0.001`` with the
         sign partition, and the paper's cost gap beside the per-budget one.
-    stage1_configs : sequence of str
+    stage1_configs : sequence of str, optional
         Stage 1's configurations (default the paper's A92..A0). An evaluator that cannot
         answer some of them at the chosen fidelity (the amortized one answers only subsets
         of its base, e.g. A21 and A0) runs stage 1 over the ones it can: ``make demo``.
-    verify_baselines : sequence of str
+    verify_baselines : sequence of str, optional
         The baselines evaluated beside D1..D6 (default A92, A21, A0); the first is the
         100 % of ``normalized``. t-tests whose pair is not evaluated are left out.
     runs_budget : int, optional
@@ -199,7 +204,7 @@ def run_pipeline(
         strategy=strategy,
         max_evals=max_evals,
         batch_size=batch_size,
-        verify_tasks=tuple(verify_tasks),
+        verify_tasks=_tuple(verify_tasks),
         transfer=tuple(tuple(p) for p in transfer),
         landscape=None if isinstance(landscape, SyntheticLandscape) else landscape,
         cost_model=cost_model,
@@ -209,8 +214,8 @@ def run_pipeline(
         strategy_params=strategy_params or {},
         evaluator_params=evaluator_params or {},
         method=method,
-        stage1_configs=tuple(stage1_configs),
-        verify_baselines=tuple(verify_baselines),
+        stage1_configs=_tuple(stage1_configs),
+        verify_baselines=_tuple(verify_baselines),
         pipeline_key=pipeline_key,
         runs_budget=runs_budget,
         cross_robot=tuple(cross_robot),

@@ -97,7 +97,8 @@ class PipelineConfig:
     strategy: str = DEFAULT_STRATEGY
     max_evals: int = 24  # DEFAULT_MAX_EVALS
     batch_size: int = 1
-    verify_tasks: tuple[str, ...] = ("block", "egg", "pen")
+    #: None: the hand's default (:meth:`hand_defaults`); so is None for the two below
+    verify_tasks: tuple[str, ...] | None = None
     transfer: tuple[tuple[str, str], ...] = ()
     landscape: int | None = None  # seed of the synthetic landscape
     cost_model: CostModel | None = None
@@ -107,8 +108,8 @@ class PipelineConfig:
     strategy_params: Mapping[str, Any] = field(default_factory=dict)
     evaluator_params: Mapping[str, Any] = field(default_factory=dict)
     method: Method = Method.default
-    stage1_configs: tuple[str, ...] = STAGE1_CONFIGS
-    verify_baselines: tuple[str, ...] = VERIFY_BASELINES
+    stage1_configs: tuple[str, ...] | None = None
+    verify_baselines: tuple[str, ...] | None = None
     pipeline_key: str | None = None
     #: stage 2's budget in training runs (issue 14): the strategy decides configurations and
     #: seeds per configuration (:func:`~tactopt.analysis.strategies.runs_plan`); excludes max_evals
@@ -121,7 +122,8 @@ class PipelineConfig:
     retrains: int = 0
     #: the robot (:mod:`tactopt.hands`): every configuration is a subset of its base channels.
     #: Another hand than the Shadow has no coarse configurations: its stage 1 and baselines
-    #: default to its base ``A<n>`` and ``A0``, its verification to the main task alone.
+    #: default to its base ``A<n>`` and ``A0``, its verification to the main task alone
+    #: (:meth:`hand_defaults`); given ones are checked against the hand, never replaced.
     hand: str = "shadow"
 
     def __post_init__(self):
@@ -227,14 +229,12 @@ class PipelineConfig:
         except InputError as e:
             raise PipelineConfigError("hand", str(e)) from None
         put("hand", h.name)
+        # the one place a field left at None becomes the hand's default
+        for name, value in self.hand_defaults(h.name, self.task).items():
+            if getattr(self, name) is None:
+                put(name, value)
         put("verify_tasks", tuple(str(t) for t in self.verify_tasks))
         if h.name != "shadow":
-            if self.verify_tasks == VERIFY_TASKS:
-                put("verify_tasks", (self.task,))
-            if self.stage1_configs == STAGE1_CONFIGS:
-                put("stage1_configs", (h.base_config, "A0"))
-            if self.verify_baselines == VERIFY_BASELINES:
-                put("verify_baselines", (h.base_config, "A0"))
             if parse_method(self.method) is Method.paper:
                 raise PipelineConfigError(
                     "method", f"'paper' is the Shadow Hand's Sec. IV (A92..A0); not for hand {h.name!r}"
@@ -260,6 +260,33 @@ class PipelineConfig:
                 raise PipelineConfigError(
                     name, f"task {t!r} is a task of hand {owner!r}, not of hand {h.name!r}"
                 )
+
+    @staticmethod
+    def hand_defaults(hand: str, task: str) -> dict[str, tuple[str, ...]]:
+        """The fields a study leaves at None, as the hand's defaults.
+
+        Parameters
+        ----------
+        hand : str
+            A registered hand's name.
+        task : str
+            The study's main task (another hand's verification task).
+
+        Returns
+        -------
+        dict
+            ``stage1_configs``, ``verify_baselines`` and ``verify_tasks``: the paper's
+            (Sec. IV-A, V-A) on the Shadow Hand; on another hand, which has no coarse
+            configurations, its base ``A<n>`` and ``A0``, and ``task`` alone.
+        """
+        if hand == "shadow":
+            return {
+                "stage1_configs": STAGE1_CONFIGS,
+                "verify_baselines": VERIFY_BASELINES,
+                "verify_tasks": VERIFY_TASKS,
+            }
+        base = get_hand(hand).base_config
+        return {"stage1_configs": (base, "A0"), "verify_baselines": (base, "A0"), "verify_tasks": (task,)}
 
     def _check_runs_budget(self) -> None:
         if isinstance(self.runs_budget, bool) or not isinstance(self.runs_budget, int):
