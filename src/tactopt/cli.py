@@ -257,8 +257,8 @@ def configs_list(hand: str | None = HandOpt):
     """The built-in configurations (paper, Section IV-A) and how to name subsets."""
     from tactopt import configs as C
 
-    if hand is not None and _hand(hand).name != "shadow":
-        h = _hand(hand)
+    h = _hand(hand) if hand is not None else None  # a hand spec is read once
+    if h is not None and h.name != "shadow":
         t = Table(title=f"built-in configurations of {h.name}")
         for col in ("name", "channels", "raw sensors", "rule"):
             t.add_column(col, justify="right" if col in ("channels", "raw sensors") else "left")
@@ -664,12 +664,13 @@ def tasks():
 # ---------------------------------------------------------------------------------------
 
 
-def _cost_model(cost_file: Path | None, cost_exponent: float, hand: str | None = None):
-    """``--cost-file`` / ``--cost-exponent``; with another ``hand`` its channels are the costed ones."""
+def _cost_model(cost_file: Path | None, cost_exponent: float, hand=None):
+    """``--cost-file`` / ``--cost-exponent``; with another ``hand`` (a Hand or its name) its channels are the costed ones."""
     from tactopt.analysis.costgap import CostModel
     from tactopt.hands import get_hand
 
-    channels = None if hand in (None, "shadow") else get_hand(hand).channel_names
+    h = get_hand(hand)
+    channels = None if h.name == "shadow" else h.channel_names
     if cost_file is not None:
         cm = CostModel.from_file(cost_file, channels)
         if cost_exponent != 1.0:
@@ -830,8 +831,9 @@ def _pipeline(
 
     kind = _evaluator_kind(evaluator)
     amortized = {**AMORTIZED_DEFAULTS, **(amortized or {})}
-    cost_model = _cost_model(cost_file, cost_exponent, study.get("hand") and _hand(study["hand"]).name)
-    config = _pipeline_config(kind, cost_model=cost_model, **study)
+    hand = _hand(study.pop("hand", None))  # resolved once: a hand spec file is read once
+    cost_model = _cost_model(cost_file, cost_exponent, hand)
+    config = _pipeline_config(kind, cost_model=cost_model, hand=hand, **study)
     _check_retrains_base(config.retrains, amortized["base"])
     _check_evaluator_options(kind, executor, transfer_episodes, amortized)
     if report is not None:
@@ -940,10 +942,13 @@ def _refuse_for_paper(method: Method, why: str, **given) -> None:
             raise UsageError(f"--{name.replace('_', '-')} {value!r} does not apply to --method paper ({why})")
 
 
-def _stage1(text: str | None, method: Method, hand: str | None = None, task: str = "block") -> dict:
-    """``--stage1``'s configurations and the baselines among them, and ``--hand``, as PipelineConfig fields."""
-    hand = _hand(hand).name
-    return {**_stage1_configs(text, method, hand, task), "hand": hand}
+def _stage1(text: str | None, method: Method, hand=None, task: str = "block") -> dict:
+    """``--stage1``'s configurations and the baselines among them, and the hand (a resolved
+    ``Hand``; None: the Shadow), as PipelineConfig fields."""
+    from tactopt.hands import get_hand
+
+    name = get_hand(hand).name
+    return {**_stage1_configs(text, method, name, task), "hand": name}
 
 
 def _stage1_configs(text: str | None, method: Method, hand: str, task: str) -> dict:

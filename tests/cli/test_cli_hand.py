@@ -184,3 +184,20 @@ PIPE = ["pipeline", "--evaluator", "synthetic", "--budget", "smoke", "--store", 
 )
 def test_bad_hand_input(bad_input, argv, files, offender):
     bad_input(argv, files, offender)
+
+
+def test_pipeline_reads_a_hand_spec_once(bad_input, monkeypatch):
+    """``--hand NAME.toml`` is resolved once at the edge and travels as the Hand (the cost
+    model and stage 1 used to resolve it again, reading the spec twice)."""
+    import tactopt.hands.spec as spec
+
+    read = []
+
+    def load(path):
+        read.append(str(path))
+        return get_hand("allegro")  # what reading a spec of the Allegro's channels gives
+
+    monkeypatch.setattr(spec, "load_hand_spec", load)
+    argv = PIPE + ["--hand", "h.toml", "--task", "allegro-cube", "--stage1", "A17,A0", "--strategy", "x"]
+    bad_input(argv, {}, "--strategy")  # refused by PipelineConfig: after every use of the hand
+    assert read == ["h.toml"]
