@@ -99,6 +99,23 @@ def test_evaluate_config_accepts_masks(store):
     assert evaluate_config(ev, "A21[Thumb2,Ring2]", "block", [0, 1, 2], "smoke").mean == r.mean
 
 
+def test_one_canonical_name_of_a_name_or_mask_of_a_hand():
+    """One function names a configuration for every evaluator: of ``hand``, else ``task``'s hand."""
+    from tactopt.analysis.evaluators import _canonical
+    from tactopt.configs import config_to_mask, resolve
+
+    m17 = config_to_mask(resolve("A17[Thumb1,Palm]", "allegro"))
+    assert _canonical(m17, hand="allegro") == "A17[Thumb1,Palm]"
+    # a mask on another hand's task is that hand's (it was read as an A21 mask and refused)
+    assert _canonical(m17, task="allegro-cube") == "A17[Thumb1,Palm]"
+    assert _canonical("A17[Palm,Thumb1]", task="allegro-cube") == "A17[Thumb1,Palm]"
+    m21 = np.zeros(21, bool)
+    m21[[1, 13]] = True
+    assert _canonical(m21) == _canonical(m21, task="block") == "A21[Thumb2,Ring2]"
+    with pytest.raises(ValueError, match="A21"):
+        _canonical("A21[Thumb1]", hand="allegro")
+
+
 def test_make_evaluator_unknown_name(store):
     with pytest.raises(ValueError, match="synthetic"):
         make_evaluator("nope", store)

@@ -113,12 +113,18 @@ class Evaluator(Protocol):
     def evaluate(self, requests: Sequence[EvalRequest]) -> list[ConfigResult]: ...
 
 
-def _canonical(config, task: str | None = None) -> str:
-    """Canonical name of a configuration given by name or A21 mask (of ``task``'s hand if given)."""
-    if isinstance(config, str):
+def _canonical(config, task: str | None = None, hand: str | Hand | None = None) -> str:
+    """Canonical name of a configuration given by name or mask.
+
+    It is read as ``hand``'s; without one, as ``task``'s hand's (``task`` given), else the
+    Shadow Hand's (an A21 mask).
+    """
+    if hand is None and task is not None:
         # the hand's own names: "A17[Thumb1,...]" is an Allegro/LEAP config (cross-robot runs)
-        return resolve(config, hand=None if task is None else task_hand(task)).name
-    return mask_to_config(config).name
+        hand = task_hand(task)
+    if isinstance(config, str):
+        return resolve(config, hand=hand).name
+    return mask_to_config(config, hand).name
 
 
 def _record_to_seed_result(rec) -> SeedResult:
@@ -195,7 +201,7 @@ class SyntheticEvaluator:
                 f"unknown budget {budget!r} for the synthetic evaluator; "
                 f"choose one of {sorted(SYNTHETIC_EPOCHS)}"
             )
-        name = self._canonical(config)
+        name = _canonical(config, hand=self.hand)
         params = {
             "synthetic": True,
             "landscape": self.landscape.id,
@@ -213,11 +219,6 @@ class SyntheticEvaluator:
     def hand_tasks(self) -> list[str]:
         """The registered tasks whose robot is this evaluator's hand."""
         return [t.name for t in TASKS.values() if t.hand == self.hand.name]
-
-    def _canonical(self, config) -> str:
-        if isinstance(config, str):
-            return resolve(config, self.hand).name
-        return mask_to_config(config, self.hand).name
 
     def _mask(self, name: str):
         if name in COARSE_CHANNELS and self.hand.name == "shadow":
@@ -295,9 +296,8 @@ class SyntheticEvaluator:
             per = tuple(
                 self._run_one(self.spec(r.config, r.task, s, r.budget, r.source_task)) for s in r.seeds
             )
-            out.append(
-                ConfigResult(config=self._canonical(r.config), task=r.task, budget=r.budget, per_seed=per)
-            )
+            name = _canonical(r.config, hand=self.hand)
+            out.append(ConfigResult(config=name, task=r.task, budget=r.budget, per_seed=per))
         return out
 
 
@@ -398,11 +398,7 @@ def evaluate_config(
 
     An evaluator with a ``hand`` (the synthetic one of another hand) reads ``config`` as that hand's.
     """
-    hand = getattr(evaluator, "hand", None)
-    if hand is not None:
-        name = resolve(config, hand).name if isinstance(config, str) else mask_to_config(config, hand).name
-    else:
-        name = _canonical(config)
+    name = _canonical(config, hand=getattr(evaluator, "hand", None))
     (res,) = evaluator.evaluate([EvalRequest(name, task, tuple(int(s) for s in seeds), budget)])
     return res
 
