@@ -111,3 +111,17 @@ def test_cross_robot_plan_trains_each_distinct_config_on_each_hands_task():
     assert len({s.key for s in plan.specs}) == len(plan.specs)
     with pytest.raises(ValueError, match="hand 'shadow' lacks"):
         cross_robot_plan(c, hands=("shadow",))
+
+
+def test_a_study_t_tests_by_its_hand_the_cross_robot_pairs_it_has():
+    """The study's t-tests (Table I) come from the hand: the paper's on the Shadow Hand; on
+    another hand (no A92) the cross-robot pairs it has, base vs D1 and D1 vs D6."""
+    from tactopt.analysis.stages import cross_robot_comparisons, hand_comparisons
+    from tactopt.analysis.stats import DEFAULT_COMPARISONS
+    from tactopt.hands import get_hand
+
+    assert hand_comparisons("shadow") == hand_comparisons(get_hand("shadow")) == DEFAULT_COMPARISONS
+    for name in ("allegro", "leap"):
+        base = get_hand(name).base_config
+        assert hand_comparisons(name) == hand_comparisons(get_hand(name)) == ((base, "D1"), ("D1", "D6"))
+        assert hand_comparisons(name) == cross_robot_comparisons(base)[:2]

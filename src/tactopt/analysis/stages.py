@@ -612,15 +612,19 @@ def run_fidelity(evaluator: str) -> str:
 CROSS_ROBOT_LABELS = ("A0", "D1", "D6")
 
 
-def hand_comparisons(base: str) -> tuple[tuple[str, str], ...]:
-    """The t-tests of a study: the paper's on the Shadow Hand (``A21``); on another hand,
-    all sensors vs D1 and D1 vs D6 (it has no A92)."""
-    return DEFAULT_COMPARISONS if base == "A21" else ((base, "D1"), ("D1", "D6"))
-
-
 def cross_robot_comparisons(reference: str) -> tuple[tuple[str, str], ...]:
     """The t-tests of the cross-robot runs: all vs D1, D1 vs D6 (Table I's), and D6 vs A0 (Fig. 7)."""
     return ((reference, "D1"), ("D1", "D6"), ("D6", "A0"))
+
+
+def hand_comparisons(hand) -> tuple[tuple[str, str], ...]:
+    """The t-tests of a study of ``hand`` (a Hand or its name).
+
+    The paper's on the Shadow Hand (Table I); on another hand, which has no A92, the first
+    two of :func:`cross_robot_comparisons`: all sensors vs D1 and D1 vs D6.
+    """
+    h = get_hand(hand)
+    return DEFAULT_COMPARISONS if h.name == "shadow" else cross_robot_comparisons(h.base_config)[:2]
 
 
 @dataclass

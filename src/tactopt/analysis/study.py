@@ -517,7 +517,7 @@ class PipelineStudy:
             "importance": ImportanceStage(c.alpha, c.n_bootstrap, c.random_state, c.paper),
             "verification": Verification(c.task, c.verify_tasks, c.verify_baselines),
             "transfer": Transfer(c.task, (), c.verify_baselines, c.transfer),
-            "stats": Statistics(hand_comparisons(get_hand(c.hand).base_config)),
+            "stats": Statistics(hand_comparisons(c.hand)),
             "cost_gap": CostGapStage(c.cost_model, c.paper),
             "cross_robot": CrossRobotStage(c.cross_robot),
         }
