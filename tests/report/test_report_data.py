@@ -89,3 +89,18 @@ def test_timestamps_are_datetimes(fixture_store):
     assert isinstance(got, timedelta) and got.total_seconds() == pytest.approx(want, abs=1e-3)
     assert d.provenance.finished_at - d.provenance.started_at == timedelta(minutes=1)
     assert str(d.runs["started_at"].dtype).startswith("datetime64")
+
+
+@pytest.mark.parametrize("stored", [None, "shadow"])
+def test_the_report_reads_the_study_hand_from_the_result(tmp_path, stored):
+    """Every "which hand" of the report is PipelineResult.hand_name: a result naming the
+    Shadow Hand (or none, as older ones) is reported as the Shadow's (A92 the 100 %, A21 drawn)."""
+    st = build_fixture_store(tmp_path / "s.db")
+    raw = st.get_meta("pipeline", PIPELINE_ID)
+    st.put_meta("pipeline", PIPELINE_ID, {**raw, "hand": stored})
+    d = load_report_data(st)
+    assert D.study_hand(d).name == "shadow" and D.hand_channels(d) == A21_CHANNELS
+    page = build_report(st, tmp_path / "out").read_text()
+    assert "in % of the reference (A92 where evaluated" in page
+    assert (tmp_path / "out" / "figures" / "fig6c_hand_A21.png").exists()
+    assert "shadow hand" not in page

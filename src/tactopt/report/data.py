@@ -23,7 +23,7 @@ from tactopt.analysis.signal import SignalVerdict, assess_signal
 from tactopt.analysis.stages import cross_robot_runs, hand_runs
 from tactopt.configs import A21_CHANNELS
 from tactopt.errors import InputError
-from tactopt.hands import get_hand
+from tactopt.hands import Hand, get_hand
 
 log = logging.getLogger(__name__)
 
@@ -366,10 +366,23 @@ class GuideRow:
     source: str  # "measured" | "predicted"
 
 
+def study_hand(data: ReportData) -> Hand:
+    """The study's robot hand (:attr:`PipelineResult.hand_name`; the Shadow Hand for older results).
+
+    Parameters
+    ----------
+    data : ReportData
+
+    Returns
+    -------
+    Hand
+    """
+    return get_hand(data.result.hand_name)
+
+
 def hand_channels(data: ReportData) -> tuple[str, ...]:
     """The base channels of the study's hand (A21's for the Shadow Hand and older results)."""
-    hand = data.result.hand
-    return A21_CHANNELS if hand is None else tuple(get_hand(hand).channel_names)
+    return tuple(study_hand(data).channel_names)
 
 
 def guide_rows(data: ReportData) -> list[GuideRow]:

@@ -27,7 +27,6 @@ from tactopt import __version__
 from tactopt.analysis.importance import POSTERIOR_BAND
 from tactopt.analysis.result import combine_fidelity
 from tactopt.configs import ConfigError
-from tactopt.hands import get_hand
 from tactopt.report import builders as B
 from tactopt.report import data as D
 from tactopt.report import plots as P
@@ -407,7 +406,7 @@ def _designs(v: _View, figs: _Figures) -> str:
     cm = B.config_matrix_data(
         pd.concat([d.designs[["label", "mask"]], d.groups[["label", "mask"]]]),
         synthetic=v.syn,
-        hand=d.result.hand,
+        hand=d.result.hand_name,
     )
     rows = [
         [_e(r.label), f"<code>{_e(r.config)}</code>", _fmt(r.n_channels), _fmt(r.mean)]
@@ -440,9 +439,9 @@ def _importance(v: _View, figs: _Figures) -> str:
         f"{_class_rule(d.result.importance)}{v.cap('fig6b')}{noise}",
         "importance bars",
     )
-    hand = d.result.hand  # None: the Shadow Hand (A21)
-    base = "A21" if hand is None else get_hand(hand).base_config
-    on = "" if hand is None else f" of the {_e(hand)} hand"
+    h = D.study_hand(d)
+    hand, base = h.name, h.base_config  # A21 on the Shadow Hand
+    on = "" if hand == "shadow" else f" of the {_e(hand)} hand"
     body += figs.add(
         P.plot_hand(B.hand_layout_data(base, imp.as_mapping(), synthetic=v.syn, hand=hand)),
         f"fig6c_hand_{base}",
@@ -502,7 +501,9 @@ def _multifidelity(v: _View) -> str:
 
 def _recommended_hand(v: _View, figs: _Figures, imp: B.ImportanceData) -> str:
     try:
-        hand = B.hand_layout_data(v.rec_config, imp.as_mapping(), synthetic=v.syn, hand=v.data.result.hand)
+        hand = B.hand_layout_data(
+            v.rec_config, imp.as_mapping(), synthetic=v.syn, hand=v.data.result.hand_name
+        )
     except (ConfigError, KeyError, ValueError) as exc:  # a configuration the drawing cannot place
         log.warning("cannot draw %s on the hand: %s", v.rec_config, exc)
         return ""
@@ -534,8 +535,9 @@ def _verification(v: _View, figs: _Figures) -> str:
     ver = v.data.verification
     if ver.empty:
         return '<p class="note">The pipeline result has no verification runs.</p>'
-    hand = v.data.result.hand  # another hand has no A92: its all-channel base is the 100 %
-    ref = "A92" if hand is None else get_hand(hand).base_config
+    # the hand's largest configuration is the 100 %: A92 on the Shadow Hand; another hand has
+    # no A92, its all-channel base (A17)
+    ref = D.study_hand(v.data).config_names[0]
     perf = B.performance_data(ver, reference=ref, configs=_verification_order(ver["config"]), synthetic=v.syn)
     return figs.add(
         P.plot_performance(perf),
