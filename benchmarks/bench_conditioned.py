@@ -120,13 +120,15 @@ def part_train(a) -> None:
     _write(d)
 
 
-def _curve(st, key: str) -> dict:
-    eps = st.epochs(key)
-    return {
-        "test_success": [e.get("test_success") for e in eps],
-        "epoch_time_s": [e.get("epoch_time") for e in eps],
-        "wall_time_s": [e.get("wall_time") for e in eps],
-    }
+def _curve(st, spec) -> dict:
+    """The run's logged curve, per field in epoch order, from the store's epochs table."""
+    f = st.epochs_dataframe(
+        task=spec.task, config=spec.config, seed=spec.seed, budget=spec.budget, evaluator=spec.evaluator
+    )
+    f = f[f["key"] == spec.key]  # same task, config and seed unconditioned: another run
+    cols = {"test_success": "test_success", "epoch_time_s": "epoch_time", "wall_time_s": "wall_time"}
+    # a metric an epoch did not log is NaN in the table, null (as before) in the JSON
+    return {out: [None if np.isnan(v) else v for v in f[c].tolist()] for out, c in cols.items()}
 
 
 def part_evaluate(a) -> None:
@@ -173,7 +175,7 @@ def part_evaluate(a) -> None:
         s1 = {c["config"]: c["mean_success"] for c in res.data["stage1"]["configs"]}
         per_seed[str(s)] = {
             "key": spec.key,
-            "curve": _curve(st, spec.key),
+            "curve": _curve(st, spec),
             "pipeline": res.id,
             "signal": res.data["signal"],
             "A21": s1.get("A21"),
