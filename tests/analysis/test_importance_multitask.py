@@ -149,3 +149,43 @@ def test_cli_bad_multi_task_input(tmp_path, capsys):
     assert rc == 2 and "pooled" in capsys.readouterr().err
     with pytest.raises(InputError, match="no task"):
         multitask_importance_from_csv(p)
+
+
+@pytest.mark.parametrize("mode", ["shared", "per-task"])
+def test_one_seed_csv_is_classified_by_the_posterior(tmp_path, capsys, mode):
+    # As the single-task analysis: with one seed per (task, configuration) the bootstrap can
+    # only resample configurations, so the classes come from the least-squares posterior of
+    # the same model (shared effects plus offsets, or the mean of the tasks' effects).
+    scale = {"block": 1.0, "egg": 0.8, "pen": 0.7}
+    X, y, tasks = _data(scale=scale, n_seeds=1, noise=0.003)
+    p = tmp_path / "runs.csv"
+    _write_csv(p, X, y, tasks)
+    rc = main(["importance", "--runs", str(p), "--multi-task", mode, "--n-bootstrap", "20"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["classify"] == "posterior"
+    cls = np.array([c["class"] for c in out["channels"]])
+    assert set(np.flatnonzero(cls == "beneficial")) == set(np.flatnonzero(TRUE_B > 0))
+    assert set(np.flatnonzero(cls == "detrimental")) == set(np.flatnonzero(TRUE_B < 0))
+    # repeats keep the seed bootstrap, and the result names it
+    X, y, tasks = _data(scale=scale, n_seeds=2)
+    _write_csv(p, X, y, tasks)
+    assert multitask_importance_from_csv(p, mode=mode, n_bootstrap=5)["classify"] == "interval"
+
+
+def test_posterior_effects_are_those_of_the_multi_task_model():
+    # shared: least squares with a dummy per task; per-task: the mean of the tasks' own
+    # least-squares effects (each task fitted alone gives the same b_t), with the pooled
+    # residual degrees of freedom
+    from tactopt.analysis.strategies import ols_effects
+
+    scale = {"block": 1.0, "egg": 0.6, "pen": 0.4}
+    X, y, tasks = _data(scale=scale, n_seeds=1, noise=0.003)
+    t = np.array(tasks)
+    m = MultiTaskImportance(mode="per-task", n_bootstrap=0, classify="posterior").fit(X, y, tasks)
+    D = m._posterior_design(X, np.unique(t, return_inverse=True)[1])
+    eff = ols_effects(D, y)
+    per_task = [ols_effects(X[t == name], y[t == name])["coef"] for name in m.tasks_]
+    assert np.allclose(eff["coef"][:N_A21], np.mean(per_task, axis=0), atol=1e-6)
+    assert eff["df"] == len(X) - len(m.tasks_) * (N_A21 + 1) and m.partition_rule_ == "posterior"
+    m = MultiTaskImportance(mode="shared", n_bootstrap=0, classify="posterior").fit(X, y, tasks)
+    assert m._posterior_design(X, np.unique(t, return_inverse=True)[1]).shape[1] == N_A21 + 2

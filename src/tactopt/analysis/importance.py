@@ -83,7 +83,7 @@ BENEFICIAL, DETRIMENTAL, REDUNDANT = "beneficial", "detrimental", "redundant"
 GROUP_NAMES = ("D1", "D2", "D3", "D4", "D5", "D6")
 #: Three-way partition rules and bootstrap resampling schemes (see the module docstring).
 CLASSIFY_RULES = ("interval", "sign")
-#: :class:`LassoImportance` also classifies from least-squares uncertainty.
+#: :class:`LassoImportance` and :class:`MultiTaskImportance` also classify from least-squares uncertainty.
 LASSO_CLASSIFY_RULES = (*CLASSIFY_RULES, "posterior")
 #: Half-width of the "redundant" region of ``classify="posterior"`` (success-rate units).
 POSTERIOR_BAND = 0.01
@@ -262,11 +262,10 @@ class LassoImportance(BaseEstimator):
         Sets ``partition_rule_`` to ``"interval"`` (the fallback) when least squares leaves
         no residual degree of freedom.
         """
-        eff = ols_effects(Xc, yc)
-        if eff["df"] < 1:
+        out = partition_posterior(Xc, yc, Xc.shape[1])
+        if out is None:
             self.partition_rule_ = "interval"
-            return None
-        return classify_posterior(eff["coef"], eff["se"], eff["df"], POSTERIOR_BAND)
+        return out
 
     def _bootstrap_seeds(self, Xc, ys, starts, sizes) -> np.ndarray:
         """Bootstrap coefficients with the design kept: seeds drawn within each configuration."""
@@ -360,6 +359,32 @@ class LassoImportance(BaseEstimator):
             {"name": n, "coef": float(c), "normalized": float(z), "class": str(k), "ci": [_f(lo), _f(hi)]}
             for n, c, z, k, (lo, hi) in zip(names, self.coef_, self.normalized_, self.partition_, self.ci_)
         ]
+
+
+def partition_posterior(design, y, n_effects: int) -> np.ndarray | None:
+    """``classify="posterior"`` (module docstring) of the first ``n_effects`` columns' effects.
+
+    Parameters
+    ----------
+    design : array (n, k)
+        One row per configuration; its first ``n_effects`` columns are the channels, the
+        others nuisance terms fitted alongside (e.g. the per-task offsets of
+        :class:`MultiTaskImportance`).
+    y : array (n,)
+        The configurations' mean success.
+    n_effects : int
+
+    Returns
+    -------
+    ndarray of str (n_effects,) or None
+        None when least squares identifies no residual degree of freedom (the caller falls
+        back to ``"interval"``).
+    """
+    eff = ols_effects(design, y)
+    if eff["df"] < 1:
+        return None
+    k = n_effects
+    return classify_posterior(eff["coef"][:k], eff["se"][:k], eff["df"], POSTERIOR_BAND)
 
 
 def _channel_names(names, n: int) -> tuple[str, ...]:
@@ -543,8 +568,12 @@ class MultiTaskImportance(BaseEstimator):
         Bootstrap replicates (0 disables the intervals).
     ci : float
     random_state : int, Generator or None
-    classify : {"interval", "sign"}
-        As in :class:`LassoImportance`, applied to ``coef_``.
+    classify : {"interval", "sign", "posterior"}
+        As in :class:`LassoImportance`, applied to ``coef_``; ``"posterior"`` classifies the
+        least-squares effects of the same model (``shared``: the shared effects with a free
+        offset per task; ``per-task``: the mean over tasks of each task's effects, in
+        success units, which the pooled normalized ``coef_`` is not), with the residual
+        degrees of freedom that model leaves (see :meth:`_posterior_design`).
     n_channels : int
         Columns of ``X``: the hand's base channels (21 on A21, 17 on a four-fingered hand).
 
@@ -562,6 +591,8 @@ class MultiTaskImportance(BaseEstimator):
         As in :class:`LassoImportance`, for ``coef_``. The bootstrap draws seeds within each
         (task, configuration) when every one has 2+ seeds, else configurations within each
         task (then seeds within each).
+    partition_rule_ : str
+        As in :class:`LassoImportance`.
     n_configs_, n_observations_ : int
     """
 
@@ -640,8 +671,9 @@ class MultiTaskImportance(BaseEstimator):
             raise ValueError("every row needs a task for a multi-task fit")
         if self.mode not in MULTI_TASK_MODES:
             raise ValueError(f"unknown mode {self.mode!r}; choose one of {list(MULTI_TASK_MODES)}")
-        if self.classify not in CLASSIFY_RULES:
-            raise ValueError(f"unknown classify {self.classify!r}; choose one of {list(CLASSIFY_RULES)}")
+        if self.classify not in LASSO_CLASSIFY_RULES:
+            rules = list(LASSO_CLASSIFY_RULES)
+            raise ValueError(f"unknown classify {self.classify!r}; choose one of {rules}")
         self.tasks_, t_of_row = (list(v) for v in np.unique(tasks.astype(str), return_inverse=True))
         t_of_row = np.asarray(t_of_row).ravel()
         cfg = (
@@ -671,11 +703,34 @@ class MultiTaskImportance(BaseEstimator):
             self.ci_ = np.quantile(self.bootstrap_coef_, [q, 1 - q], axis=0).T
         else:
             self.ci_ = np.full((X.shape[1], 2), np.nan)
-        if self.classify == "interval" and self.n_bootstrap:
+        # the rule and its fallbacks as in LassoImportance.fit
+        self.partition_rule_ = self.classify
+        if self.classify == "posterior":
+            self.partition_ = partition_posterior(self._posterior_design(Xc, tc), yc, Xc.shape[1])
+            if self.partition_ is None:
+                self.partition_rule_ = "interval"
+        if self.partition_rule_ == "interval" and self.n_bootstrap:
             self.partition_ = partition_from_interval(self.ci_)
-        else:
+        elif self.partition_rule_ != "posterior":
+            self.partition_rule_ = "sign"
             self.partition_ = partition(self.coef_)
         return self
+
+    def _posterior_design(self, Xc, tc) -> np.ndarray:
+        """Columns of the least-squares model ``classify="posterior"`` reads, channels first.
+
+        ``shared``: the channels, then a dummy per task but the first (the offsets
+        ``b0_t``; :func:`~tactopt.analysis.strategies.ols_effects` adds the intercept).
+        ``per-task``: each task's effects written ``b_t = b + d_t`` with ``sum_t d_t = 0``,
+        so the channels' coefficient ``b`` is the mean over tasks of ``b_t``: columns ``x``
+        (for ``b``), ``x (1[t = s] - 1[t = 0])`` for each task ``s >= 1`` (for ``d_s``) and
+        the task dummies.
+        """
+        onehot = (tc[:, None] == np.arange(len(self.tasks_))).astype(float)
+        cols = [Xc]
+        if self.mode == "per-task":
+            cols += [Xc * (onehot[:, [s]] - onehot[:, [0]]) for s in range(1, len(self.tasks_))]
+        return np.hstack([*cols, onehot[:, 1:]])
 
     def _bootstrap(self, Xc, tc, ys, starts, sizes) -> np.ndarray:
         rng = np.random.default_rng(self.random_state)
@@ -725,12 +780,16 @@ def multitask_importance_from_csv(
     alpha: float = 0.001,
     n_bootstrap: int = 200,
     random_state: int = 0,
-    classify: str = "interval",
+    classify: str | None = None,
     hand: str | Hand | None = None,
 ) -> dict:
     """Multi-task importance (:class:`MultiTaskImportance`) from ``runs.csv`` with a ``task`` column.
 
     ``hand``: whose configurations the rows are (default the Shadow Hand's A21 subsets).
+    ``classify``: the three-way rule; by default as the single-task analysis chooses
+    (:func:`~tactopt.analysis.pipeline.importance_from_csv`): ``"posterior"`` when a
+    (task, configuration) has one seed, where the bootstrap can only resample
+    configurations, else ``"interval"`` (the seed bootstrap).
 
     Returns
     -------
@@ -740,7 +799,8 @@ def multitask_importance_from_csv(
         "groups": {"D1": [names], ...}, "group_configs": {"D1": name} (shared mode; the
         thresholds of D2/D3 are in coefficient units, which the pooled normalized score of
         per-task mode is not),
-        "n_configs", "n_observations", "ignored_rows", "classify"}``
+        "n_configs", "n_observations", "ignored_rows", "classify"}`` (``classify``: the rule
+        the classes came from, after any fallback, as ``partition_rule_``)
 
     Raises
     ------
@@ -760,6 +820,11 @@ def multitask_importance_from_csv(
         raise InputError(
             f"{path}: row {missing[0]} has no task; a multi-task analysis needs a 'task' on every row"
         )
+    if classify is None:
+        # the rule choice of importance_from_csv and ImportanceStage, per (task, configuration)
+        task_id = np.unique(np.asarray(table.tasks, dtype=str), return_inverse=True)[1].ravel()
+        _, n_seeds = np.unique(np.c_[task_id, _group_rows(table.masks)], axis=0, return_counts=True)
+        classify = "posterior" if (n_seeds < 2).any() else "interval"
     try:
         imp = MultiTaskImportance(
             mode=mode,
@@ -784,7 +849,7 @@ def multitask_importance_from_csv(
         "n_configs": imp.n_configs_,
         "n_observations": imp.n_observations_,
         "ignored_rows": list(table.ignored),
-        "classify": classify,
+        "classify": imp.partition_rule_,
     }
     if mode == "shared":
         groups = verification_groups(imp.coef_)
