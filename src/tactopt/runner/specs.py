@@ -44,7 +44,8 @@ def make_spec(
     number of channels, so its key changes whenever any of them does.
     """
     resolve_task(task)
-    cfg = resolve(config, hand=task_hand(task))  # a config of another hand: error naming it
+    hand = task_hand(task)  # once: every use below reads this one Hand
+    cfg = resolve(config, hand=hand)  # a config of another hand: error naming it
     b = get_budget(budget)
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise InputError(f"seed must be a non-negative integer, got {seed!r}")
@@ -58,13 +59,12 @@ def make_spec(
     params = run_params(b, args or DDPGHerArgs(), cfg.n_channels, touch, conditioning)
     if cfg.hand != "shadow":  # the robot, for readers of the store (Fig. 7); Shadow keys unchanged
         params["hand"] = cfg.hand
-    if task_hand(task).model_version != 1:  # a revised packaged model: its runs are other runs
-        params["hand_model"] = task_hand(task).model_version
-    digest = task_hand(task).digest
-    if digest is not None:
+    if hand.model_version != 1:  # a revised packaged model: its runs are other runs
+        params["hand_model"] = hand.model_version
+    if hand.digest is not None:
         # a hand spec's hand: its content in the key (an edited spec or model is another run),
         # and what a worker matches the spec files against (tactopt.envs.spec_tasks)
-        params["hand_spec"] = digest
+        params["hand_spec"] = hand.digest
     if not is_named(cfg):
         # a file's name may not resolve again, and two files may share one: the spec (so the
         # key) carries the channels, and the worker rebuilds the Config from them
