@@ -1545,20 +1545,26 @@ def evaluate(
     seed: int = typer.Option(0, min=0, help="Episode i starts from reset seed SEED + i."),
     store: str = ReadStoreOpt,
     fmt: Format = typer.Option(Format.table, "--format", help="table or json"),
+    hand_spec: Path | None = typer.Option(
+        None,
+        "--hand-spec",
+        help="The hand spec (TOML) a spec hand's run was trained on; checked against the run's hash.",
+    ),
 ):
     """Success rate (with its standard error) of a trained policy over deterministic episodes.
 
     Reads the run's policy.pt (or its checkpoint); writes nothing. With --task another object,
-    e.g. a block policy on pentagonal-prism, it is the zero-shot transfer of Section V-B."""
+    e.g. a block policy on pentagonal-prism, it is the zero-shot transfer of Section V-B. A run
+    of a hand spec's hand needs that spec: --hand-spec FILE."""
     from tactopt.envs import resolve_task
-
-    if task is not None:
-        resolve_task(task)
     from tactopt.training.policy import evaluate as evaluate_policy
     from tactopt.training.policy import load_policy
 
     is_file = Path(run).exists() or run.endswith((".pt", ".pth"))
     policy = load_policy(run, store=None if is_file else _open_existing_store(store))
+    _evaluate_hand_spec(policy, hand_spec)
+    if task is not None:  # after the spec: --task may name the spec hand's task
+        resolve_task(task)
     r = evaluate_policy(policy, task=task, episodes=episodes, seed=seed)
     if fmt is Format.json:
         print(
@@ -1583,6 +1589,31 @@ def evaluate(
         highlight=False,
         soft_wrap=True,
     )
+
+
+def _evaluate_hand_spec(policy, hand_spec: Path | None) -> None:
+    """The run's spec hand registered here from ``--hand-spec`` (its hash checked), if it has one.
+
+    A process that did not train the run has neither the hand nor its task (a spec hand's run
+    carries its spec's hash, ``params["hand_spec"]``, not the spec).
+    """
+    from tactopt.envs.spec_tasks import load_spec_task, spec_task_loaded
+
+    params = policy.spec.params
+    if "hand_spec" not in params:
+        if hand_spec is not None:
+            raise UsageError(
+                f"--hand-spec {str(hand_spec)!r}: run {policy.key} (task {policy.task!r}) was not"
+                " trained on a hand spec"
+            )
+        return
+    if hand_spec is not None:
+        load_spec_task(policy.task, params, hand_spec)
+    elif not spec_task_loaded(policy.task, params):
+        raise UsageError(
+            f"run {policy.key} was trained on hand spec {params.get('hand')!r} (task {policy.task!r},"
+            f" sha256 {str(params['hand_spec'])[:12]}): pass that spec's file, --hand-spec FILE.toml"
+        )
 
 
 # ---------------------------------------------------------------------------------------

@@ -12,13 +12,16 @@ The task is registered in the process that loaded the spec. A run of it carries 
 content hash in its key (``params["hand_spec"]``, :attr:`tactopt.hands.Hand.digest`); the
 spec files travel to pool and Ray workers in :attr:`tactopt.runner.RunOptions.hand_specs`
 (every spec hand of the submitting process by default), and a worker registers the one whose
-hash matches before it builds the env (:func:`ensure_spec_task`).
+hash matches before it builds the env (:func:`ensure_spec_task`); ``tactopt evaluate
+--hand-spec FILE`` registers it from the file it names, checked the same way
+(:func:`load_spec_task`).
 """
 
 from __future__ import annotations
 
 import logging
 from collections.abc import Iterable, Mapping
+from pathlib import Path
 
 import gymnasium as gym
 
@@ -109,6 +112,53 @@ def register_cube_task(hand: str | Hand) -> Task:
     return task
 
 
+def spec_task_loaded(task: str, params: Mapping) -> bool:
+    """Whether a run's task can be built here: not a spec hand's, or its hand (with the run's
+    hash, ``params["hand_spec"]``) and task are registered in this process."""
+    digest = params.get("hand_spec")
+    if digest is None:
+        return True
+    try:
+        have = get_hand(params.get("hand"))
+    except InputError:
+        return False
+    return have.digest == digest and task in TASKS
+
+
+def _register(h: Hand) -> None:
+    """A spec hand matched to a run: it and its cube task registered here."""
+    register_hand(h, replace=True)
+    register_cube_task(h)
+
+
+def load_spec_task(task: str, params: Mapping, file: str | Path) -> None:
+    """Register a run's spec hand and task from ``file``, the hand spec it was trained on.
+
+    ``tactopt evaluate --hand-spec`` in a process that did not train the run.
+
+    Parameters
+    ----------
+    task : the run's task (``<hand>-cube``).
+    params : the run spec's params, with ``hand`` and ``hand_spec`` (its hash).
+    file : the hand spec file.
+
+    Raises
+    ------
+    HandError
+        ``file`` does not load, or its content hash (spec and model) is not the run's: the
+        message names the file and both hands and hashes.
+    """
+    h = load_hand_spec(file, register=False)
+    digest, name = str(params.get("hand_spec")), params.get("hand")
+    if h.digest != digest:
+        raise HandError(
+            f"hand spec {str(file)!r} (hand {h.name!r}, sha256 {h.digest[:12]}) does not match the"
+            f" run's (task {task!r}, hand {name!r}, sha256 {digest[:12]}): another hand, or the spec"
+            " or its model edited since the run was trained"
+        )
+    _register(h)
+
+
 def ensure_spec_task(task: str, params: Mapping, files: Iterable[str] = ()) -> None:
     """Make a run's spec-hand task available here: register the spec file whose hash matches.
 
@@ -126,15 +176,9 @@ def ensure_spec_task(task: str, params: Mapping, files: Iterable[str] = ()) -> N
         submitted, or not passed): the message names the run's hand, the hash and the files.
     """
     digest = params.get("hand_spec")
-    if digest is None:
+    if spec_task_loaded(task, params):
         return
     name = params.get("hand")
-    try:
-        have = get_hand(name)
-    except InputError:
-        have = None
-    if have is not None and have.digest == digest and task in TASKS:
-        return
     tried = []
     for f in dict.fromkeys(str(f) for f in files):
         try:
@@ -144,8 +188,7 @@ def ensure_spec_task(task: str, params: Mapping, files: Iterable[str] = ()) -> N
             tried.append(f"{f} (does not load)")
             continue
         if h.name == name and h.digest == digest:
-            register_hand(h, replace=True)
-            register_cube_task(h)
+            _register(h)
             return
         tried.append(f"{f} (hand {h.name!r}, sha256 {h.digest[:12]})")
     raise HandError(
