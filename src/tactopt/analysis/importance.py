@@ -61,7 +61,9 @@ Multi-task importance (issue 14 item 5)
 :class:`MultiTaskImportance` fits several tasks' runs in one model: ``mode="shared"`` (one
 set of channel effects, an unpenalized offset per task) or ``mode="per-task"`` (Eq. 4 per
 task, ranked by the mean normalized coefficient). ``tactopt importance --multi-task
-shared|per-task``; without it the analysis is the paper's single-task one.
+shared|per-task``; without it the analysis is the paper's single-task one. Its rule is
+chosen as the single-task one's: ``"posterior"`` (of the multi-task model's least-squares
+effects) when a (task, configuration) has one seed, else ``"interval"``.
 """
 
 from __future__ import annotations
