@@ -228,6 +228,51 @@ def allegro_with_home() -> CubeEnv:
     return _allegro_variant(home=Fact(ALLEGRO_HOME, "diag_cube_rotation.ALLEGRO_HOME"))
 
 
+#: model v3's palm orientation (palm up, no tilt), the baseline of v4's palm tilt
+V3_PALM_QUAT = (0.70710678, 0.0, -0.70710678, 0.0)
+
+
+def _tilted_palm(tilt_x: float) -> tuple[float, ...]:
+    """v3's palm orientation turned by ``tilt_x`` rad about world x (negative: ring side up)."""
+    from scipy.spatial.transform import Rotation
+
+    w, x, y, z = V3_PALM_QUAT
+    q = (Rotation.from_euler("x", tilt_x) * Rotation.from_quat([x, y, z, w])).as_quat()
+    return (float(q[3]), *(float(c) for c in q[:3]))
+
+
+#: model v4's thumb home (j1-j3 curled to 0.7 rad over the cube's top edge; v3: ALLEGRO_HOME's)
+V4_THUMB = (1.256, 0.7, 0.7, 0.7)
+
+
+def allegro_candidate(tilt_x: float, cube_density: float, thumb: tuple[float, ...]) -> CubeEnv:
+    """The Allegro cube env with its palm turned ``tilt_x`` rad about world x from v3's palm-up
+    orientation (negative: ring side up), the cube's density and the thumb's home pose set; the
+    fingers' home is v3's (ALLEGRO_HOME). ``(0, 567, ALLEGRO_HOME["thumb"])`` is model v3."""
+    from tactopt.hands._mjcf import Fact
+
+    return _allegro_variant(
+        palm_quat=Fact(_tilted_palm(tilt_x), f"diag_cube_rotation: v3 palm, {tilt_x} rad about x"),
+        cube_density=cube_density,
+        home=Fact(dict(ALLEGRO_HOME, thumb=thumb), "diag_cube_rotation candidate"),
+    )
+
+
+#: the entries that measured model v4 (``--only`` runs these into the existing file): v3
+#: rebuilt (the baseline, in the same run), v3 with one change at a time, v4 less one change,
+#: and the packaged model (v4)
+V4_ENTRIES = {
+    "allegro_v3": lambda: allegro_candidate(0.0, 567.0, ALLEGRO_HOME["thumb"]),
+    "allegro_v3_tilt_0.15": lambda: allegro_candidate(-0.15, 567.0, ALLEGRO_HOME["thumb"]),
+    "allegro_v3_tilt_0.3": lambda: allegro_candidate(-0.3, 567.0, ALLEGRO_HOME["thumb"]),
+    "allegro_v3_density_2200": lambda: allegro_candidate(0.0, 2200.0, ALLEGRO_HOME["thumb"]),
+    "allegro_v3_thumb_v4": lambda: allegro_candidate(0.0, 567.0, V4_THUMB),
+    "allegro_v4_thumb_v3": lambda: allegro_candidate(-0.15, 2200.0, ALLEGRO_HOME["thumb"]),
+    "allegro_v4_density_1180": lambda: allegro_candidate(-0.15, 1180.0, V4_THUMB),
+    "allegro_v4": lambda: CubeEnv(hand="allegro"),
+}
+
+
 def shadow_facts(env) -> dict:
     u = env.unwrapped
     m = u.model
@@ -242,13 +287,55 @@ def shadow_facts(env) -> dict:
     }
 
 
+def measure_cube_env(env: CubeEnv, episodes: int) -> dict:
+    """Random-action episodes (uniform and smoothed) and the hand's facts of one cube env."""
+    res = {m: run_episodes(env, episodes, m, seed=0) for m in ("uniform", "smooth")}
+    res["facts"] = hand_facts(env, 2000, 0)
+    m = env.model
+    res["facts"]["joint_damping"] = [float(x) for x in m.dof_damping[env._hand_qvel]]
+    res["facts"]["speed_cap_forcerange_over_damping_rad_s"] = round(
+        float(np.min(m.actuator_forcerange[:, 1] / m.dof_damping[env._hand_qvel])), 3
+    )
+    res["facts"]["max_tracking_error_after_1s_full_command_rad"] = tracking_error_after_1s(env)
+    return res
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=30)
     p.add_argument("--out", type=Path, default=RESULTS)
+    p.add_argument(
+        "--only",
+        help=f"comma-separated entries of {', '.join(V4_ENTRIES)}: measure only these and merge them "
+        "into --out (each with its own command, commit, load and episodes), keeping its other entries",
+    )
     args = p.parse_args()
     load0 = _meta.loadavg()
     gym.register_envs(gymnasium_robotics)
+    if args.only is not None:
+        names = [n for n in args.only.split(",") if n]
+        bad = [n for n in names if n not in V4_ENTRIES]
+        if bad or not names:
+            p.exit(
+                2,
+                f"error: --only: unknown entry {bad[0] if bad else args.only!r}; choose from {', '.join(V4_ENTRIES)}\n",
+            )
+        out = json.loads(args.out.read_text()) if args.out.exists() else {}
+        for name in names:
+            load_before = _meta.loadavg()
+            out[name] = measure_cube_env(V4_ENTRIES[name](), args.episodes)
+            out[name]["_run"] = {
+                "command": _meta.command(),
+                "commit": _meta.commit(),
+                "episodes": args.episodes,
+                "load_before": load_before,
+                "load_after": _meta.loadavg(),
+            }
+            print(name, json.dumps(out[name])[:600], flush=True)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(out, indent=1) + "\n")
+        print(f"wrote {args.out}")
+        return
     out = {
         "command": _meta.command(),
         "commit": _meta.commit(),
@@ -265,15 +352,11 @@ def main() -> None:
         "shadow_block_rotate_z": gym.make("HandManipulateBlockRotateZ-v1"),
     }
     for name, env in envs.items():
-        res = {m: run_episodes(env, args.episodes, m, seed=0) for m in ("uniform", "smooth")}
-        res["facts"] = hand_facts(env, 2000, 0) if isinstance(env, CubeEnv) else shadow_facts(env)
         if isinstance(env, CubeEnv):
-            m = env.model
-            res["facts"]["joint_damping"] = [float(x) for x in m.dof_damping[env._hand_qvel]]
-            res["facts"]["speed_cap_forcerange_over_damping_rad_s"] = round(
-                float(np.min(m.actuator_forcerange[:, 1] / m.dof_damping[env._hand_qvel])), 3
-            )
-            res["facts"]["max_tracking_error_after_1s_full_command_rad"] = tracking_error_after_1s(env)
+            res = measure_cube_env(env, args.episodes)
+        else:
+            res = {m: run_episodes(env, args.episodes, m, seed=0) for m in ("uniform", "smooth")}
+            res["facts"] = shadow_facts(env)
         out[name] = res
         print(name, json.dumps({k: v for k, v in res.items()}, indent=None)[:2000], flush=True)
     out["load_after"] = _meta.loadavg()

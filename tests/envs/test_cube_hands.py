@@ -200,11 +200,17 @@ def test_touch_sites_fire_on_the_cube_dropped_on_two_fingers(hand):
     hold = _hold_straight_action(env)
     for _ in range(10):  # straighten the fingers (the cube stays on the palm meanwhile)
         env.step(hold)
-    # drop the cube from 5 mm onto the middle phalanges of index and middle finger, beyond the palm
+    # drop the cube from 5 mm onto the middle phalanges of index and middle finger, beyond the
+    # palm, its bottom face parallel to the palm's (the Allegro v4 palm is tilted; a level cube
+    # would land on one edge and rock from one finger to the other)
     sites = [d.site_xpos[m.site(f"site_{f}_middle").id] for f in ("index", "middle")]
     radius = float(m.site_size[m.site("site_index_middle").id][0])
-    pos = np.mean(sites, axis=0) + np.array([0.0, 0.0, radius + env._cube_half + 0.005])
-    d.qpos[env._obj_qpos] = np.concatenate([pos, [1.0, 0.0, 0.0, 0.0]])
+    palm = m.site("site_palm").id
+    normal = d.site_xmat[palm].reshape(3, 3)[:, int(np.argmin(m.site_size[palm]))]
+    normal = normal if normal[2] > 0 else -normal
+    level = Rotation.align_vectors([normal], [[0.0, 0.0, 1.0]])[0].as_quat()[[3, 0, 1, 2]]
+    pos = np.mean(sites, axis=0) + normal * (radius + env._cube_half + 0.005)
+    d.qpos[env._obj_qpos] = np.concatenate([pos, level])
     d.qvel[env._obj_qvel] = 0.0
     mujoco.mj_forward(m, d)
     assert _readings(env)["touch_palm"] == 0  # lifted off the palm: nothing touches it
@@ -217,12 +223,16 @@ def test_touch_sites_fire_on_the_cube_dropped_on_two_fingers(hand):
     # sensors far from the cube read exactly 0
     assert r["touch_palm"] == 0
     assert all(r[f"touch_{f}_{s}"] == 0 for f in ("ring", "thumb") for s in SEGMENTS), r
-    # the boolean observation shows the same contacts
+    # the boolean observation shows the same contacts (both read at this state: a step's
+    # sensors are those of its last substep's start, and the cube may still rock)
+    mujoco.mj_forward(m, d)
     b = CubeEnv(hand)
     b.reset(seed=0)
     b.data.qpos[:] = d.qpos
     b.data.qvel[:] = d.qvel
     b.data.ctrl[:] = d.ctrl
+    # the solver's warm start too: from another one, a near-zero contact force can come out 0
+    b.data.qacc_warmstart[:] = d.qacc_warmstart
     mujoco.mj_forward(b.model, b.data)
     np.testing.assert_array_equal(b.touch_values(), (env.touch_values() > 0).astype(float))
 

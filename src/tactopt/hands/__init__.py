@@ -418,11 +418,13 @@ MODEL_DIGESTS = {
     # v2: Menagerie's joint damping 1 (was the description's 3), the thumb base off the cube
     ("allegro", 2): "ffdc903bf4ec73c6bd645a98f9bec17031485cbabb674cbda5d7e1847a608b77",
     ("allegro", 3): "289f9795f8a2f22aca4b05e3072b021e9b9eeb72fe475e355deead2d99711217",
+    # v4: the palm tilted 0.15 rad (ring side up), a denser cube (2200), the thumb curled further
+    ("allegro", 4): "7b9b0872d4f1d9e327ac68f4f1def6dc72c6c5bbcd2533f6856a42a4f3a72d26",
     ("leap", 1): "f5e539a58f8358d503799c4232eb3dc5869a1a6cd16d97ba52dff28461e7121e",
 }
 # the packaged four-fingered hands: generated models (tactopt.hands._mjcf), palm frame, cube task
 for _name, _description, _version in (
-    ("allegro", "Wonik Allegro Hand v4 (right): 4 fingers, 16 joints, 17 touch channels", 3),
+    ("allegro", "Wonik Allegro Hand v4 (right): 4 fingers, 16 joints, 17 touch channels", 4),
     ("leap", "LEAP Hand (right): 4 fingers, 16 joints, 17 touch channels", 1),
 ):
     register_hand(

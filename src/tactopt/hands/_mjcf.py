@@ -220,7 +220,11 @@ def build_xml(h: HandFacts) -> str:
         lines += _finger_xml(name, h.fingers[name], h, "      ")
     lines += [
         "    </body>",
-        "    <!-- the cube: a free body like the Shadow Hand block (density 567 as there), resting on the palm -->",
+        # the Shadow block's density unless the table chooses another (Allegro v4: acrylic)
+        "    <!-- the cube: a free body like the Shadow Hand block (density 567 as there), resting on the palm -->"
+        if h.cube_density == 567.0
+        else f"    <!-- the cube: a free body like the Shadow Hand block, density {h.cube_density:g} (the"
+        " Shadow block's is 567), resting on the palm -->",
         f'    <body name="object" pos="{_v(cube)}">',
         '      <freejoint name="object:joint"/>',
         f'      <geom name="object" type="box" size="{_v([h.cube_half] * 3)}" density="{h.cube_density:g}" '

@@ -111,13 +111,29 @@ ALLEGRO = HandFacts(
         f"{_W} palm collision box 0.0408 x 0.113 x 0.095 m",
     ),
     palm_front=Fact((1.0, 0.0, 0.0), "the side the fingers flex towards (+x, flexion about +y)"),
+    # model v4, a task choice (as Gymnasium-Robotics' Shadow block task tilts its palm so the
+    # block rests against the hand): the palm up (palm x -> world +z, fingers -> world -x, as v3's
+    # quat (0.70710678, 0, -0.70710678, 0)), then tilted 0.15 rad about world x, the ring side up,
+    # so the cube leans towards the thumb. On v3 the cube fell off over the ring side's edge
+    # (the palm edge with no finger beside it), pushed by the thumb: 7 of 8 drops under smoothed
+    # random actions (a 30-episode scratch run). A scratch sweep (30-100 episodes) of tilts about
+    # x of -0.1..-0.45 rad and about y of -0.3..0.3 rad kept this one; larger tilts wedge the
+    # cube against the thumb (it no longer turns) or drop it over the wrist or fingers' edge.
+    # benchmarks/results/cube_rotation.json has v3 tilted by 0.15 and 0.3 rad (docs/hands.md).
     palm_quat=Fact(
-        (0.70710678, 0.0, -0.70710678, 0.0), "palm x (front) -> world +z, fingers (z) -> world -x"
+        (0.70511897, -0.0529833, -0.70511897, 0.0529833),
+        "palm x (front) -> world +z, fingers (z) -> world -x, then 0.15 rad about world x (ring side up)",
     ),
     palm_pos=(0.0, 0.0, 0.15),
     palm_mass=Fact(0.4154, f"{_W} palm_link mass"),
     link_radius=Fact(_RADIUS, f"between {_W}'s link box half sizes links_x/2 0.0098 and links_y/2 0.01375"),
     kp=Fact(10, f"{_M} position kp 10 (class allegro_right)"),
+    # model v4, a task choice: a denser cube, 2200 kg/m^3 (0.475 kg) instead of the Shadow
+    # block's 567 (0.122 kg): the Allegro's joints push with up to 1 N m (kp 10) and flicked the
+    # light cube off the palm. Measured with the tilt above (100 episodes, smoothed random
+    # actions): drop rate 0.18 at density 1180 and 0.10 at 2200 with v4's home (v3: 0.24); see
+    # benchmarks/results/cube_rotation.json and docs/hands.md
+    cube_density=2200.0,
     # Menagerie's damping 1, not the description's 3: with the +-1 torque limit below, damping d
     # caps joint speed at 1 / d rad/s; the description's 3 gave 0.33 rad/s (a full command left
     # joints up to 1.25 rad off target after 1 s), Menagerie's 1 gives 1 rad/s (0.64 rad off;
@@ -135,13 +151,18 @@ ALLEGRO = HandFacts(
     # benchmarks/results/cube_rotation.json "allegro_home"): kept-episode median yaw change
     # 0.14 / 0.23 rad (uniform / smoothed) against v2's 0.0 / 0.09, HER's achieved-goal spread
     # 0.094 / 0.116 against 0.001 / 0.093, drops 0.37 / 0.27 against 0.13 / 0.33.
+    # Model v4 curls the thumb further (j1-j3 0.7 rad, from 0.35 of their ranges), over the
+    # cube's top edge: with v3's thumb on the tilted palm the cube leans on the thumb and barely
+    # turns (kept episodes' median largest yaw 0.08 / 0.16 rad, uniform / smoothed), with v4's it
+    # turns 0.29 / 0.23 (v3 0.08 / 0.21; benchmarks/results/cube_rotation.json, 100 episodes).
     home=Fact(
         {
-            "thumb": (1.256, 0.529, 0.453, 0.496),
+            "thumb": (1.256, 0.7, 0.7, 0.7),
             "index": (0.0, 0.436, 0.485, 0.419),
             "middle": (0.0, 0.436, 0.485, 0.419),
             "ring": (0.0, 0.436, 0.485, 0.419),
         },
-        "tactopt's choice: thumb j0 at 0.9 of its range, j1..j3 at 0.35 of theirs (diag_cube_rotation)",
+        "tactopt's choice: thumb j0 at 0.9 of its range, j1..j3 0.7 rad (v4), fingers j1..j3 at 0.35 of"
+        " their ranges (diag_cube_rotation)",
     ),
 )

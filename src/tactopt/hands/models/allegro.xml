@@ -17,8 +17,8 @@
   <worldbody>
     <light pos="0 0 1" dir="0 0 -1" directional="true"/>
     <geom name="floor" type="plane" size="1 1 0.05" rgba="0.8 0.8 0.8 1"/>
-    <!-- palm frame -> world: palm x (front) -> world +z, fingers (z) -> world -x; palm faces up (+z) like the Shadow Hand tasks -->
-    <body name="palm" pos="0 0 0.15" quat="0.707107 0 -0.707107 0">
+    <!-- palm frame -> world: palm x (front) -> world +z, fingers (z) -> world -x, then 0.15 rad about world x (ring side up); palm faces up (+z) like the Shadow Hand tasks -->
+    <body name="palm" pos="0 0 0.15" quat="0.705119 -0.0529833 -0.705119 0.0529833">
       <!-- palm box: Wonik allegro_hand_ros_v4 allegro_hand_description_right.xacro palm collision box 0.0408 x 0.113 x 0.095 m; palm mass: Wonik allegro_hand_ros_v4 allegro_hand_description_right.xacro palm_link mass -->
       <geom name="palm_g" type="box" pos="-0.0093 0 -0.0475" size="0.0204 0.0565 0.0475" mass="0.4154"/>
       <site name="site_palm" type="box" pos="0.0111 0 -0.0475" size="0.003 0.054805 0.046075"/>
@@ -108,14 +108,14 @@
         </body>
       </body>
     </body>
-    <!-- the cube: a free body like the Shadow Hand block (density 567 as there), resting on the palm -->
-    <body name="object" pos="0.0475 0 0.1931">
+    <!-- the cube: a free body like the Shadow Hand block, density 2200 (the Shadow block's is 567), resting on the palm -->
+    <body name="object" pos="0.0475 0.00644078 0.192616">
       <freejoint name="object:joint"/>
-      <geom name="object" type="box" size="0.03 0.03 0.03" density="567" contype="1" conaffinity="1" condim="4" rgba="0.9 0.5 0.1 1"/>
+      <geom name="object" type="box" size="0.03 0.03 0.03" density="2200" contype="1" conaffinity="1" condim="4" rgba="0.9 0.5 0.1 1"/>
       <site name="object:center" pos="0 0 0" size="0.002"/>
     </body>
     <!-- the goal orientation, drawn beside the hand (a mocap ghost: no joint, no contact) -->
-    <body name="target" mocap="true" pos="0.0475 -0.15 0.1931">
+    <body name="target" mocap="true" pos="0.0475 -0.143559 0.192616">
       <geom name="target" type="box" size="0.03 0.03 0.03" contype="0" conaffinity="0" rgba="0.9 0.5 0.1 0.3"/>
     </body>
   </worldbody>
@@ -157,7 +157,7 @@
     <touch name="touch_palm" site="site_palm"/>
   </sensor>
   <keyframe>
-    <!-- home: tactopt's choice: thumb j0 at 0.9 of its range, j1..j3 at 0.35 of theirs (diag_cube_rotation); cube on the palm -->
-    <key name="home" qpos="1.256 0.529 0.453 0.496 0 0.436 0.485 0.419 0 0.436 0.485 0.419 0 0.436 0.485 0.419 0.0475 0 0.1931 1 0 0 0" ctrl="1.256 0.529 0.453 0.496 0 0.436 0.485 0.419 0 0.436 0.485 0.419 0 0.436 0.485 0.419"/>
+    <!-- home: tactopt's choice: thumb j0 at 0.9 of its range, j1..j3 0.7 rad (v4), fingers j1..j3 at 0.35 of their ranges (diag_cube_rotation); cube on the palm -->
+    <key name="home" qpos="1.256 0.7 0.7 0.7 0 0.436 0.485 0.419 0 0.436 0.485 0.419 0 0.436 0.485 0.419 0.0475 0.00644078 0.192616 1 0 0 0" ctrl="1.256 0.7 0.7 0.7 0 0.436 0.485 0.419 0 0.436 0.485 0.419 0 0.436 0.485 0.419"/>
   </keyframe>
 </mujoco>
