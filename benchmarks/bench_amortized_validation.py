@@ -116,6 +116,104 @@ def compare(data: dict) -> dict:
     return out
 
 
+def two_way_signal(s: np.ndarray) -> dict:
+    """Two-way analysis of variance of a configurations x episodes table of successes.
+
+    Each configuration's success on episode i is its own mean + the episode's shared effect +
+    its own noise; see :func:`between_config_signal` for what each returned field is.
+    """
+    k, n = s.shape
+    m_c, m_e, grand = s.mean(1), s.mean(0), s.mean()
+    resid = s - m_c[:, None] - m_e[None, :] + grand
+    df_c, df_r = k - 1, (k - 1) * (n - 1)
+    sigma2 = float((resid**2).sum() / df_r)  # each configuration's own per-episode noise
+    obs_var = float(m_c.var(ddof=1))
+    noise_var = sigma2 / n
+    true_var = obs_var - noise_var
+    f = obs_var / noise_var if noise_var > 0 else float("inf")
+    row = {
+        "n_configs": k,
+        "episodes": n,
+        "observed_variance_of_success_rates": obs_var,
+        "noise_variance_sigma2_over_n": noise_var,
+        "estimated_true_variance": true_var,
+        "estimated_true_sd": math.sqrt(true_var) if true_var > 0 else 0.0,
+        "f_statistic": f,
+        "f_df": [df_c, df_r],
+        "p_value_all_equal": float(stats.f.sf(f, df_c, df_r)),
+    }
+    # one-sided 95 % upper bound of the true variance (random-effects model: F / F_obs
+    # follows F(df_c, df_r) scaled by noise / (noise + true variance))
+    upper = max(0.0, noise_var * (f / stats.f.ppf(0.05, df_c, df_r) - 1.0))
+    row["true_sd_upper_95"] = math.sqrt(upper)
+    if true_var > 0:
+        row["episodes_for_noise_equal_to_signal_extrapolated"] = math.ceil(sigma2 / true_var)
+    else:
+        row["episodes_for_noise_equal_to_signal_extrapolated"] = None
+        row["note"] = "no difference between configurations detectable at these episodes"
+    # even at the upper bound: where noise would only equal the signal (extrapolated)
+    row["episodes_for_noise_equal_to_upper_signal_extrapolated"] = (
+        math.ceil(sigma2 / upper) if upper > 0 else None
+    )
+    return row
+
+
+def between_config_signal(store, task: str, budget: str) -> dict:
+    """Whether one conditioned run's amortized estimates differ between configurations at all.
+
+    Per conditioned source run, the configurations evaluated on the same episodes (same episode
+    seed and count) form a configurations x episodes table of 0/1 successes. A two-way analysis
+    of variance without replication (written out here: SciPy has none, and the
+    project does not depend on statsmodels) splits it into the configuration effect, the
+    episode effect (shared by every configuration: common random numbers) and the residual,
+    each configuration's own episode noise. Reported: the observed variance of the
+    configurations' success rates, the part of it the residual noise explains (sigma^2 / N),
+    their difference (the estimated variance of the true success rates; <= 0 means no
+    difference is detectable), the F test of "every configuration has the same success" (an
+    approximation for 0/1 outcomes), a one-sided 95 % upper bound of the true standard
+    deviation, and the episodes per configuration at which noise and signal variance would be
+    equal, at the estimate (where it is positive) and at the upper bound (**extrapolated** from
+    this table, not measured). Between two sources, the Spearman
+    correlation of the shared configurations' success rates (the ranking's reproducibility
+    across conditioned runs).
+    """
+    tables: dict[str, dict] = {}
+    for r in store.runs(task=task, budget=budget):
+        if r.spec.evaluator != "amortized" or r.state != RunState.COMPLETE:
+            continue
+        res = r.result
+        group = tables.setdefault(res["source_key"], {}).setdefault(
+            (res["episode_seed"], res["episodes"]), {}
+        )
+        group[r.spec.config] = np.asarray(res["successes"], float)
+    out: dict = {"per_source": {}}
+    means_by_source: dict[str, dict[str, float]] = {}
+    for source, groups in sorted(tables.items()):
+        (seed, n), table = max(groups.items(), key=lambda kv: len(kv[1]))
+        configs = sorted(table)
+        k = len(configs)
+        if k < 3:
+            out["per_source"][source] = {"n_configs": k, "note": "needs at least 3 configurations"}
+            continue
+        row = {**two_way_signal(np.stack([table[c] for c in configs])), "episode_seed": seed}
+        out["per_source"][source] = row
+        means_by_source[source] = {c: float(table[c].mean()) for c in configs}
+    sources = sorted(means_by_source)
+    if len(sources) >= 2:
+        a, b = means_by_source[sources[0]], means_by_source[sources[1]]
+        shared = sorted(set(a) & set(b))
+        out["between_sources"] = {
+            "sources": sources[:2],
+            "n_shared_configs": len(shared),
+            "spearman_success_rates": float(
+                stats.spearmanr([a[c] for c in shared], [b[c] for c in shared]).statistic
+            )
+            if len(shared) >= 3
+            else None,
+        }
+    return out
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--store", required=True, help="store with conditioned, amortized and retrained runs")
@@ -131,6 +229,7 @@ def main(argv=None) -> None:
     data = collect(store, a.task, a.budget)
     res.update(task=a.task, budget=a.budget, conditioned_sources=data["sources"])
     res["comparison"] = compare(data)
+    res["between_config_signal"] = between_config_signal(store, a.task, a.budget)
     res["still_training"] = data["running"]
     res["loadavg_after"] = _meta.loadavg()
     _meta.write_json(a.out, res)
@@ -141,6 +240,14 @@ def main(argv=None) -> None:
         print(f"{config}: retrained {row['retrained_mean']:.3f}; amortized {am}")
     for config, rows in data["running"].items():
         print(f"{config}: still training ({', '.join(str(r['epochs_done']) for r in rows)} epochs done)")
+    for source, row in res["between_config_signal"]["per_source"].items():
+        if "f_statistic" in row:
+            print(
+                f"source {source}: {row['n_configs']} configurations x {row['episodes']} episodes: variance of "
+                f"success rates {row['observed_variance_of_success_rates']:.5f}, of which noise "
+                f"{row['noise_variance_sigma2_over_n']:.5f}; F = {row['f_statistic']:.2f}, "
+                f"p(all equal) = {row['p_value_all_equal']:.3f}; true SD <= {row['true_sd_upper_95']:.4f} (95 %)"
+            )
     print(f"wrote {a.out}")
 
 
