@@ -60,9 +60,21 @@ def test_a_reset_that_blows_up_is_retried_from_a_new_state(env, monkeypatch, cap
 
 def test_a_reset_that_always_blows_up_is_a_clear_error(env, monkeypatch):
     tries = _flaky(env, 10**6, monkeypatch)
-    with pytest.raises(UnstableSimulationError, match=rf"'allegro'.*{RESET_TRIES} resets.*BADQVEL"):
+    with pytest.raises(UnstableSimulationError, match=rf"'allegro'.*{RESET_TRIES} reset tries.*BADQVEL"):
         env.reset(seed=0)
     assert len(tries) == RESET_TRIES
+
+
+def test_tries_where_the_cube_fell_off_are_not_counted_as_blow_ups(env, monkeypatch, caplog):
+    # blow-up, fell off, blow-up, fell off, ...: only the blow-ups count towards RESET_TRIES
+    outcomes = iter(["BADQVEL", False] * RESET_TRIES)
+    monkeypatch.setattr(env, "_reset_sim", lambda: next(outcomes))
+    with caplog.at_level(logging.WARNING, logger="tactopt.envs.cube"):
+        with pytest.raises(UnstableSimulationError, match=rf"{RESET_TRIES} reset tries.*fell off are not"):
+            env.reset(seed=0)
+    blown = [r.getMessage() for r in caplog.records if "blew up during reset" in r.getMessage()]
+    assert [f"try {k} of {RESET_TRIES}" in m for k, m in enumerate(blown, 1)] == [True] * RESET_TRIES
+    assert next(outcomes) is False  # 2 * RESET_TRIES - 1 tries were made: the last one fell off
 
 
 def test_the_ids_env_truncates_on_a_blow_up_with_finite_observations(tmp_path, monkeypatch, caplog):

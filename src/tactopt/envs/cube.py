@@ -218,8 +218,9 @@ class CubeEnv(GoalEnv):
                 )
                 if len(unstable) >= RESET_TRIES:
                     raise UnstableSimulationError(
-                        f"cube env on {self.hand!r}: the simulation blew up in {RESET_TRIES} resets"
-                        f" in a row ({unstable[-1]}); the model is unstable at timestep"
+                        f"cube env on {self.hand!r}: the simulation blew up in {RESET_TRIES} reset"
+                        f" tries of this reset (tries where the cube fell off are not counted;"
+                        f" last: {unstable[-1]}); the model is unstable at timestep"
                         f" {self.model.opt.timestep} s (add joint armature / damping, or lower it)"
                     )
         else:  # pragma: no cover - the models settle at the first try
