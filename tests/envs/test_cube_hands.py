@@ -155,7 +155,8 @@ def test_goal_is_a_random_z_rotation_and_success_when_reached(hand):
     np.testing.assert_array_equal(obs["desired_goal"], obs2["desired_goal"])
     goals = [env.reset(seed=s)[0]["desired_goal"] for s in range(8)]
     for g in goals:
-        np.testing.assert_allclose(g[4:6], 0.0, atol=1e-12)  # about z only
+        if env._palm_normal is None:  # a level palm; a tilted one: test_cube_goal_tilted.py
+            np.testing.assert_allclose(g[4:6], 0.0, atol=1e-12)  # about z only
         assert abs(np.linalg.norm(g[3:]) - 1) < 1e-12
     assert len({round(float(g[6]), 6) for g in goals}) == len(goals)
     # the goal set to where the cube already is: success, reward 0

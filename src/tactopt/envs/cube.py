@@ -4,10 +4,13 @@ The goal, reward and success are those of Gymnasium-Robotics' ``HandManipulateBl
 (``shadow_dexterous_hand/manipulate.py`` with ``target_position="ignore"``,
 ``target_rotation="z"``), the Shadow Hand block task this ports:
 
-* **goal**: a random target orientation about the world z axis (the palm faces up; LEAP's
-  palm normal is z, the Allegro v4 palm is tilted 0.15 rad, as the Shadow Hand's palm is
-  tilted under its block), angle uniform in [-pi, pi); the goal's position part is the cube's position at
-  reset and is ignored. The cube starts with its own random z rotation and 5 mm Gaussian
+* **goal**: a random target orientation, angle uniform in [-pi, pi): on a level palm
+  (LEAP's) a rotation about the world z axis, exactly the Shadow task's; on a tilted palm
+  (the Allegro v4's, 0.15 rad) the cube as it rests after reset, turned by that angle about
+  the palm normal (world-z goals would put every goal at least the tilt from a cube lying on
+  the palm, above the 0.1 rad success threshold; measured on v4: 1 of 30 resets within 0.1
+  rad of any world-z goal). The goal's position part is the cube's position at reset and is
+  ignored. The cube starts with its own random z rotation and 5 mm Gaussian
   position noise, like the block.
 * **distance**: ``2 arccos(clip((q_a q_b*)_w, -1, 1))`` exactly as Gymnasium-Robotics: the
   rotation angle, except that it keeps the quaternion's sign (``q`` and ``-q`` are 2 pi - angle
@@ -95,6 +98,23 @@ def quat_from_z_angle(angle: float) -> np.ndarray:
     return np.array([np.cos(angle / 2.0), 0.0, 0.0, np.sin(angle / 2.0)])
 
 
+def _palm_normal(model: mujoco.MjModel, data: mujoco.MjData, tol: float = 1e-9) -> np.ndarray | None:
+    """The palm's normal in the world frame (pointing up), or None for a level palm.
+
+    The normal is the thin axis of the ``site_palm`` box (the palm's touch pad). A model
+    without ``site_palm``, or whose normal is world z within ``tol`` rad, is level.
+    """
+    if not _has_site(model, "site_palm"):
+        return None
+    sid = model.site("site_palm").id
+    axes = data.site_xmat[sid].reshape(3, 3)  # columns: the site's axes in the world frame
+    normal = axes[:, int(np.argmin(model.site_size[sid]))].copy()
+    normal = normal if normal[2] >= 0 else -normal
+    if np.arccos(np.clip(normal[2], -1.0, 1.0)) < tol:
+        return None
+    return normal / np.linalg.norm(normal)
+
+
 def rotation_distance(goal_a: np.ndarray, goal_b: np.ndarray) -> np.ndarray:
     """Rotation angle between the quaternion parts of two ``(..., 7)`` goals (rad), as
     Gymnasium-Robotics' ``_goal_distance``; the position parts are ignored ("ignore" target)."""
@@ -170,6 +190,7 @@ class CubeEnv(GoalEnv):
             float(self.data.site_xpos[m.site("site_palm").id][2]) if _has_site(m, "site_palm") else 0.0
         )
         self._cube_half = float(np.max(m.geom_size[m.geom("object").id]))
+        self._palm_normal = _palm_normal(m, self.data)
         self.goal = np.concatenate([self.data.qpos[self._obj_qpos]]).copy()
         self.action_space = spaces.Box(-1.0, 1.0, shape=(m.nu,), dtype=np.float32)
         obs = self._get_obs()
@@ -316,7 +337,17 @@ class CubeEnv(GoalEnv):
 
     def _sample_goal(self) -> np.ndarray:
         pos = self.data.qpos[self._obj_qpos][:3].copy()  # "ignore": never compared
-        quat = quat_from_z_angle(self.np_random.uniform(-np.pi, np.pi))
+        if self._palm_normal is None:
+            quat = quat_from_z_angle(self.np_random.uniform(-np.pi, np.pi))
+        else:
+            # a palm tilted off world z: the goal is the cube as it rests after reset, turned
+            # about the palm normal by the random angle, so it is reachable without lifting
+            # the cube off the palm (world-z goals are all at least the tilt away from a cube
+            # on the palm). A level palm keeps the Shadow task's world-z goals exactly.
+            angle = self.np_random.uniform(-np.pi, np.pi)
+            turn = np.concatenate([[np.cos(angle / 2.0)], np.sin(angle / 2.0) * self._palm_normal])
+            quat = rotations.quat_mul(turn, self.data.qpos[self._obj_qpos][3:])
+            quat = quat if quat[0] >= 0 else -quat  # w >= 0, as the goals of a level palm
         return np.concatenate([pos, quat / np.linalg.norm(quat)])
 
     def _update_target(self) -> None:
