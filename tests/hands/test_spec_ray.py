@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import os
 
-import pytest
-
 from tactopt.hands import get_hand
 from tactopt.runner import Executor, RayExecutor, RunOptions, load_plan, run_plan
 from tactopt.store import RunState, open_store
@@ -15,19 +13,7 @@ from tactopt.store import RunState, open_store
 CONFIG = "A9[Thumb4,Palm]"
 
 
-@pytest.fixture
-def ray_local():
-    """A one-CPU local Ray instance (skipped where Ray is missing or cannot start)."""
-    ray = pytest.importorskip("ray")
-    try:
-        ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
-    except Exception as e:  # no local cluster can start here
-        pytest.skip(f"ray.init failed: {e!r}")
-    yield
-    ray.shutdown()
-
-
-def test_a_plan_of_a_spec_hand_trains_in_a_ray_worker(tiny_dir, monkeypatch, ray_local):
+def test_a_plan_of_a_spec_hand_trains_in_a_ray_worker(tiny_dir, monkeypatch, ray_cluster):
     monkeypatch.chdir(tiny_dir)  # MuJoCo would write MUJOCO_LOG.TXT into the cwd
     (tiny_dir / "plan.toml").write_text(
         f'tasks = ["tiny.toml"]\nconfigs = ["{CONFIG}"]\nseeds = 1\nbudget = "smoke"\n'

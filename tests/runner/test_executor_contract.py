@@ -64,17 +64,6 @@ def _batch(source):
     return train, broken, evaluate
 
 
-@pytest.fixture(scope="module")
-def ray_cluster():
-    ray = pytest.importorskip("ray")
-    try:
-        ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
-    except Exception as e:  # no local cluster can start here
-        pytest.skip(f"ray.init failed: {e!r}")
-    yield
-    ray.shutdown()
-
-
 _RUNS: dict[str, tuple] = {}
 
 
