@@ -84,6 +84,22 @@ def _spec(task: str, seed: int, budget: str):
     return make_spec(task, _config(task), seed, budget)
 
 
+def _supersede(d: dict, part: str, name: str, entry: dict) -> None:
+    """Write ``entry`` as ``d[part]``'s ``name`` (a summary's under its "hands"); an entry there
+    for another run key (a revised hand model's runs have new keys) moves to
+    ``d["superseded"][part + "/" + name + "/" + old key]`` with the header of the call that
+    wrote it, so a model's history stays in the file."""
+    holder = d.get(part, {})
+    old_parent = {k: v for k, v in holder.items() if k != "hands"} if part == "summary" else {}
+    old = holder.get("hands", {}).get(name) if part == "summary" else holder.get(name)
+    if old is not None and old.get("key") != entry.get("key"):
+        d.setdefault("superseded", {})[f"{part}/{name}/{old.get('key')}"] = (
+            {**old, "written_by": old_parent} if old_parent else old
+        )
+    if part != "summary":
+        d.setdefault(part, {})[name] = entry
+
+
 def part_train(a) -> None:
     from tactopt.runner import RunOptions, train_one
     from tactopt.store import RunState, open_store
@@ -109,7 +125,7 @@ def part_train(a) -> None:
     }
     with _locked(a.out):
         d = _read(a.out)
-        d.setdefault("train", {})[f"{a.task}/seed{a.seed}"] = entry
+        _supersede(d, "train", f"{a.task}/seed{a.seed}", entry)
         _write(a.out, d)
     print(json.dumps(entry, indent=1))
 
@@ -217,6 +233,8 @@ def part_summary(a) -> None:
     }
     with _locked(a.out):
         d = _read(a.out)
+        for h, e in hands.items():
+            _supersede(d, "summary", h, e)
         d["summary"] = summary
         _write(a.out, d)
     short = {
