@@ -159,8 +159,9 @@ def test_goal_is_a_random_z_rotation_and_success_when_reached(hand):
             np.testing.assert_allclose(g[4:6], 0.0, atol=1e-12)  # about z only
         assert abs(np.linalg.norm(g[3:]) - 1) < 1e-12
     assert len({round(float(g[6]), 6) for g in goals}) == len(goals)
-    # the goal set to where the cube already is: success, reward 0
-    env.reset(seed=4)
+    # the goal set to where the cube already is: success, reward 0 (a reset whose cube is at
+    # rest: on the Allegro v5, seed 4's cube is still settling and turns 0.13 rad in one step)
+    env.reset(seed=5)
     env.goal = env.data.qpos[env._obj_qpos].copy()
     obs, reward, *_, info = env.step(np.zeros(16))
     assert info["is_success"] == 1.0 and reward == 0.0

@@ -420,11 +420,13 @@ MODEL_DIGESTS = {
     ("allegro", 3): "289f9795f8a2f22aca4b05e3072b021e9b9eeb72fe475e355deead2d99711217",
     # v4: the palm tilted 0.15 rad (ring side up), a denser cube (2200), the thumb curled further
     ("allegro", 4): "7b9b0872d4f1d9e327ac68f4f1def6dc72c6c5bbcd2533f6856a42a4f3a72d26",
+    # v5: the home pose only (thumb j1-j3 0.6 rad, index/middle/ring j1-j3 at 0.5 of their ranges)
+    ("allegro", 5): "6ad449d24e568b6af964be85ee0a58587a73b39321bf510a55006f2fbac50557",
     ("leap", 1): "f5e539a58f8358d503799c4232eb3dc5869a1a6cd16d97ba52dff28461e7121e",
 }
 # the packaged four-fingered hands: generated models (tactopt.hands._mjcf), palm frame, cube task
 for _name, _description, _version in (
-    ("allegro", "Wonik Allegro Hand v4 (right): 4 fingers, 16 joints, 17 touch channels", 4),
+    ("allegro", "Wonik Allegro Hand v4 (right): 4 fingers, 16 joints, 17 touch channels", 5),
     ("leap", "LEAP Hand (right): 4 fingers, 16 joints, 17 touch channels", 1),
 ):
     register_hand(

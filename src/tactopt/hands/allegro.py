@@ -155,14 +155,22 @@ ALLEGRO = HandFacts(
     # cube's top edge: with v3's thumb on the tilted palm the cube leans on the thumb and barely
     # turns (kept episodes' median largest yaw 0.08 / 0.16 rad, uniform / smoothed), with v4's it
     # turns 0.29 / 0.23 (v3 0.08 / 0.21; benchmarks/results/cube_rotation.json, 100 episodes).
+    # Model v5 (home pose only): thumb j1-j3 0.6 rad and index/middle/ring j1-j3 at 0.5 of their
+    # ranges (v4: 0.7 rad and 0.35). Measured on v4 (scratch scripts, 20-50 episodes; notes in
+    # docs/hands.md "model v5"): with zero actions the thumb over the cube's top edge made the
+    # cube creep out of its resting pose (non-yaw rotation after 4 s: median 0.08 rad, 30 % of
+    # episodes past the 0.1 rad success threshold; v5 0.019, 10 %), and index/middle/ring rested
+    # more than 5 cm from the cube, so only the thumb turned it (spread of the cube's turn under
+    # 1 s of random actions 0.03 rad; v5 0.055; LEAP 0.08); drops under uniform / smoothed random
+    # actions 0.16 / 0.14 -> 0.08 / 0.02 (50 episodes).
     home=Fact(
         {
-            "thumb": (1.256, 0.7, 0.7, 0.7),
-            "index": (0.0, 0.436, 0.485, 0.419),
-            "middle": (0.0, 0.436, 0.485, 0.419),
-            "ring": (0.0, 0.436, 0.485, 0.419),
+            "thumb": (1.256, 0.6, 0.6, 0.6),
+            "index": (0.0, 0.707, 0.768, 0.696),
+            "middle": (0.0, 0.707, 0.768, 0.696),
+            "ring": (0.0, 0.707, 0.768, 0.696),
         },
-        "tactopt's choice: thumb j0 at 0.9 of its range, j1..j3 0.7 rad (v4), fingers j1..j3 at 0.35 of"
-        " their ranges (diag_cube_rotation)",
+        "tactopt's choice: thumb j0 at 0.9 of its range, j1..j3 0.6 rad, fingers j1..j3 at 0.5 of"
+        " their ranges (v5; allegro_diag measurements in docs/hands.md)",
     ),
 )

@@ -157,7 +157,7 @@
     <touch name="touch_palm" site="site_palm"/>
   </sensor>
   <keyframe>
-    <!-- home: tactopt's choice: thumb j0 at 0.9 of its range, j1..j3 0.7 rad (v4), fingers j1..j3 at 0.35 of their ranges (diag_cube_rotation); cube on the palm -->
-    <key name="home" qpos="1.256 0.7 0.7 0.7 0 0.436 0.485 0.419 0 0.436 0.485 0.419 0 0.436 0.485 0.419 0.0475 0.00644078 0.192616 1 0 0 0" ctrl="1.256 0.7 0.7 0.7 0 0.436 0.485 0.419 0 0.436 0.485 0.419 0 0.436 0.485 0.419"/>
+    <!-- home: tactopt's choice: thumb j0 at 0.9 of its range, j1..j3 0.6 rad, fingers j1..j3 at 0.5 of their ranges (v5; allegro_diag measurements in docs/hands.md); cube on the palm -->
+    <key name="home" qpos="1.256 0.6 0.6 0.6 0 0.707 0.768 0.696 0 0.707 0.768 0.696 0 0.707 0.768 0.696 0.0475 0.00644078 0.192616 1 0 0 0" ctrl="1.256 0.6 0.6 0.6 0 0.707 0.768 0.696 0 0.707 0.768 0.696 0 0.707 0.768 0.696"/>
   </keyframe>
 </mujoco>
