@@ -260,7 +260,7 @@ def allegro_candidate(tilt_x: float, cube_density: float, thumb: tuple[float, ..
 
 #: the entries that measured model v4 (``--only`` runs these into the existing file): v3
 #: rebuilt (the baseline, in the same run), v3 with one change at a time, v4 less one change,
-#: and the packaged model (v4)
+#: v4, and the packaged model (v5: v4 with another home pose)
 V4_ENTRIES = {
     "allegro_v3": lambda: allegro_candidate(0.0, 567.0, ALLEGRO_HOME["thumb"]),
     "allegro_v3_tilt_0.15": lambda: allegro_candidate(-0.15, 567.0, ALLEGRO_HOME["thumb"]),
@@ -269,7 +269,10 @@ V4_ENTRIES = {
     "allegro_v3_thumb_v4": lambda: allegro_candidate(0.0, 567.0, V4_THUMB),
     "allegro_v4_thumb_v3": lambda: allegro_candidate(-0.15, 2200.0, ALLEGRO_HOME["thumb"]),
     "allegro_v4_density_1180": lambda: allegro_candidate(-0.15, 1180.0, V4_THUMB),
-    "allegro_v4": lambda: CubeEnv(hand="allegro"),
+    # model v4 rebuilt from its facts (v5 changed only the home pose; the entry was measured
+    # on the packaged v4)
+    "allegro_v4": lambda: allegro_candidate(-0.15, 2200.0, V4_THUMB),
+    "allegro_v5": lambda: CubeEnv(hand="allegro"),
 }
 
 
