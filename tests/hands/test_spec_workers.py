@@ -83,16 +83,9 @@ def test_a_plan_of_a_spec_hand_trains_in_a_spawned_pool_worker(tiny_dir, monkeyp
 
 def test_a_worker_without_the_spec_records_the_run_failed(tiny_dir, monkeypatch):
     """No spec file reaches the worker: the run fails with the reason, nothing trains."""
-    from tactopt.envs.spec_tasks import register_cube_task
     from tactopt.runner import run_job
 
-    monkeypatch.chdir(tiny_dir)
-    task = register_cube_task(load_hand_spec(tiny_dir / "tiny.toml")).name
-    spec = make_spec(task, CONFIG, 0, "smoke")
-    store = open_store(tiny_dir / "s.db")
-    store.submit(spec)
-    _forget(monkeypatch)
-    job = RunOptions(executor="inline").resolved(str(tiny_dir / "art"), 1)
+    spec, store, job = _unregistered_spec_run(tiny_dir, monkeypatch)
     assert str((tiny_dir / "tiny.toml").resolve()) not in job.hand_specs  # no longer registered
     error = run_job(spec, store, job)
     rec = store.get(spec.key)
