@@ -5,6 +5,8 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
+import numpy as np
+
 from tactopt.errors import InputError
 from tactopt.hands import Hand, get_hand
 
@@ -14,12 +16,45 @@ class TouchMode(str, enum.Enum):
     CONTINUOUS = "continuous"
 
 
+#: The object's part of every hand env's ``observation`` (Gymnasium-Robotics' layout, kept by
+#: :mod:`tactopt.envs.cube`): the 13 entries before the touch values are the object's linear
+#: and angular velocity, then its pose (position, quaternion: the achieved goal). Offsets from
+#: the start of those 13 entries.
+OBJECT_OBS: dict[str, slice] = {
+    "linear-velocity": slice(0, 3),
+    "angular-velocity": slice(3, 6),
+    "position": slice(6, 9),
+    "orientation": slice(9, 13),
+}
+OBJECT_OBS_SIZE = 13
+
+
 @dataclass(frozen=True)
 class Task:
     name: str
     env_stem: str  # e.g. "HandManipulateBlock"
     description: str
     hand: str = "shadow"  # the robot (tactopt.hands); the cube tasks' envs are tactopt.envs.cube
+    #: parts of the object's state (:data:`OBJECT_OBS`) zeroed in ``observation``, so the policy
+    #: must infer them from touch and the hand's own joints. ``achieved_goal`` (the reward's and
+    #: HER's input) keeps the true pose: only what the policy sees changes.
+    hidden: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        unknown = [h for h in self.hidden if h not in OBJECT_OBS]
+        if unknown:
+            raise InputError(
+                f"task {self.name!r}: unknown hidden part(s) {unknown}; choose from {list(OBJECT_OBS)}"
+            )
+
+    def hidden_indices(self, non_touch: int) -> np.ndarray:
+        """Indices into ``observation`` zeroed for this task (empty when nothing is hidden).
+
+        ``non_touch``: the entries before the touch values (the hand's ``obs_layout``).
+        """
+        start = non_touch - OBJECT_OBS_SIZE
+        idx = [np.arange(start + OBJECT_OBS[h].start, start + OBJECT_OBS[h].stop) for h in self.hidden]
+        return np.concatenate(idx) if idx else np.zeros(0, dtype=np.intp)
 
     def env_id(self, touch: TouchMode = TouchMode.BOOLEAN, dense: bool = False) -> str:
         if dense and self.env_stem.startswith("Tactopt"):
@@ -33,6 +68,24 @@ TASKS: dict[str, Task] = {
     for t in [
         Task("block", "HandManipulateBlock", "block: full position + rotation goal (paper's main task)"),
         Task("block-rotate-z", "HandManipulateBlockRotateZ", "block: rotate about z"),
+        # block-rotate-z with parts of the block's state hidden from the policy, so that touch
+        # has something to add: block-rotate-z's observation holds the block's full pose and
+        # velocity, and its configurations' amortized successes differ by no more than their
+        # noise (benchmarks/results/amortized_validation.json, between_config_signal). How the
+        # block moves (pose-only: a pose tracker without velocities), and also where it sits in
+        # the hand (orientation-only), must come from touch and the hand's joints.
+        Task(
+            "block-rotate-z-pose-only",
+            "HandManipulateBlockRotateZ",
+            "block: rotate about z; the policy sees the block's pose, not its velocity",
+            hidden=("linear-velocity", "angular-velocity"),
+        ),
+        Task(
+            "block-rotate-z-orientation-only",
+            "HandManipulateBlockRotateZ",
+            "block: rotate about z; the policy sees the block's orientation only",
+            hidden=("position", "linear-velocity", "angular-velocity"),
+        ),
         Task("block-rotate-parallel", "HandManipulateBlockRotateParallel", "block: z + parallel rotation"),
         Task("block-rotate-xyz", "HandManipulateBlockRotateXYZ", "block: full rotation"),
         Task("egg", "HandManipulateEgg", "egg: full position + rotation goal"),

@@ -60,15 +60,24 @@ class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstru
     the base's ``n`` channels keep their places, the channels absent in this episode are
     zeroed, and the presence mask follows: length ``61 + 2n``. Each ``reset(seed=s)`` draws
     the episode's subset from ``s`` (:meth:`draw_present`); :attr:`present` holds it.
+
+    ``hidden``: parts of the object's state (:data:`tactopt.envs.tasks.OBJECT_OBS`) zeroed in
+    ``observation`` (a task's :attr:`~tactopt.envs.tasks.Task.hidden`); ``achieved_goal``
+    keeps the true pose.
     """
 
-    def __init__(self, env: gym.Env, config, sensors: SensorSet | None = None):
+    def __init__(self, env: gym.Env, config, sensors: SensorSet | None = None, hidden: tuple[str, ...] = ()):
         from tactopt.conditioning import ConditionedConfig
+        from tactopt.envs.tasks import Task
 
         self.conditioning = config if isinstance(config, ConditionedConfig) else None
         config = self.conditioning.base if self.conditioning is not None else _resolve_config(config)
         # the spec records a JSON-able config, so EnvSpec.to_json works (Gymnasium checkers)
-        gym.utils.RecordConstructorArgs.__init__(self, config=self.conditioning or _config_arg(config))
+        # (``hidden`` as a list, as JSON returns it; only when set, so other specs are unchanged)
+        extra = {"hidden": list(hidden)} if hidden else {}
+        gym.utils.RecordConstructorArgs.__init__(
+            self, config=self.conditioning or _config_arg(config), **extra
+        )
         super().__init__(env)
         self.config = config
         # the hand's touch sensors and observation layout (the Shadow's: 61 entries, 92 values)
@@ -98,6 +107,9 @@ class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstru
             self._order = np.concatenate(groups)
             self._starts = np.cumsum([0] + [len(g) for g in groups[:-1]])
         self._touch_slice = slice(non_touch, non_touch + n_touch)
+        # validated by Task (an unknown part is an InputError naming it)
+        self.hidden = tuple(hidden)
+        self._hidden = Task("hidden", "", "", hidden=self.hidden).hidden_indices(non_touch)
         n_obs = non_touch + self._n * (2 if self.conditioning is not None else 1)
         self.observation_space = spaces.Dict(
             {
@@ -147,7 +159,10 @@ class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstru
             from tactopt.conditioning import mask_observation
 
             ch = mask_observation(ch, self.present if present is None else present)
-        return np.concatenate([o[..., : self._non_touch], ch], axis=-1)
+        out = np.concatenate([o[..., : self._non_touch], ch], axis=-1)
+        if self._hidden.size:  # a copy above, so the raw observation is left as it was
+            out[..., self._hidden] = 0.0
+        return out
 
     def observation(self, observation):
         obs = dict(observation)
@@ -184,7 +199,7 @@ def make_env(
 
     ``config`` may be a :class:`tactopt.conditioning.ConditionedConfig` (a conditioned env).
     """
-    from tactopt.envs.tasks import env_id, task_hand
+    from tactopt.envs.tasks import env_id, resolve_task, task_hand
 
     _register()
     kw = dict(env_kwargs)
@@ -193,4 +208,4 @@ def make_env(
     env = gym.make(env_id(task, touch, dense), **kw)
     if isinstance(config, str):  # the task's hand says what "A17" means
         config = resolve(config, hand=task_hand(task))
-    return ConfiguredTouchObservation(env, config)
+    return ConfiguredTouchObservation(env, config, hidden=resolve_task(task).hidden)
