@@ -29,6 +29,21 @@ OBJECT_OBS: dict[str, slice] = {
 OBJECT_OBS_SIZE = 13
 
 
+def hidden_indices(hidden: tuple[str, ...], non_touch: int, task: str | None = None) -> np.ndarray:
+    """Indices into ``observation`` of the object's ``hidden`` parts (:data:`OBJECT_OBS`).
+
+    ``non_touch``: the entries before the touch values (the hand's ``obs_layout``); the
+    object's 13 entries end there. An unknown part is an :class:`InputError` naming it.
+    """
+    unknown = [h for h in hidden if h not in OBJECT_OBS]
+    if unknown:
+        where = f"task {task!r}: " if task else ""
+        raise InputError(f"{where}unknown hidden part(s) {unknown}; choose from {list(OBJECT_OBS)}")
+    start = non_touch - OBJECT_OBS_SIZE
+    idx = [np.arange(start + OBJECT_OBS[h].start, start + OBJECT_OBS[h].stop) for h in hidden]
+    return np.concatenate(idx) if idx else np.zeros(0, dtype=np.intp)
+
+
 @dataclass(frozen=True)
 class Task:
     name: str
@@ -41,20 +56,7 @@ class Task:
     hidden: tuple[str, ...] = ()
 
     def __post_init__(self):
-        unknown = [h for h in self.hidden if h not in OBJECT_OBS]
-        if unknown:
-            raise InputError(
-                f"task {self.name!r}: unknown hidden part(s) {unknown}; choose from {list(OBJECT_OBS)}"
-            )
-
-    def hidden_indices(self, non_touch: int) -> np.ndarray:
-        """Indices into ``observation`` zeroed for this task (empty when nothing is hidden).
-
-        ``non_touch``: the entries before the touch values (the hand's ``obs_layout``).
-        """
-        start = non_touch - OBJECT_OBS_SIZE
-        idx = [np.arange(start + OBJECT_OBS[h].start, start + OBJECT_OBS[h].stop) for h in self.hidden]
-        return np.concatenate(idx) if idx else np.zeros(0, dtype=np.intp)
+        hidden_indices(self.hidden, OBJECT_OBS_SIZE, task=self.name)  # unknown part: InputError
 
     def env_id(self, touch: TouchMode = TouchMode.BOOLEAN, dense: bool = False) -> str:
         if dense and self.env_stem.startswith("Tactopt"):

@@ -68,7 +68,7 @@ class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstru
 
     def __init__(self, env: gym.Env, config, sensors: SensorSet | None = None, hidden: tuple[str, ...] = ()):
         from tactopt.conditioning import ConditionedConfig
-        from tactopt.envs.tasks import Task
+        from tactopt.envs.tasks import hidden_indices
 
         self.conditioning = config if isinstance(config, ConditionedConfig) else None
         config = self.conditioning.base if self.conditioning is not None else _resolve_config(config)
@@ -107,9 +107,8 @@ class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstru
             self._order = np.concatenate(groups)
             self._starts = np.cumsum([0] + [len(g) for g in groups[:-1]])
         self._touch_slice = slice(non_touch, non_touch + n_touch)
-        # validated by Task (an unknown part is an InputError naming it)
         self.hidden = tuple(hidden)
-        self._hidden = Task("hidden", "", "", hidden=self.hidden).hidden_indices(non_touch)
+        self._hidden = hidden_indices(self.hidden, non_touch)  # an unknown part: InputError
         n_obs = non_touch + self._n * (2 if self.conditioning is not None else 1)
         self.observation_space = spaces.Dict(
             {
