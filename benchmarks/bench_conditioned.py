@@ -44,8 +44,14 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-OUT = Path("benchmarks/results/conditioned.json")
-TASK = "block-rotate-z"
+TASK = "block-rotate-z"  # the demo's task; --task picks another
+
+
+def _out(task: str) -> Path:
+    """``conditioned.json`` for the demo's task, ``conditioned_<task>.json`` for another."""
+    return Path("benchmarks/results/" + ("conditioned.json" if task == TASK else f"conditioned_{task}.json"))
+
+
 BASE = "A21"
 
 #: Named subsets of A21 evaluated beside the design (issue 13 item 5: "one finger removed,
@@ -77,20 +83,20 @@ def _load() -> list[float]:
     return [round(x, 2) for x in os.getloadavg()]
 
 
-def _read() -> dict:
-    return json.loads(OUT.read_text()) if OUT.exists() else {"benchmark": __doc__.splitlines()[0]}
+def _read(out: Path) -> dict:
+    return json.loads(out.read_text()) if out.exists() else {"benchmark": __doc__.splitlines()[0]}
 
 
-def _write(d: dict) -> None:
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps(d, indent=1) + "\n")
+def _write(out: Path, d: dict) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(d, indent=1) + "\n")
 
 
-def _spec(seed: int, budget: str):
+def _spec(task: str, seed: int, budget: str):
     from tactopt.conditioning import MaskDistribution
     from tactopt.runner import make_spec
 
-    return make_spec(TASK, BASE, seed, budget, conditioning=MaskDistribution("keep-p"))
+    return make_spec(task, BASE, seed, budget, conditioning=MaskDistribution("keep-p"))
 
 
 def part_train(a) -> None:
@@ -98,15 +104,15 @@ def part_train(a) -> None:
     from tactopt.store import RunState, open_store
 
     st = open_store(a.store)
-    spec = _spec(a.seed, a.budget)
+    spec = _spec(a.task, a.seed, a.budget)
     load0, t0 = _load(), time.time()
     rec = st.get(spec.key)
     if rec is None or rec.state is not RunState.COMPLETE:
         from tactopt.conditioning import MaskDistribution
 
-        train_one(TASK, BASE, a.seed, a.budget, st, conditioning=MaskDistribution("keep-p"))
+        train_one(a.task, BASE, a.seed, a.budget, st, conditioning=MaskDistribution("keep-p"))
     rec = st.get(spec.key)
-    d = _read()
+    d = _read(_out(a.task))
     d.setdefault("train", {})[str(a.seed)] = {
         "command": " ".join(sys.argv),
         "commit": _commit(),
@@ -117,7 +123,7 @@ def part_train(a) -> None:
         "loadavg_before": load0,
         "loadavg_after": _load(),
     }
-    _write(d)
+    _write(_out(a.task), d)
 
 
 def _curve(st, spec) -> dict:
@@ -144,7 +150,7 @@ def part_evaluate(a) -> None:
     per_seed, coefs, designs = {}, {}, {}
     load0 = _load()
     for s in seeds:
-        spec = _spec(s, a.budget)
+        spec = _spec(a.task, s, a.budget)
         rec = st.get(spec.key)
         if rec is None or rec.state is not RunState.COMPLETE:
             raise SystemExit(
@@ -154,18 +160,18 @@ def part_evaluate(a) -> None:
         c0, w0 = time.process_time(), time.time()
         res = run_pipeline(
             st,
-            task=TASK,
+            task=a.task,
             budget=a.budget,
             evaluator=ev,
             seeds=[s],
             max_evals=a.max_evals,
-            verify_tasks=(TASK,),
+            verify_tasks=(a.task,),
             stage1_configs=tuple(DEMO["stage1"].split(",")),
             verify_baselines=tuple(DEMO["stage1"].split(",")),  # A21, A0: the baselines of those
         )
         named = {}
         for label, chans in NAMED.items():
-            (r,) = ev.evaluate([EvalRequest(subset(BASE, chans).name, TASK, (s,), a.budget)])
+            (r,) = ev.evaluate([EvalRequest(subset(BASE, chans).name, a.task, (s,), a.budget)])
             rr = st.get(r.per_seed[0].key).result
             named[label] = {"config": r.config, "success": rr["final_success"], "stderr": rr.get("stderr")}
         cpu, wall = time.process_time() - c0, time.time() - w0
@@ -195,13 +201,14 @@ def part_evaluate(a) -> None:
             "cpu_s": cpu,
             "wall_s": wall,
         }
-        per_seed[str(s)]["noise"] = _noise(st, ev, res, s, a.budget)
+        per_seed[str(s)]["noise"] = _noise(st, ev, res, a.task, s, a.budget)
     for k, v in per_seed.items():
         v["design"] = designs[int(k)]
         v["command"], v["commit"], v["episodes"] = " ".join(sys.argv), _commit(), a.episodes
         v["loadavg_before"], v["loadavg_after"] = load0, _load()
-    with _locked():  # two seeds may be evaluated by two processes at once
-        d = _read()
+    out = _out(a.task)
+    with _locked(out):  # two seeds may be evaluated by two processes at once
+        d = _read(out)
         ev_part = d.setdefault("evaluate", {"machine": _machine(), "per_seed": {}})
         for k, v in per_seed.items():
             old = ev_part["per_seed"].get(k)
@@ -210,22 +217,25 @@ def part_evaluate(a) -> None:
                 v["evaluations_computed"] = old["evaluations_computed"]
             ev_part["per_seed"][k] = v
         _summarize(ev_part)
-        _write(d)
+        _write(out, d)
     print(json.dumps({k: ev_part.get(k) for k in ("stability", "cost")}, indent=1))
 
 
 class _locked:
+    def __init__(self, out: Path):
+        self.out = out
+
     def __enter__(self):
         import fcntl
 
-        OUT.parent.mkdir(parents=True, exist_ok=True)
-        self.f = open(str(OUT) + ".lock", "w")
+        self.out.parent.mkdir(parents=True, exist_ok=True)
+        self.f = open(str(self.out) + ".lock", "w")
         fcntl.flock(self.f, fcntl.LOCK_EX)
         return self
 
     def __exit__(self, *exc):
         self.f.close()
-        Path(str(OUT) + ".lock").unlink(missing_ok=True)
+        Path(str(self.out) + ".lock").unlink(missing_ok=True)
 
 
 def _summarize(ev_part: dict) -> None:
@@ -266,13 +276,13 @@ def _summarize(ev_part: dict) -> None:
     }
 
 
-def _noise(st, ev, res, seed: int, budget: str) -> dict:
+def _noise(st, ev, res, task: str, seed: int, budget: str) -> dict:
     """Common random numbers, measured: paired vs independent standard errors of differences."""
     from tactopt.analysis.evaluators import EvalRequest
 
     names = [row["config"] for row in res.data["design"]]
     # read back from the store (computed once by the pipeline above)
-    results = ev.evaluate([EvalRequest(c, TASK, (seed,), budget) for c in names])
+    results = ev.evaluate([EvalRequest(c, task, (seed,), budget) for c in names])
     succ = [np.asarray(st.get(r.per_seed[0].key).result["successes"], float) for r in results]
     if len(succ) < 2:
         return {}
@@ -306,6 +316,11 @@ def main(argv=None) -> None:
     e.add_argument("--max-evals", type=int, default=None, help="default: the demo's")
     for q in (t, e):
         q.add_argument("--store", default="results/conditioned.db")
+        q.add_argument(
+            "--task",
+            default=TASK,
+            help=f"default: the demo's ({TASK}); results in {_out('T').name} for another",
+        )
         q.add_argument("--budget", default=None, help="default: the demo's")
     a = p.parse_args(argv)
     from tactopt.cli import DEMO
