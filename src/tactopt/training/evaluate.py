@@ -18,8 +18,9 @@ with ``stepper="gym"``.
 
 from __future__ import annotations
 
+import contextlib
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -68,6 +69,26 @@ def make_vec_env(
     )
 
 
+@contextlib.contextmanager
+def torch_threads(n: int | None) -> Iterator[None]:
+    """Run the block with ``torch.set_num_threads(n)``, then restore torch's setting.
+
+    ``None`` leaves torch's own. Torch has no scoped setting of its own; the count is
+    process-wide, so this is for the code that owns the process's torch work (evaluation).
+    """
+    import torch
+
+    old = torch.get_num_threads()
+    if n is None or int(n) == old:
+        yield
+        return
+    torch.set_num_threads(int(n))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old)
+
+
 def episode_seeds(episodes: int, seed: int = 0) -> np.ndarray:
     """Reset seeds ``seed, seed + 1, ..., seed + episodes - 1`` (episode ``i`` gets ``seed + i``)."""
     if episodes < 1:
@@ -91,6 +112,7 @@ def evaluate_policy(
     procs: int | None = None,
     n_envs: int = 10,
     stepper="batched",
+    threads: int | None = 1,
 ) -> np.ndarray:
     """Final-step success (0.0 / 1.0) of each of ``episodes`` deterministic episodes of ``policy``.
 
@@ -109,6 +131,10 @@ def evaluate_policy(
     n_envs : envs stepped together (when no ``pool`` is given).
     stepper : ``batched`` (default) or ``gym`` (when no ``pool`` is given); see
         :func:`make_vec_env`.
+    threads : torch threads for the policy's forward passes (:func:`torch_threads`; ``None``:
+        torch's own). One by default: a batch of 10 observations through the actor took 29 ms
+        on torch's default two threads against 1.1 ms on one, while other processes shared the
+        two cores (``benchmarks/bench_amortized.py``); results are the same.
 
     Returns
     -------
@@ -123,19 +149,23 @@ def evaluate_policy(
     if seeds.ndim != 1 or len(seeds) == 0:
         raise ValueError("seeds must be a non-empty 1-d sequence")
     if pool is not None:
-        return np.asarray(pool.episodes(policy, seeds), dtype=np.float64)
+        with torch_threads(threads):
+            return np.asarray(pool.episodes(policy, seeds), dtype=np.float64)
     if task is None or config is None:
         raise ValueError("give task and config, or an open pool")
     procs = procs or min(2, os.cpu_count() or 1)
-    with make_vec_env(
-        task,
-        config,
-        n_envs=min(n_envs, len(seeds)),
-        procs=procs,
-        touch=touch,
-        max_episode_steps=max_episode_steps,
-        stepper=stepper,
-    ) as p:
+    with (
+        torch_threads(threads),
+        make_vec_env(
+            task,
+            config,
+            n_envs=min(n_envs, len(seeds)),
+            procs=procs,
+            touch=touch,
+            max_episode_steps=max_episode_steps,
+            stepper=stepper,
+        ) as p,
+    ):
         return np.asarray(p.episodes(policy, seeds), dtype=np.float64)
 
 
