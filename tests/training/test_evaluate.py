@@ -69,3 +69,32 @@ def test_same_results_with_a_reused_pool_and_any_process_count():
 def test_standard_error():
     assert standard_error([1.0, 0.0, 1.0, 0.0]) == pytest.approx(np.std([1, 0, 1, 0], ddof=1) / 2)
     assert standard_error([1.0]) == 0.0
+
+
+def test_the_policy_runs_on_the_threads_asked_and_torch_is_restored():
+    # one torch thread by default: the actions then do not depend on the machine's core count
+    # (float32 sums split over threads round differently; benchmarks/bench_eval_threads.py)
+    import torch
+
+    from tactopt.training.evaluate import torch_threads
+
+    seen = []
+
+    def policy(o, g):
+        seen.append(torch.get_num_threads())
+        return np.zeros((len(o), 20), np.float32)
+
+    before = torch.get_num_threads()
+    other = 2 if before == 1 else 1
+    with make_vec_env(TASK, CONFIG, n_envs=2, max_episode_steps=T) as pool:
+        evaluate_policy(policy, episodes=2, pool=pool)
+        assert set(seen) == {1} and torch.get_num_threads() == before
+        seen.clear()
+        evaluate_policy(policy, episodes=2, pool=pool, threads=None)
+        assert set(seen) == {before}
+        seen.clear()
+        evaluate_policy(policy, task=TASK, config=CONFIG, episodes=2, max_episode_steps=T, threads=other)
+        assert set(seen) == {other} and torch.get_num_threads() == before
+    with pytest.raises(RuntimeError), torch_threads(other):
+        raise RuntimeError("restored on errors too")
+    assert torch.get_num_threads() == before
