@@ -1088,6 +1088,12 @@ def demo(
     seed: int = typer.Option(
         0, min=0, help="Seed of the conditioned run (a second seed measures reproducibility)."
     ),
+    task: str = typer.Option(
+        DEMO["task"],
+        help="Shadow Hand task of the conditioned run and the verification (`tactopt tasks` lists "
+        "them). block-rotate-z-pose-only and block-rotate-z-orientation-only hide parts of the "
+        "block's state from the policy, so touch has more to add (README: what the demo measures).",
+    ),
     retrains: int = typer.Option(
         0,
         "--retrains",
@@ -1108,7 +1114,7 @@ def demo(
     pipeline --task block --budget paper --seeds 0,1,2 --method paper --executor ray
     --address auto`."""
     _pipeline(
-        **{**DEMO, "seeds": str(seed), "retrains": retrains},
+        **{**DEMO, "seeds": str(seed), "retrains": retrains, "task": task, "verify_tasks": task},
         jobs=jobs,
         store=store,
         report=out_dir,
