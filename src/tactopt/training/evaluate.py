@@ -132,9 +132,12 @@ def evaluate_policy(
     stepper : ``batched`` (default) or ``gym`` (when no ``pool`` is given); see
         :func:`make_vec_env`.
     threads : torch threads for the policy's forward passes (:func:`torch_threads`; ``None``:
-        torch's own). One by default: a batch of 10 observations through the actor took 29 ms
-        on torch's default two threads against 1.1 ms on one, while other processes shared the
-        two cores (``benchmarks/bench_amortized.py``); results are the same.
+        torch's own). One by default, for two reasons measured by
+        ``benchmarks/bench_eval_threads.py`` (two cores, load average about 4): a batch of 10
+        observations through the actor took 42 ms on torch's default two threads against 1.07
+        ms on one (one configuration's 100 episodes: 48.5 against 18.6 CPU-seconds); and the
+        actions differ between thread counts in float32's last bits (up to 1.6e-7), so with
+        torch's default (the machine's core count) a result would depend on the machine.
 
     Returns
     -------
