@@ -78,8 +78,10 @@ class EvaluatorKind(str, enum.Enum):
 # `--help` (torch, sklearn), so they are spelled out here and a test checks them against
 # the library (tests/cli/test_bad_input.py::test_help_names_every_value).
 TASK_HELP = (
-    "block, block-rotate-z, block-rotate-parallel, block-rotate-xyz, egg, egg-rotate, pen, "
-    "pen-rotate, pentagonal-prism, capsule, allegro-cube, leap-cube (see `tactopt tasks`)"
+    "block, block-rotate-z, block-rotate-z-pose-only, block-rotate-z-orientation-only (the "
+    "block's velocity / position and velocity hidden from the policy), block-rotate-parallel, "
+    "block-rotate-xyz, egg, egg-rotate, pen, pen-rotate, pentagonal-prism, capsule, allegro-cube, "
+    "leap-cube (see `tactopt tasks`)"
 )
 BUDGET_HELP = "smoke (seconds, tests), demo (`tactopt demo`), quick (laptop), paper (Section III-C)"
 STRATEGY_HELP = (
