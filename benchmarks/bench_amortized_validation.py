@@ -116,6 +116,34 @@ def compare(data: dict) -> dict:
     return out
 
 
+def seed_noise(retrained: dict) -> dict:
+    """Per configuration retrained with two or more seeds: how far the seeds' final successes
+    spread, against what each run's own evaluation noise would explain.
+
+    ``retrained``: configuration -> rows with ``seed``, ``success`` and ``se`` (the standard
+    error of that run's final success over its evaluation epochs, :func:`collect`). Reported:
+    the seeds, their successes, their mean and sample standard deviation (ddof 1), the root
+    mean square of the runs' own standard errors, and the ratio of the two: near 1 when the
+    seeds differ by no more than evaluation noise, above it when training itself varies.
+    """
+    out = {}
+    for config, rows in sorted(retrained.items()):
+        if len(rows) < 2:
+            continue
+        x = np.array([r["success"] for r in rows], float)
+        within = float(np.sqrt(np.mean([r["se"] ** 2 for r in rows])))
+        sd = float(x.std(ddof=1))
+        out[config] = {
+            "seeds": [r["seed"] for r in rows],
+            "successes": x.tolist(),
+            "mean": float(x.mean()),
+            "sd_between_seeds": sd,
+            "rms_within_run_se": within,
+            "ratio_between_over_within": sd / within if within > 0 else None,
+        }
+    return out
+
+
 def two_way_signal(s: np.ndarray) -> dict:
     """Two-way analysis of variance of a configurations x episodes table of successes.
 
@@ -229,6 +257,7 @@ def main(argv=None) -> None:
     data = collect(store, a.task, a.budget)
     res.update(task=a.task, budget=a.budget, conditioned_sources=data["sources"])
     res["comparison"] = compare(data)
+    res["seed_noise"] = seed_noise(data["retrained"])
     res["between_config_signal"] = between_config_signal(store, a.task, a.budget)
     res["still_training"] = data["running"]
     res["loadavg_after"] = _meta.loadavg()
@@ -238,6 +267,11 @@ def main(argv=None) -> None:
             f"{x['success']:.3f}+-{x['se']:.3f} (source seed {x['source_seed']})" for x in row["amortized"]
         )
         print(f"{config}: retrained {row['retrained_mean']:.3f}; amortized {am}")
+    for config, row in res["seed_noise"].items():
+        print(
+            f"{config}: {len(row['seeds'])} seeds {', '.join(f'{v:.3f}' for v in row['successes'])}: "
+            f"SD {row['sd_between_seeds']:.3f} between seeds, {row['rms_within_run_se']:.3f} within a run"
+        )
     for config, rows in data["running"].items():
         print(f"{config}: still training ({', '.join(str(r['epochs_done']) for r in rows)} epochs done)")
     for source, row in res["between_config_signal"]["per_source"].items():

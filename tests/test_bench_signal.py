@@ -61,3 +61,21 @@ def test_identical_configurations_give_no_signal_and_a_small_upper_bound(bench):
     assert sum(r["p_value_all_equal"] < 0.01 for r in rows) <= 2
     assert all(r["true_sd_upper_95"] < 0.05 for r in rows)
     assert any(r["note"] for r in rows if "note" in r)
+
+
+def test_seed_noise_is_the_seeds_spread_against_their_own_errors(bench):
+    rows = {
+        "A21": [
+            {"seed": 0, "success": 0.4, "se": 0.02},
+            {"seed": 1, "success": 0.5, "se": 0.02},
+            {"seed": 2, "success": 0.3, "se": 0.02},
+        ],
+        "A0": [{"seed": 0, "success": 0.45, "se": 0.02}],  # one seed: no spread to report
+    }
+    out = bench.seed_noise(rows)
+    assert list(out) == ["A21"]
+    a = out["A21"]
+    assert a["seeds"] == [0, 1, 2] and a["mean"] == pytest.approx(0.4)
+    assert a["sd_between_seeds"] == pytest.approx(0.1)  # ddof 1
+    assert a["rms_within_run_se"] == pytest.approx(0.02)
+    assert a["ratio_between_over_within"] == pytest.approx(5.0)
