@@ -75,7 +75,8 @@ TASKS: dict[str, Task] = {
         # velocity, and its configurations' amortized successes differ by no more than their
         # noise (benchmarks/results/amortized_validation.json, between_config_signal). How the
         # block moves (pose-only: a pose tracker without velocities), and also where it sits in
-        # the hand (orientation-only), must come from touch and the hand's joints.
+        # the hand (orientation-only), must come from touch and the hand's joints. Measured at
+        # `quick`: they do not separate configurations either (benchmarks/results/touch_tasks.json).
         Task(
             "block-rotate-z-pose-only",
             "HandManipulateBlockRotateZ",
