@@ -94,7 +94,8 @@ RETRAINS_HELP = (
     "amortized only: after stage 2, K configurations chosen by the multi-fidelity strategy "
     "(A21 and A0 first, then the subsets that most reduce the uncertainty of the amortized "
     "estimates' bias) are trained for real at the budget and seeds, and the bias-corrected "
-    "channel effects join the result (used for the ranking from K = 2). Each retrain costs one "
+    "channel effects join the result (from K = 2 they give the ranking, the D-groups and the "
+    "cost gap). Each retrain costs one "
     "full training run per seed. 0: none."
 )
 #: Caps on counts that otherwise make a command run for hours: 2^21 configurations exist,
@@ -1160,7 +1161,9 @@ def _print_pipeline_summary(result: PipelineResult, store: str) -> None:
     flag = " [bold yellow](SYNTHETIC evaluator)[/]" if result.evaluator == "synthetic" else ""
     out.print(f"pipeline {result.id} on {result.task} at budget {result.budget}{flag}")
     imp = result.importance
-    _print_importance(imp.channels, result.signal, {g: v.config for g, v in imp.groups.items()})
+    _print_importance(
+        imp.channels, result.signal, {g: v.config for g, v in imp.groups.items()}, imp.groups_from
+    )
     if result.multifidelity is not None:
         _print_multifidelity(result.multifidelity)
     _print_cost_gap(result.cost_gap, result.paper_cost_gap)
@@ -1172,11 +1175,16 @@ def _print_pipeline_summary(result: PipelineResult, store: str) -> None:
 
 
 def _print_importance(
-    channels: Sequence[ChannelImportance], signal: Mapping | None, group_configs: Mapping[str, str]
+    channels: Sequence[ChannelImportance],
+    signal: Mapping | None,
+    group_configs: Mapping[str, str],
+    groups_from: str | None = None,
 ) -> None:
     """The NO SIGNAL panel (when it applies), the Lasso table and the D-groups' configurations."""
     _print_signal(signal)
     out.print(_importance_table(channels, noise=signal is not None and not signal["separable"]))
+    if group_configs and groups_from:
+        out.print(f"D-groups from the {groups_from} channel effects (not this Lasso):", highlight=False)
     for g, name in group_configs.items():
         out.print(f"  {g}: {name}", highlight=False)
 
@@ -1213,6 +1221,7 @@ def _print_multifidelity(mf) -> None:
     if mf.used:
         top = ", ".join(mf.ranking[:5])
         out.print(f"bias-corrected ranking (fidelity {mf.fidelity}): {top}, ...", highlight=False)
+        out.print("it chose the D-groups and draws the cost gap (retrained scale)", highlight=False)
     else:
         out.print(f"bias-corrected estimates not used: {mf.reason}", highlight=False)
 

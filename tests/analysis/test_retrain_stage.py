@@ -161,3 +161,71 @@ def test_config_refuses_retrains_it_cannot_run(kw, needle):
     with pytest.raises(PipelineConfigError, match=needle) as e:
         PipelineConfig(**{**base, **kw})
     assert e.value.field == "retrains"
+
+
+def test_used_bias_corrected_effects_choose_the_d_groups_and_draw_the_cost_gap(tmp_path):
+    from tactopt.analysis.importance import groups_to_dict, ranking, verification_groups
+    from tactopt.analysis.surrogate import masks_to_ints
+    from tactopt.configs import A21_CHANNELS, config_to_mask, mask_to_config, resolve
+
+    st = open_store(tmp_path / "s.db")
+    run = PipelineStudy(st, _config(3), TwoFidelities(st)).run()
+    res, mf = run.result, run.result.multifidelity
+    assert mf.used
+    coef = np.array([{c.name: c.coef for c in mf.channels}[n] for n in A21_CHANNELS])
+    # D1..D6 are the bias-corrected effects' groups, not the amortized Lasso's (which differ here)
+    assert res.importance.groups_from == "bias-corrected"
+    want = {k: v["config"] for k, v in groups_to_dict(verification_groups(coef)).items()}
+    assert {k: g.config for k, g in res.importance.groups.items()} == want
+    lasso = {k: v["config"] for k, v in groups_to_dict(verification_groups(run.importance.coef_)).items()}
+    assert lasso != want
+    # and verification evaluated exactly those groups
+    assert {lab: r.config for lab, r in res.verification["block"].items() if lab in want} == want
+    # the cost gap follows the bias-corrected ranking; only retrained budgets count as measured
+    cg = res.cost_gap
+    assert cg.scale == "bias-corrected" and cg.fidelity == "amortized+retrained"
+    order = ranking(coef)
+    for k in range(22):
+        m = np.zeros(21, bool)
+        m[order[:k]] = True
+        assert cg.configs[k] == mask_to_config(m).name
+    retrained = {
+        int(masks_to_ints(config_to_mask(resolve(r.config)))[0]): r.mean_success for r in mf.retrained
+    }
+    for config, source, success in zip(cg.configs, cg.source, cg.success):
+        z = int(masks_to_ints(config_to_mask(resolve(config)))[0])
+        if z in retrained:
+            assert source == "measured" and success == pytest.approx(retrained[z])
+        else:
+            m = config_to_mask(resolve(config)).astype(float)
+            assert source == "predicted"
+            assert success == pytest.approx(np.clip(mf.intercept + m @ coef, 0, 1), abs=1e-9)
+    assert cg.source[0] == cg.source[21] == "measured"  # A0 and A21, the anchors, were retrained
+    back = PipelineResult.from_dict(run.data)
+    assert back.importance.groups_from == "bias-corrected" and back.cost_gap.scale == "bias-corrected"
+    # the report and the CLI say where the groups and the guide come from
+    from tactopt.report import build_report
+
+    page = (build_report(st, tmp_path / "rep", pipeline_id=run.id)).read_text()
+    assert "Chosen by the bias-corrected channel effects" in page
+    assert "they chose D1..D6 and draw the cost gap" in page
+    assert "the bias-corrected model (retrained scale)" in page
+
+
+@pytest.mark.parametrize("retrains", [0, 1])
+def test_without_used_retrains_the_groups_and_cost_gap_are_the_lassos(tmp_path, retrains):
+    from tactopt.analysis.importance import groups_to_dict, verification_groups
+    from tactopt.configs import mask_to_config
+
+    st = open_store(tmp_path / "s.db")
+    run = PipelineStudy(st, _config(retrains), TwoFidelities(st)).run()
+    res = run.result
+    assert res.importance.groups_from is None and res.cost_gap.scale is None
+    assert "groups_from" not in run.data["importance"] and "scale" not in run.data["cost_gap"]
+    want = {k: v["config"] for k, v in groups_to_dict(verification_groups(run.importance.coef_)).items()}
+    assert {k: g.config for k, g in res.importance.groups.items()} == want
+    order = run.importance.ranking_
+    for k in range(22):
+        m = np.zeros(21, bool)
+        m[order[:k]] = True
+        assert res.cost_gap.configs[k] == mask_to_config(m).name

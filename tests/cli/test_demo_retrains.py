@@ -46,6 +46,9 @@ def test_demo_with_two_retrains(tmp_path, monkeypatch, capsys):
     assert len(mf["channels"]) == 21 and len(mf["ranking"]) == 21
     assert d["importance"]["fidelity"] == "amortized"  # the Lasso stays on the amortized data
     assert "retrained configurations (2, fidelity retrained)" in " ".join(out.split())
+    # used, the bias-corrected effects choose the D-groups and draw the cost gap; the CLI says so
+    assert d["importance"]["groups_from"] == "bias-corrected" and d["cost_gap"]["scale"] == "bias-corrected"
+    assert "D-groups from the bias-corrected channel effects (not this Lasso):" in " ".join(out.split())
     page = (tmp_path / "rep" / "index.html").read_text()
     assert "Retrained configurations (2, multi-fidelity strategy)" in page
     assert "Fidelity: amortized + retrained." in page and "Fidelity: amortized." in page

@@ -63,6 +63,11 @@ class Fidelity(enum.StrEnum):
     synthetic = "synthetic"
 
 
+#: ``Importance.groups_from`` / ``CostGapResult.scale`` when D1..D6 and the guide come from
+#: the multi-fidelity model (:mod:`tactopt.analysis.retrain`) rather than the amortized Lasso.
+BIAS_CORRECTED = "bias-corrected"
+
+
 def combine_fidelity(values: Iterable[str | None]) -> str | None:
     """One label for a section: ``"amortized"``, or ``"amortized+retrained"`` when mixed."""
     present = sorted({str(v) for v in values if v})
@@ -168,6 +173,9 @@ class Importance:
     ci_level: float | None = None
     resample: str | None = None
     fidelity: str | None = None
+    # where D1..D6 come from: None, this Lasso's coefficients; "bias-corrected", the
+    # multi-fidelity model's effects on the retrained scale (``retrains`` >= 2, issue 13)
+    groups_from: str | None = _omit_none(default=None)
 
 
 @dataclass(frozen=True)
@@ -220,6 +228,9 @@ class CostGapResult:
     normalization: str = "minmax"
     cost_model: Mapping[str, Any] = field(default_factory=dict)
     fidelity: str | None = None  # of the measured budgets; predicted ones come from the Lasso
+    # None: the amortized (or retrained) Lasso's ranking and scale; "bias-corrected": the
+    # multi-fidelity model's ranking and predictions, measured budgets only where retrained
+    scale: str | None = _omit_none(default=None)
 
 
 @dataclass(frozen=True)
@@ -523,6 +534,7 @@ __all__ = [
     "SCHEMA_VERSION",
     "READABLE_SCHEMAS",
     "ActiveLearning",
+    "BIAS_CORRECTED",
     "BiasCorrectedChannel",
     "MultiFidelity",
     "Prediction",

@@ -21,9 +21,12 @@ interrupted one is trained again) and asks only for the rest.
 
 The bias-corrected estimates are *used* (the report's and the CLI's ranking) when
 ``K >= MIN_RETRAINS``: with fewer than the two anchors the scale and offset between the
-fidelities come from the prior, not from data, and the result says so. The D-groups, the
-t-tests and the cost gap stay on the amortized Lasso (their configurations were evaluated
-amortized).
+fidelities come from the prior, not from data, and the result says so. When used, they also
+choose D1..D6 (``Importance.groups_from``) and draw the cost gap (``CostGapResult.scale``):
+its ranking and every budget's predicted success are the model's, on the retrained scale,
+and only retrained runs count as measured there. The D-groups are then evaluated and
+t-tested as before (amortized, on the same episodes), and the verdict on whether the data
+separate configurations stays the amortized data's: the amortized Lasso is kept beside.
 """
 
 from __future__ import annotations

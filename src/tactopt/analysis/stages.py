@@ -36,9 +36,10 @@ from tactopt.analysis import paper as paper_method
 from tactopt.analysis.costgap import CostGap, cost_gap
 from tactopt.analysis.crossrobot import cross_robot_configs, four_finger_importance, hand_task
 from tactopt.analysis.evaluators import ConfigResult, EvalRequest, Evaluator
-from tactopt.analysis.importance import LassoImportance, groups_to_dict, verification_groups
+from tactopt.analysis.importance import LassoImportance, groups_to_dict, ranking, verification_groups
 from tactopt.analysis.landscape import COARSE_CHANNELS
 from tactopt.analysis.result import (
+    BIAS_CORRECTED,
     ActiveLearning,
     ChannelImportance,
     CostGapResult,
@@ -347,7 +348,15 @@ class ImportanceStage(Stage):
     paper: bool = False
     name = "importance"
 
-    def run(self, ctx: StudyContext, stage1, sampling: SamplingOutput) -> ImportanceOutput:
+    def run(self, ctx: StudyContext, stage1, sampling: SamplingOutput, corrected=None) -> ImportanceOutput:
+        """The Lasso and D1..D6; with ``corrected`` the D-groups come from its effects.
+
+        ``corrected`` is the retrain stage's fitted
+        :class:`~tactopt.analysis.multifidelity.BiasCorrectedLinearModel` when its estimates
+        are used (``retrains`` >= 2): its ``coef_`` are the channel effects on the retrained
+        scale, the same units as the Lasso's, so Sec. V-A's thresholds apply unchanged. The
+        Lasso is still fitted and shown: it is what the amortized data say alone.
+        """
         h = get_hand(ctx.hand)
         by_conf = {r.config: r for r in stage1 if r.config in (h.base_config, "A0")}
         by_conf.update({r.config: r for r in sampling.results})
@@ -370,7 +379,7 @@ class ImportanceStage(Stage):
             classify=rule,
             n_channels=h.n_channels,
         ).fit(np.array(X, float), np.array(y), groups=np.array(g))
-        groups = verification_groups(imp.coef_)
+        groups = verification_groups(imp.coef_ if corrected is None else corrected.coef_)
         rank_of = {int(j): k + 1 for k, j in enumerate(imp.ranking_)}
         channels = tuple(
             ChannelImportance(c["name"], c["coef"], c["normalized"], c["class"], tuple(c["ci"]), rank_of[j])
@@ -393,6 +402,7 @@ class ImportanceStage(Stage):
                 for k, v in groups_to_dict(groups, h).items()
             },
             fidelity=combine_fidelity(ctx.fidelity(c) for c in by_conf),
+            groups_from=None if corrected is None else BIAS_CORRECTED,
         )
         return ImportanceOutput(imp, groups, section, by_conf)
 
@@ -501,8 +511,28 @@ class CostGapStage(Stage):
     paper: bool = False
     name = "cost_gap"
 
-    def run(self, ctx: StudyContext, stage1, sampling: SamplingOutput, imp: ImportanceOutput, ver):
-        measured_main = {**ver.measured_main, **{n: r.mean for n, r in imp.measured.items()}}
+    def run(
+        self,
+        ctx: StudyContext,
+        stage1,
+        sampling: SamplingOutput,
+        imp: ImportanceOutput,
+        ver,
+        corrected=None,
+        retrained: Sequence[ConfigResult] = (),
+    ):
+        """The guide along the ranking; with ``corrected``, on the retrained scale.
+
+        ``corrected`` (the retrain stage's model, when used) gives the ranking and the
+        predicted success of every budget, and only the ``retrained`` runs count as measured:
+        an amortized mean sits on another scale (measured: 0.07-0.17 below the retrained run
+        of the same configuration), so mixing it into the curve would bend it. The verdict
+        stays the amortized data's: it asks whether those data separate configurations.
+        """
+        if corrected is None:
+            measured_main = {**ver.measured_main, **{n: r.mean for n, r in imp.measured.items()}}
+        else:
+            measured_main = {r.config: r.mean for r in retrained}
         h = get_hand(ctx.hand)
         measured = {int(masks_to_ints(config_to_mask(resolve(n, h)))[0]): v for n, v in measured_main.items()}
         # issue 13 item 7: never report noise as a finding; the verdict gates the recommendation
@@ -518,9 +548,9 @@ class CostGapStage(Stage):
         )
         if not signal.separable:
             log.warning("pipeline %s: %s", ctx.pipeline_id, signal.summary)
-        model = imp.model
+        model = imp.model if corrected is None else corrected
         cg = cost_gap(
-            model.ranking_,
+            imp.model.ranking_ if corrected is None else ranking(corrected.coef_),
             lambda M: np.clip(model.predict(M), 0.0, 1.0),
             measured,
             self.cost_model,
@@ -531,6 +561,9 @@ class CostGapStage(Stage):
         )
         d = cg.to_dict()
         d["fidelity"] = combine_fidelity(ctx.fidelity(n) for n in measured_main)
+        if corrected is not None:  # measured budgets retrained, predicted ones from both fidelities
+            d["fidelity"] = combine_fidelity([Fidelity.amortized, Fidelity.retrained])
+            d["scale"] = BIAS_CORRECTED
         section = CostGapResult(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
         paper_gap = None
         if self.paper:

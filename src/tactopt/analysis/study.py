@@ -566,8 +566,11 @@ class PipelineStudy:
         if c.retrains:  # full retrains chosen by the multi-fidelity strategy (issue 13 item 4)
             self._enter("retrain")
         retrained = st["retrain"].run(ctx, s1, sampling.results)
+        # the bias-corrected effects, once there are enough retrains to fix the scale between
+        # the fidelities, choose D1..D6 and draw the guide (tactopt.analysis.retrain)
+        corrected = retrained.model if retrained is not None and retrained.section.used else None
         self._enter("importance")
-        imp = st["importance"].run(ctx, s1, sampling)
+        imp = st["importance"].run(ctx, s1, sampling, corrected)
         self._enter("verification")
         ver = st["verification"].run(ctx, imp.groups)
         if c.transfer:
@@ -576,7 +579,9 @@ class PipelineStudy:
         self._enter("stats")
         stats_df, stats = st["stats"].run(ver)
         self._enter("cost_gap")
-        gap = st["cost_gap"].run(ctx, s1, sampling, imp, ver)
+        gap = st["cost_gap"].run(
+            ctx, s1, sampling, imp, ver, corrected, retrained.results if retrained is not None else ()
+        )
         labels = {r.label: r.config for r in sampling.rows}
         labels.update({lab: g.config for lab, g in imp.section.groups.items()})
         if c.cross_robot:  # trains runs (Sec. V-C); else it only reads the store

@@ -25,7 +25,7 @@ import pandas as pd
 
 from tactopt import __version__
 from tactopt.analysis.importance import POSTERIOR_BAND
-from tactopt.analysis.result import combine_fidelity
+from tactopt.analysis.result import BIAS_CORRECTED, combine_fidelity
 from tactopt.configs import ConfigError
 from tactopt.report import builders as B
 from tactopt.report import data as D
@@ -356,7 +356,8 @@ def _guide(v: _View) -> str:
     )
     header = ["sensors", "change", "channels", "performance %", "cost %", "gap %", "performance from"]
     return (
-        f"<p>For each sensor budget, the configuration chosen by the importance ranking "
+        f"<p>For each sensor budget, the configuration chosen by the importance ranking"
+        f"{_BIAS_CORRECTED_GUIDE if v.data.cost_gap.scale == BIAS_CORRECTED else ''} "
         f"(normalization: {_e(v.data.cost_gap.normalization)}). {rec_note}{v.cap('fig8')}</p>"
         + _table(
             header, rows, left=3, row_class=lambda k: "rec" if int(cgd.budgets[k]) == cgd.recommended else ""
@@ -456,8 +457,31 @@ def _importance(v: _View, figs: _Figures) -> str:
         for r in d.groups.itertuples(index=False)
     ]
     if gr:
-        body += "<h3>Verification groups</h3>" + _table(["group", "channels", "config"], gr, left=3)
+        src = (
+            ' <p class="note">Chosen by the bias-corrected channel effects (below), not by this Lasso.</p>'
+            if d.result.importance.groups_from == BIAS_CORRECTED
+            else ""
+        )
+        body += "<h3>Verification groups</h3>" + src + _table(["group", "channels", "config"], gr, left=3)
     return body + _multifidelity(v)
+
+
+#: The guide's and Fig. 8's note when the multi-fidelity model draws them.
+_BIAS_CORRECTED_GUIDE = (
+    " of the bias-corrected channel effects, on the retrained scale: a budget marked measured "
+    "was retrained, the others are the two-fidelity model's predictions"
+)
+
+
+def _uses(v: _View) -> str:
+    """Which of the sections above the bias-corrected effects drive."""
+    r = v.data.result
+    if r.importance.groups_from == BIAS_CORRECTED:
+        return (
+            "they chose D1..D6 and draw the cost gap; the Lasso above is the amortized data's "
+            "alone, and the D-groups' success and t-tests are amortized"
+        )
+    return "the Lasso, D-groups, t-tests and cost gap above stay on the amortized estimates"
 
 
 def _multifidelity(v: _View) -> str:
@@ -494,7 +518,7 @@ def _multifidelity(v: _View) -> str:
         + _table(["label", "config", "retrained", "amortized", "bias-corrected"], rows, left=2)
         + f'<h3 id="bias-corrected">Bias-corrected channel effects</h3><p class="note">{used} '
         f"Effect = rho x amortized effect + per-channel correction (rho {_fmt(mf.rho, 2)}); "
-        f"the Lasso, D-groups, t-tests and cost gap above stay on the amortized estimates.{stamp}</p>"
+        f"{_uses(v)}{stamp}</p>"
         + _table(["rank", "channel", "effect", "95% interval", "amortized effect", "correction"], ch, left=2)
     )
 
@@ -586,7 +610,13 @@ def _cost_gap(v: _View, figs: _Figures) -> str:
         P.plot_cost_gap(cgd),
         "fig8_cost_gap",
         f"Fig. 8. Normalized performance and cost per sensor budget; the gap {peak}"
-        f" Budgets marked predicted come from the Lasso.{v.cap('fig8')}",
+        " Budgets marked predicted come from "
+        + (
+            "the bias-corrected model (retrained scale)"
+            if v.data.cost_gap.scale == BIAS_CORRECTED
+            else "the Lasso"
+        )
+        + f".{v.cap('fig8')}",
         "performance-cost gap",
     )
 
