@@ -1161,8 +1161,14 @@ def _print_pipeline_summary(result: PipelineResult, store: str) -> None:
     flag = " [bold yellow](SYNTHETIC evaluator)[/]" if result.evaluator == "synthetic" else ""
     out.print(f"pipeline {result.id} on {result.task} at budget {result.budget}{flag}")
     imp = result.importance
+    from tactopt.analysis.signal import SignalVerdict, next_steps
+
+    steps = ()
+    if result.signal is not None:
+        verdict = SignalVerdict.from_dict(result.signal)
+        steps = next_steps(verdict, result.evaluator, result.budget, result.seeds)
     _print_importance(
-        imp.channels, result.signal, {g: v.config for g, v in imp.groups.items()}, imp.groups_from
+        imp.channels, result.signal, {g: v.config for g, v in imp.groups.items()}, imp.groups_from, steps
     )
     if result.multifidelity is not None:
         _print_multifidelity(result.multifidelity)
@@ -1179,9 +1185,10 @@ def _print_importance(
     signal: Mapping | None,
     group_configs: Mapping[str, str],
     groups_from: str | None = None,
+    steps: Sequence[str] = (),
 ) -> None:
     """The NO SIGNAL panel (when it applies), the Lasso table and the D-groups' configurations."""
-    _print_signal(signal)
+    _print_signal(signal, steps)
     out.print(_importance_table(channels, noise=signal is not None and not signal["separable"]))
     if group_configs and groups_from:
         out.print(f"D-groups from the {groups_from} channel effects (not this Lasso):", highlight=False)
@@ -1268,8 +1275,8 @@ def _f(v) -> str:
     return "nan" if v is None else f"{v:+.4f}"
 
 
-def _print_signal(sig: dict | None) -> None:
-    """A red panel with the evidence when the data cannot separate configurations."""
+def _print_signal(sig: dict | None, steps: Sequence[str] = ()) -> None:
+    """A red panel with the evidence (and what would help) when the data cannot separate configurations."""
     if sig is None or sig["separable"]:
         return
     from rich.panel import Panel
@@ -1281,6 +1288,10 @@ def _print_signal(sig: dict | None) -> None:
         mark = {True: "pass", False: "FAIL", None: "n/a "}[c["passed"]]
         note = " (advisory)" if c.get("advisory") else ""
         body.append(f"  [{mark}] {c['name']}{note}: {c['detail']}\n")
+    if steps:
+        body.append("What would help:\n")
+        for st in steps:
+            body.append(f"  - {st}\n")
     out.print(Panel(body, title="NO SIGNAL", border_style="bold red", title_align="left"))
 
 

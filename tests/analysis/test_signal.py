@@ -8,7 +8,15 @@ import pytest
 from tactopt.analysis.costgap import cost_gap, cost_gap_from_dict
 from tactopt.analysis.landscape import SyntheticLandscape, TaskProfile
 from tactopt.analysis.pipeline import run_pipeline
-from tactopt.analysis.signal import EPOCHS_UNIT, SEEDS_UNIT, SignalVerdict, assess_signal, signal_from_result
+from tactopt.analysis.signal import (
+    EPOCHS_UNIT,
+    PAPER_COMMAND,
+    SEEDS_UNIT,
+    SignalVerdict,
+    assess_signal,
+    next_steps,
+    signal_from_result,
+)
 from tactopt.cli import main
 from tactopt.configs import A21_CHANNELS
 
@@ -144,6 +152,9 @@ def test_no_recommendation_from_all_zero_or_all_equal_results(capsys, tmp_path, 
     _print_pipeline_summary(r.result, str(db))
     out = capsys.readouterr().out
     assert "NO SIGNAL" in out and "no recommendation" in out and "cost-gap optimum" not in out
+    flat = " ".join(out.replace("│", " ").split())  # the panel's border, out of the words
+    assert "What would help:" in flat and "--method paper --task block --budget paper" in flat
+    assert ("train longer" in flat) == (value == 0.0)  # only where nothing learned
 
     rc, out, err = run(capsys, "guide", "--store", db, "--sensors", "5")
     assert rc == 0, err
@@ -160,6 +171,22 @@ def test_no_recommendation_from_all_zero_or_all_equal_results(capsys, tmp_path, 
     assert 'id="no-recommendation"' in page and "none: the data cannot separate configurations" in page
     assert 'class="rec"' not in page and "fig6c_hand_recommended" not in page
     assert "peaks at the recommended budget" not in page
+    assert 'id="next-steps"' in page and "--budget paper --seeds 0,1,2" in page
+
+
+def test_next_steps_follow_from_what_failed():
+    zero = assess_signal({"A92": [0.0], "A21": [0.0], "A0": [0.0]}, importance_ci=ZERO_CI)
+    steps = next_steps(zero, "rl", "quick", (0,))
+    assert len(steps) == 3 and "train longer" in steps[0] and "budget 'quick'" in steps[0]
+    assert "--seeds 0,1,2" in steps[1] and steps[2].endswith(PAPER_COMMAND)
+    # several seeds, the paper's budget, a learned but flat landscape: nothing left to suggest
+    flat = assess_signal({c: [0.5, 0.5, 0.5] for c in ("A92", "A21", "A0", "B1")}, importance_ci=ZERO_CI)
+    assert not flat.separable and next_steps(flat, "rl", "paper", (0, 1, 2)) == ()
+    # amortized: more episodes per configuration, a longer conditioned run
+    (amort,) = [s for s in next_steps(flat, "amortized", "paper", (0, 1, 2))]
+    assert "--amortized-episodes" in amort and "1/sqrt(episodes)" in amort
+    clear = assess_signal({"A21": [0.6, 0.62, 0.61], "A0": [0.2, 0.21, 0.19]})
+    assert clear.separable and next_steps(clear, "rl", "quick", (0,)) == ()
 
 
 def test_importance_cli_says_so_on_an_all_zero_csv(capsys, tmp_path):

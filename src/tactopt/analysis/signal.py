@@ -422,6 +422,59 @@ def _configurations_check(
     )
 
 
+#: The paper's protocol (Sec. III-C), for when one machine's data cannot separate configurations.
+PAPER_COMMAND = (
+    "tactopt pipeline --method paper --task block --budget paper --seeds 0,1,2 --executor ray --address auto"
+)
+
+
+def next_steps(verdict: SignalVerdict, evaluator: str, budget: str, seeds: Sequence[int]) -> tuple[str, ...]:
+    """What would give the data a chance to separate configurations, from what failed.
+
+    Empty when the data separate them. Each step names the option to change and why it
+    helps: a floor failure asks for a longer training budget; with one seed per
+    configuration the tests can only compare evaluation epochs of single runs, so more
+    seeds help; an
+    amortized estimate's paired standard error falls as one over the square root of its
+    episodes, and a conditioned policy that barely uses touch at a short budget (measured on
+    block-rotate-z at ``quick``, README) needs a longer one; the last step is the paper's
+    protocol.
+
+    Parameters
+    ----------
+    verdict : SignalVerdict
+    evaluator : str
+        The study's evaluator (``rl``, ``amortized``, ``synthetic``).
+    budget : str
+        Its training budget.
+    seeds : sequence of int
+        Its training seeds.
+    """
+    if verdict.separable:
+        return ()
+    failed = {c.name for c in verdict.failed}
+    steps = []
+    if "success_floor" in failed:
+        steps.append(
+            f"no configuration learned the task at budget {budget!r}: train longer (a larger "
+            "--budget; `quick` is calibrated to learn block-rotate-z on 2 cores)"
+        )
+    if len(seeds) < 2 and evaluator != "synthetic":
+        steps.append(
+            "one training seed: the tests can only compare evaluation epochs of single runs; "
+            "--seeds 0,1,2 tests independent runs"
+        )
+    if evaluator == "amortized":
+        steps.append(
+            "amortized: a paired difference's standard error falls as 1/sqrt(episodes), so four "
+            "times the episodes (`tactopt pipeline --evaluator amortized --amortized-episodes`) "
+            "halve it; a longer --budget for the conditioned run lets the policy come to rely on touch"
+        )
+    if budget != "paper":
+        steps.append(f"the paper's protocol, on a cluster: {PAPER_COMMAND}")
+    return tuple(steps)
+
+
 def signal_from_result(data: Mapping) -> SignalVerdict:
     """The verdict of a stored pipeline result (``tactopt.pipeline/1``).
 

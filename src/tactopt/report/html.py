@@ -26,6 +26,7 @@ import pandas as pd
 from tactopt import __version__
 from tactopt.analysis.importance import POSTERIOR_BAND
 from tactopt.analysis.result import BIAS_CORRECTED, combine_fidelity
+from tactopt.analysis.signal import next_steps
 from tactopt.configs import ConfigError
 from tactopt.report import builders as B
 from tactopt.report import data as D
@@ -328,7 +329,8 @@ def _summary(v: _View) -> str:
         pairs.insert(
             -1, ("retrained configurations", f"{mf.retrains} (fidelity retrained; the rest amortized)")
         )
-    return _kv(pairs, raw=("recommended (cost-effective)",)) + _signal_evidence_html(v.signal)
+    steps = next_steps(v.signal, d.evaluator, d.budget or "", d.seeds)
+    return _kv(pairs, raw=("recommended (cost-effective)",)) + _signal_evidence_html(v.signal, steps)
 
 
 def _guide(v: _View) -> str:
@@ -712,8 +714,8 @@ def _class_rule(imp) -> str:
 _NOISE_CAP = ' <b style="color:#b3261e">[NOT SEPARABLE FROM NOISE]</b>'
 
 
-def _signal_evidence_html(sig) -> str:
-    """The checks behind the verdict, as a list (shown whether or not they passed)."""
+def _signal_evidence_html(sig, steps=()) -> str:
+    """The checks behind the verdict, as a list (shown whether or not they passed), and ``steps``."""
     mark = {True: "pass", False: "FAIL", None: "n/a"}
     items = "".join(
         f"<li><b>{_e(mark[c.passed])}</b> {_e(c.name)}{' (advisory)' if c.advisory else ''}: "
@@ -721,7 +723,12 @@ def _signal_evidence_html(sig) -> str:
         for c in sig.checks
     )
     verdict = "separate configurations" if sig.separable else "cannot separate configurations"
-    return f'<div class="card" id="signal-evidence"><b>Signal check:</b> the data {verdict}.<ul>{items}</ul></div>'
+    helps = "".join(f"<li>{_e(st)}</li>" for st in steps)
+    helps = f'<p id="next-steps"><b>What would help:</b></p><ul>{helps}</ul>' if helps else ""
+    return (
+        f'<div class="card" id="signal-evidence"><b>Signal check:</b> the data {verdict}.'
+        f"<ul>{items}</ul>{helps}</div>"
+    )
 
 
 def _page(data: ReportData, parts: dict[str, str]) -> str:
