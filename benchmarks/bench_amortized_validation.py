@@ -87,11 +87,18 @@ def collect(store, task: str, budget: str) -> dict:
 
 
 def compare(data: dict) -> dict:
-    per_config, gaps = {}, []
+    """Retrained against amortized, per configuration with both; the rest listed apart.
+
+    A retrained configuration with no amortized estimate (A92: not a subset of the
+    conditioned base A21, so only retraining answers it) enters no figure and is listed under
+    ``retrained_only`` with its mean.
+    """
+    per_config, gaps, only = {}, [], {}
     pairs_r, pairs_a = [], []
     for config, rows in sorted(data["retrained"].items()):
         am = data["amortized"].get(config, [])
         if not am:
+            only[config] = {"retrained": rows, "retrained_mean": float(np.mean([x["success"] for x in rows]))}
             continue
         r_mean = float(np.mean([x["success"] for x in rows]))
         a_mean = float(np.mean([x["success"] for x in am]))
@@ -105,7 +112,7 @@ def compare(data: dict) -> dict:
         gaps.append(abs(a_mean - r_mean))
         pairs_r.append(r_mean)
         pairs_a.append(a_mean)
-    out = {"per_config": per_config, "n_configs": len(per_config)}
+    out = {"per_config": per_config, "n_configs": len(per_config), "retrained_only": only}
     if gaps:
         out["mean_absolute_gap"] = float(np.mean(gaps))
     if len(per_config) >= 3:

@@ -79,3 +79,23 @@ def test_seed_noise_is_the_seeds_spread_against_their_own_errors(bench):
     assert a["sd_between_seeds"] == pytest.approx(0.1)  # ddof 1
     assert a["rms_within_run_se"] == pytest.approx(0.02)
     assert a["ratio_between_over_within"] == pytest.approx(5.0)
+
+
+def test_compare_pairs_fidelities_and_lists_retrained_only_configurations_apart(bench):
+    def r(x):
+        return {"seed": 0, "success": x, "se": 0.02}
+
+    def a(x):
+        return {"source_key": "s", "episodes": 100, "success": x, "se": 0.04}
+
+    data = {
+        "retrained": {"A21": [r(0.4), r(0.5)], "A0": [r(0.45)], "T": [r(0.3)], "A92": [r(0.6)]},
+        "amortized": {"A21": [a(0.3), a(0.4)], "A0": [a(0.25)], "T": [a(0.2)]},
+    }
+    out = bench.compare(data)
+    assert sorted(out["per_config"]) == ["A0", "A21", "T"] and out["n_configs"] == 3
+    assert out["per_config"]["A21"]["gap_amortized_minus_retrained"] == pytest.approx(0.35 - 0.45)
+    assert out["mean_absolute_gap"] == pytest.approx((0.1 + 0.2 + 0.1) / 3)
+    assert out["spearman"] == pytest.approx(stats.spearmanr([0.45, 0.45, 0.3], [0.25, 0.35, 0.2]).statistic)
+    # A92 is not a subset of the conditioned base: in no figure, listed with its mean
+    assert out["retrained_only"] == {"A92": {"retrained": [r(0.6)], "retrained_mean": pytest.approx(0.6)}}
