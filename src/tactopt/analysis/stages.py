@@ -525,7 +525,7 @@ class CostGapStage(Stage):
 
         ``corrected`` (the retrain stage's model, when used) gives the ranking and the
         predicted success of every budget, and only the ``retrained`` runs count as measured:
-        an amortized mean sits on another scale (measured: 0.07-0.17 below the retrained run
+        an amortized mean sits on another scale (measured: 0.08-0.17 below the retrained run
         of the same configuration), so mixing it into the curve would bend it. The verdict
         stays the amortized data's: it asks whether those data separate configurations.
         """
