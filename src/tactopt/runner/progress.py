@@ -64,6 +64,11 @@ def job_status(store: Store, rec: RunRecord) -> JobStatus:
 class RichProgress:
     """A live rich table, one row per job: state, epoch, test success. Use as a context manager.
 
+    Where the output is not a terminal (a log file, a pipe, CI), a live table would only be
+    drawn once, when it closes, so an hour of training would show nothing; there it prints
+    one line per job each time the job's state or epoch count changes instead, on stderr
+    (stdout stays for results).
+
     >>> with RichProgress() as show:                                 # doctest: +SKIP
     ...     run_specs(specs, store, progress=show)
     """
@@ -71,6 +76,13 @@ class RichProgress:
     def __init__(self, console=None, title: str = "tactopt runs"):
         self.console, self.title = console, title
         self._live = None
+        self._lines = None  # the console of line mode, once entered where output is no terminal
+        self._seen: dict[str, tuple] = {}
+
+    def _line(self, j: JobStatus) -> str:
+        test = "" if j.test_success is None else f", test success {j.test_success:.2f}"
+        final = "" if j.final_success is None else f", final {j.final_success:.3f}"
+        return f"{self.title}: {j.label} ({j.budget}) {j.state.value}, epoch {j.epochs_done}/{j.epochs_total}{test}{final}"
 
     def _table(self, jobs: Sequence[JobStatus]):
         from rich.table import Table
@@ -91,17 +103,30 @@ class RichProgress:
         return t
 
     def __enter__(self):
+        from rich.console import Console
         from rich.live import Live
 
+        console = self.console if self.console is not None else Console()
+        if not console.is_terminal:
+            self._lines = self.console if self.console is not None else Console(stderr=True)
+            return self
         self._live = Live(self._table([]), console=self.console, refresh_per_second=2, transient=False)
         self._live.__enter__()
         return self
 
     def __exit__(self, *exc):
-        self._live.__exit__(*exc)
-        self._live = None
+        if self._live is not None:
+            self._live.__exit__(*exc)
+        self._live = self._lines = None
 
     def __call__(self, jobs: Sequence[JobStatus]) -> None:
-        if self._live is None:  # used without `with`: start on first call
+        if self._live is None and self._lines is None:  # used without `with`: start on first call
             self.__enter__()
+        if self._lines is not None:
+            for j in jobs:
+                now = (j.state, j.epochs_done)
+                if self._seen.get(j.key) != now:
+                    self._seen[j.key] = now
+                    self._lines.print(self._line(j), highlight=False, soft_wrap=True)
+            return
         self._live.update(self._table(jobs))
