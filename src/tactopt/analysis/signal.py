@@ -462,7 +462,7 @@ def next_steps(verdict: SignalVerdict, evaluator: str, budget: str, seeds: Seque
     if len(seeds) < 2 and evaluator != "synthetic":
         steps.append(
             "one training seed: the tests can only compare evaluation epochs of single runs; "
-            "--seeds 0,1,2 tests independent runs"
+            "`tactopt pipeline --seeds 0,1,2` tests independent runs"
         )
     if evaluator == "amortized":
         steps.append(
