@@ -1107,8 +1107,8 @@ def demo(
 ):
     """The main job: one configuration-conditioned run, then the pipeline on amortized estimates.
 
-    block-rotate-z, quick budget (400k env steps; 40 epochs of 73-82 s measured on one core, so
-    ~50 min, extrapolated): a policy trained
+    block-rotate-z, quick budget (400k env steps; `make demo` in a fresh clone measured 52
+    min on 2 cores, 44 of them this run): a policy trained
     for every subset of A21, then stage 1 (A21, A0), a 24-configuration design, Lasso
     importance with intervals, D-groups, t-tests and the cost gap, each configuration the
     conditioned policy's success over the same 100 episodes (fidelity "amortized": what
