@@ -14,7 +14,8 @@ with the amortized estimates of the same configuration (one per conditioned sour
 reports per configuration the retrained success (over its 50 x 10 evaluation episodes), each
 amortized estimate with its standard error, their gap, and, over the configurations, the mean
 absolute gap and the Spearman correlation (only from 3 configurations on; with fewer it says
-so). Retrained runs still training are listed with their epochs so far and enter no figure.
+so). Retrained runs still training are listed with their epochs so far and enter no figure;
+so are retrained configurations with no amortized estimate (A92, not a subset of A21).
 
 What each side measures: a retrained run is the paper's protocol (a policy trained with
 exactly those channels); an amortized estimate is what having those channels gains one
@@ -274,6 +275,8 @@ def main(argv=None) -> None:
             f"{x['success']:.3f}+-{x['se']:.3f} (source seed {x['source_seed']})" for x in row["amortized"]
         )
         print(f"{config}: retrained {row['retrained_mean']:.3f}; amortized {am}")
+    for config, row in res["comparison"]["retrained_only"].items():
+        print(f"{config}: retrained {row['retrained_mean']:.3f}; no amortized estimate (not a subset of the base)")
     for config, row in res["seed_noise"].items():
         print(
             f"{config}: {len(row['seeds'])} seeds {', '.join(f'{v:.3f}' for v in row['successes'])}: "
