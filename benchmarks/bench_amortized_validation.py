@@ -276,7 +276,9 @@ def main(argv=None) -> None:
         )
         print(f"{config}: retrained {row['retrained_mean']:.3f}; amortized {am}")
     for config, row in res["comparison"]["retrained_only"].items():
-        print(f"{config}: retrained {row['retrained_mean']:.3f}; no amortized estimate (not a subset of the base)")
+        print(
+            f"{config}: retrained {row['retrained_mean']:.3f}; no amortized estimate (not a subset of the base)"
+        )
     for config, row in res["seed_noise"].items():
         print(
             f"{config}: {len(row['seeds'])} seeds {', '.join(f'{v:.3f}' for v in row['successes'])}: "
