@@ -16,3 +16,21 @@ def ray_cluster():
         pytest.skip(f"ray.init failed: {e!r}")
     yield
     ray.shutdown()
+
+
+def _load_benchmark(name: str):
+    """The module of ``benchmarks/<name>.py`` (benchmarks/ is a folder of scripts, not a package)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="session")
+def load_benchmark():
+    """``load_benchmark(name)``: a benchmark script's module, for testing its functions."""
+    return _load_benchmark

@@ -6,25 +6,18 @@ clone / bootstrap / demo / summary path, and the store summary is checked on a s
 content is known.
 """
 
-import importlib.util
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 from tactopt.store import RunSpec, open_store
 
-_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_demo.py"
-
 
 @pytest.fixture(scope="module")
-def bench():
-    spec = importlib.util.spec_from_file_location("bench_demo", _PATH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def bench(load_benchmark):
+    return load_benchmark("bench_demo")
 
 
 def test_stage_times_keep_the_first_start_of_each_stage(bench):

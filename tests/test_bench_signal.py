@@ -5,22 +5,14 @@ episodes, whether the configurations differ at all; its two-way analysis of vari
 by hand, so it is checked here against tables whose truth is known.
 """
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 from scipy import stats
 
-_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_amortized_validation.py"
-
 
 @pytest.fixture(scope="module")
-def bench():
-    spec = importlib.util.spec_from_file_location("bench_amortized_validation", _PATH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def bench(load_benchmark):
+    return load_benchmark("bench_amortized_validation")
 
 
 def _table(rng, means, n, shared=0.3):
