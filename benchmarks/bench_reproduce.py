@@ -29,23 +29,23 @@ def _complete(store, evaluator: str) -> dict:
     return {r.key: r for r in store.runs(state=RunState.COMPLETE) if r.spec.evaluator == evaluator}
 
 
+def _col(epochs, name: str) -> list:
+    return [e.get(name) for e in epochs]
+
+
 def compare_stores(a, b) -> dict:
     """The shared training runs and amortized evaluations of stores ``a`` and ``b``, compared."""
     runs = []
     ra, rb = _complete(a, "rl"), _complete(b, "rl")
     for key in sorted(set(ra) & set(rb)):
         ea, eb = a.epochs(key), b.epochs(key)
-
-        def col(eps, name):
-            return [e.get(name) for e in eps]
-
         runs.append(
             {
                 "key": key,
                 "config": ra[key].spec.config,
                 "epochs": [len(ea), len(eb)],
-                "test_success_equal": col(ea, "test_success") == col(eb, "test_success"),
-                "train_success_equal": col(ea, "train_success") == col(eb, "train_success"),
+                "test_success_equal": _col(ea, "test_success") == _col(eb, "test_success"),
+                "train_success_equal": _col(ea, "train_success") == _col(eb, "train_success"),
                 "eval_successes_equal": ra[key].result.get("eval_successes")
                 == rb[key].result.get("eval_successes"),
                 "final_success": [ra[key].result.get("final_success"), rb[key].result.get("final_success")],

@@ -434,11 +434,10 @@ def next_steps(verdict: SignalVerdict, evaluator: str, budget: str, seeds: Seque
     Empty when the data separate them. Each step names the option to change and why it
     helps: a floor failure asks for a longer training budget; with one seed per
     configuration the tests can only compare evaluation epochs of single runs, so more
-    seeds help; an
-    amortized estimate's paired standard error falls as one over the square root of its
-    episodes, and a conditioned policy that barely uses touch at a short budget (measured on
-    block-rotate-z at ``quick``, README) needs a longer one; the last step is the paper's
-    protocol.
+    seeds help; an amortized estimate's paired standard error falls as one over the square
+    root of its episodes, and a conditioned policy that barely uses touch at a short budget
+    (measured on block-rotate-z at ``quick``, README) needs a longer one; the last step is
+    the paper's protocol.
 
     Parameters
     ----------

@@ -550,7 +550,7 @@ class CostGapStage(Stage):
             log.warning("pipeline %s: %s", ctx.pipeline_id, signal.summary)
         model = imp.model if corrected is None else corrected
         cg = cost_gap(
-            imp.model.ranking_ if corrected is None else ranking(corrected.coef_),
+            ranking(model.coef_),  # the Lasso's ranking_, or the bias-corrected effects' order
             lambda M: np.clip(model.predict(M), 0.0, 1.0),
             measured,
             self.cost_model,
