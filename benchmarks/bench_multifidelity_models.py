@@ -80,11 +80,21 @@ MODELS = ("default", "evidence", *(f"tau={t:g}" for t in FIXED_TAUS), "lasso_res
 
 
 def curves(land, kind: str, n_low: int, n_grid=N_GRID, models=MODELS) -> dict:
-    """``{model: {n: Spearman}}`` on one landscape and bias kind, the default's retrains."""
+    """``{model: {n: Spearman}}`` on one landscape and bias kind, the default's retrains.
+
+    Also ``detrimental_truth`` (the detrimental channels' true effects) and ``sigma_at_12``
+    (the shipped model's fitted noise sd from the first 12 retrains).
+    """
     truth = mf.exact_main_effects(lambda X: land.success(X, mf.TASK))
     _, Xh, yh = mf.default_curve(land, truth, max(n_grid))
     Xl, yl = mf.amortized_data(land, kind, n_low)
-    out = {}
+    det = np.array([c == "detrimental" for c in land.classes])
+    n_mid = 12 if 12 in n_grid else n_grid[len(n_grid) // 2]
+    out = {
+        # how large a learning effect is against the retrains' noise (the docs' arithmetic)
+        "detrimental_truth": truth[det].round(4).tolist(),
+        f"sigma_at_{n_mid}": round(BiasCorrectedLinearModel().fit(Xl, yl, Xh[:n_mid], yh[:n_mid]).sigma_, 4),
+    }
     with warnings.catch_warnings():
         # LassoCV on a handful of rows may stop before its tolerance; its estimate still counts
         warnings.simplefilter("ignore", ConvergenceWarning)
@@ -104,7 +114,7 @@ def summarize(per_land: list[dict], n_grid=N_GRID) -> dict:
     for kind in per_land[0]["kinds"]:
         rows = [r["kinds"][kind] for r in per_land]
         s = {}
-        for m in rows[0]:
+        for m in (k for k in rows[0] if isinstance(rows[0][k], dict)):
             A = np.array([[r[m][n] for n in n_grid] for r in rows])
             s[m] = {
                 "mean": dict(zip(n_grid, A.mean(0).round(4).tolist())),
@@ -113,6 +123,15 @@ def summarize(per_land: list[dict], n_grid=N_GRID) -> dict:
         target = s["default"]["mean"][n_ref]
         need = {m: next((n for n in n_grid if s[m]["mean"][n] >= target - 1e-12), None) for m in s}
         summary[kind] = {"target": target, "models": s, "retrains_to_reach_target": need}
+        det = [v for r in rows for v in r.get("detrimental_truth", [])]
+        sig = [v for r in rows for k, v in r.items() if k.startswith("sigma_at_")]
+        if det and sig:
+            summary[kind]["detrimental_truth"] = {
+                "median": round(float(np.median(det)), 4),
+                "min": min(det),
+                "max": max(det),
+            }
+            summary[kind]["sigma_median"] = round(float(np.median(sig)), 4)
     return summary
 
 

@@ -55,5 +55,9 @@ def test_summary_targets_the_default_at_its_largest_n_and_counts_retrains(bench)
     assert k["models"]["m"]["mean"][12] == pytest.approx(0.89)
     assert k["models"]["m"]["worst"][6] == pytest.approx(0.6)
     assert k["retrains_to_reach_target"] == {"default": 24, "m": 24}
-    s = bench.summarize([land((0.2, 0.5, 0.9), (0.8, 0.92, 0.95))], grid)
-    assert s["k"]["retrains_to_reach_target"]["m"] == 12
+    one = land((0.2, 0.5, 0.9), (0.8, 0.92, 0.95))
+    one["kinds"]["k"].update(detrimental_truth=[-0.03, -0.01, -0.02], sigma_at_12=0.025)
+    s = bench.summarize([one], grid)
+    assert s["k"]["retrains_to_reach_target"] == {"default": 24, "m": 12}
+    assert s["k"]["detrimental_truth"] == {"median": -0.02, "min": -0.03, "max": -0.01}
+    assert s["k"]["sigma_median"] == 0.025
