@@ -201,8 +201,16 @@ def test_used_bias_corrected_effects_choose_the_d_groups_and_draw_the_cost_gap(t
             assert source == "predicted"
             assert success == pytest.approx(np.clip(mf.intercept + m @ coef, 0, 1), abs=1e-9)
     assert cg.source[0] == cg.source[21] == "measured"  # A0 and A21, the anchors, were retrained
+    # the four-fingered hands' groups are mapped from the same effects (Sec. V-C)
+    from tactopt.analysis.crossrobot import four_finger_importance
+
+    assert res.cross_robot.ranking_from == "bias-corrected"
+    ff = four_finger_importance(coef)["groups"]
+    assert {k: tuple(v) for k, v in ff.items()} == dict(res.cross_robot.groups)
+    assert ff != four_finger_importance(run.importance.coef_)["groups"]
     back = PipelineResult.from_dict(run.data)
     assert back.importance.groups_from == "bias-corrected" and back.cost_gap.scale == "bias-corrected"
+    assert back.cross_robot.ranking_from == "bias-corrected"
     # the report and the CLI say where the groups and the guide come from
     from tactopt.report import build_report
 
@@ -210,6 +218,7 @@ def test_used_bias_corrected_effects_choose_the_d_groups_and_draw_the_cost_gap(t
     assert "Chosen by the bias-corrected channel effects" in page
     assert "they chose D1..D6 and draw the cost gap" in page
     assert "the bias-corrected model (retrained scale)" in page
+    assert "mapped from the bias-corrected channel effects" in page
 
 
 @pytest.mark.parametrize("retrains", [0, 1])
@@ -222,6 +231,11 @@ def test_without_used_retrains_the_groups_and_cost_gap_are_the_lassos(tmp_path, 
     res = run.result
     assert res.importance.groups_from is None and res.cost_gap.scale is None
     assert "groups_from" not in run.data["importance"] and "scale" not in run.data["cost_gap"]
+    from tactopt.analysis.crossrobot import four_finger_importance
+
+    assert res.cross_robot.ranking_from is None and "ranking_from" not in run.data["cross_robot"]
+    ff = four_finger_importance(run.importance.coef_)["groups"]
+    assert {k: tuple(v) for k, v in ff.items()} == dict(res.cross_robot.groups)
     want = {k: v["config"] for k, v in groups_to_dict(verification_groups(run.importance.coef_)).items()}
     assert {k: g.config for k, g in res.importance.groups.items()} == want
     order = run.importance.ranking_

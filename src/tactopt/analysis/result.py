@@ -255,6 +255,9 @@ class CrossRobot:
     references: Mapping[str, str] = field(default_factory=dict)
     labels: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
     stats: tuple[StatRow, ...] = ()
+    # None: the mapping starts from the Lasso's coefficients; "bias-corrected": from the
+    # multi-fidelity model's effects (``retrains`` >= 2), as D1..D6 and the guide do
+    ranking_from: str | None = _omit_none(default=None)
 
 
 @dataclass(frozen=True)

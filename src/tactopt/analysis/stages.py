@@ -675,20 +675,29 @@ class CrossRobotStage(Stage):
     hands: tuple[str, ...] = ()
     name = "cross_robot"
 
-    def run(self, ctx: StudyContext, imp: ImportanceOutput, labels: dict[str, str]) -> CrossRobot:
+    def run(
+        self, ctx: StudyContext, imp: ImportanceOutput, labels: dict[str, str], corrected=None
+    ) -> CrossRobot:
+        """Map the Shadow Hand's channel effects to the four-fingered hands.
+
+        ``corrected`` (the retrain stage's model, when used) gives the effects instead of the
+        Lasso, so the hands get the same D-groups the Shadow Hand's verification used.
+        """
         if ctx.hand != "shadow":  # the mapping of Sec. V-C starts from the Shadow Hand's ranking
             return CrossRobot()
-        ff = four_finger_importance(imp.model.coef_)
+        coef = imp.model.coef_ if corrected is None else corrected.coef_
+        ranking_from = None if corrected is None else BIAS_CORRECTED
+        ff = four_finger_importance(coef)
         channels = tuple(ff["channels"])
         groups = {k: tuple(v) for k, v in ff["groups"].items()}
         if not self.hands:
             runs = cross_robot_runs(ctx.store.runs(state="complete"), labels)
-            return CrossRobot(channels=channels, groups=groups, runs=tuple(runs))
+            return CrossRobot(channels=channels, groups=groups, runs=tuple(runs), ranking_from=ranking_from)
         runs, tasks, refs, hand_labels, stats = [], {}, {}, {}, []
         for hand in self.hands:
             h = get_hand(hand)
             task = hand_task(h)
-            configs = cross_robot_configs(imp.model.coef_, h)
+            configs = cross_robot_configs(coef, h)
             wanted = (h.base_config, *CROSS_ROBOT_LABELS)
             lab = {k: configs[k].name for k in wanted}
             distinct = list(dict.fromkeys(lab.values()))
@@ -709,4 +718,5 @@ class CrossRobotStage(Stage):
             references=refs,
             labels=hand_labels,
             stats=tuple(stats),
+            ranking_from=ranking_from,
         )

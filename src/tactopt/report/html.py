@@ -583,20 +583,27 @@ def _cross_robot(v: _View, figs: _Figures) -> str:
     if refs:
         kw = {"reference": refs, "configs": (*dict.fromkeys(refs.values()), "A0", "D1", "D6")}
     cr = B.cross_robot_data(v.data.cross_robot, synthetic=v.syn, **kw)
+    # where the four-finger groups came from, when not this Lasso (as for D1..D6)
+    source = (
+        '<p class="note">The four-fingered hands\' groups are mapped from the bias-corrected '
+        "channel effects (retrains), as the Shadow Hand's D1..D6 are.</p>"
+        if cross.ranking_from == BIAS_CORRECTED
+        else ""
+    )
     tests = ""
     if cross.stats:  # the stage's t-tests on the hands' labels (all vs D1, D1 vs D6, D6 vs A0)
         table = B.significance_table_data([dataclasses.asdict(r) for r in cross.stats], synthetic=v.syn)
         tests = significance_table_html(table, fidelity=combine_fidelity(r.fidelity for r in cross.stats))
     if cr.empty:
         where = "" if refs else " Cross-robot runs (Allegro, Leap) are drawn here when the store holds them."
-        return f'<p class="note">Skipped: {_e(cr.note)}.{where}</p>' + tests
+        return f'<p class="note">Skipped: {_e(cr.note)}.{where}</p>' + source + tests
     fig = figs.add(
         P.plot_cross_robot(cr),
         "fig7_cross_robot",
         f"Fig. 7. Performance per robot in % of {_e(cr.reference)}; error bars = std over seeds.{v.cap('fig7')}",
         "cross-robot bars",
     )
-    return fig + tests
+    return fig + source + tests
 
 
 def _cost_gap(v: _View, figs: _Figures) -> str:
