@@ -525,9 +525,10 @@ class CostGapStage(Stage):
 
         ``corrected`` (the retrain stage's model, when used) gives the ranking and the
         predicted success of every budget, and only the ``retrained`` runs count as measured:
-        an amortized mean sits on another scale (measured: 0.08-0.17 below the retrained run
-        of the same configuration), so mixing it into the curve would bend it. The verdict
-        stays the amortized data's: it asks whether those data separate configurations.
+        an amortized mean sits on another scale (measured over 6 configurations: 0.08-0.17
+        below the retrained run of the same configuration), so mixing it into the curve
+        would bend it. The verdict stays the amortized data's: it asks whether those data
+        separate configurations.
         """
         if corrected is None:
             measured_main = {**ver.measured_main, **{n: r.mean for n, r in imp.measured.items()}}
