@@ -428,7 +428,7 @@ def hand_layout_data(
     sensors=None,
     radius: float = 0.0045,
     value_label: str = "normalized importance (%)",
-    hand: str | None = None,
+    hand: str = "shadow",
 ) -> HandLayoutData:
     """Every channel of ``config`` drawn at its sensors' sites on the palm plane (Fig. 6c).
 
@@ -445,9 +445,10 @@ def hand_layout_data(
     radius : float
         Disc radius (metres) of the rounded hull around each sensor site.
     value_label : str
-    hand : str, optional
-        Whose configuration and sensors (default the Shadow Hand); another hand's sites are
-        its sensors' positions in its palm frame (:attr:`tactopt.hands.Hand.sensors`).
+    hand : str
+        Whose configuration and sensors (a name of :func:`tactopt.hands.get_hand`, default
+        ``"shadow"``); another hand's sites are its sensors' positions in its palm frame
+        (:attr:`tactopt.hands.Hand.sensors`).
 
     Returns
     -------
@@ -458,7 +459,7 @@ def hand_layout_data(
     from tactopt.sensors import Face, shadow_hand_sensors
 
     cfg = resolve(config, hand)
-    shadow = hand in (None, "shadow")
+    shadow = hand == "shadow"
     if sensors is None:
         sensors = shadow_hand_sensors() if shadow else get_hand(hand).sensors
     # the Shadow palm frame's axes are known (project_to_palm_plane); another hand's are not
