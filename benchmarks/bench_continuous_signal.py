@@ -115,6 +115,22 @@ def summarize(ev: dict) -> dict:
     }
 
 
+def between_sources(per: dict) -> dict:
+    """Spearman, per score, of the configurations two sources share (ranking reproducibility)."""
+    from scipy.stats import spearmanr
+
+    keys = sorted(per)
+    if len(keys) < 2:
+        return {}
+    a, b = per[keys[0]]["per_config"], per[keys[1]]["per_config"]
+    common = sorted(set(a) & set(b))
+    out = {"sources": keys[:2], "n_shared": len(common)}
+    for m in ("success", "final_angle_rad"):
+        r = spearmanr([a[c][m] for c in common], [b[c][m] for c in common])[0] if len(common) >= 3 else None
+        out[f"spearman_{m}"] = None if r is None or not np.isfinite(r) else round(float(r), 4)
+    return out
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--store", required=True)
@@ -138,6 +154,7 @@ def main(argv=None) -> dict:
         "loadavg_end": _meta.loadavg(),
         "wall_s": round(time.perf_counter() - t0, 1),
         "per_source": per,
+        "between_sources": between_sources(per),
     }
     Path(args.out).write_text(json.dumps(out, indent=1))
     return out

@@ -34,3 +34,13 @@ def test_summary_finds_a_difference_only_the_angle_shows(bench):
     assert s["success"]["p_value_all_equal"] > 0.01
     assert s["reevaluated_equal_to_stored"] == 5
     assert s["per_config"]["c3"]["final_angle_rad"] == pytest.approx(angle["c3"].mean())
+
+
+def test_between_sources_ranks_the_shared_configurations(bench):
+    a = {c: {"success": v, "final_angle_rad": 2 - v} for c, v in zip("wxyz", (0.1, 0.2, 0.3, 0.4))}
+    b = {c: {"success": v, "final_angle_rad": v} for c, v in zip("xyzq", (0.2, 0.3, 0.4, 0.0))}
+    r = bench.between_sources({"s1": {"per_config": a}, "s2": {"per_config": b}})
+    assert r["n_shared"] == 3 and r["sources"] == ["s1", "s2"]
+    assert r["spearman_success"] == pytest.approx(1.0)
+    assert r["spearman_final_angle_rad"] == pytest.approx(-1.0)
+    assert bench.between_sources({"s1": {"per_config": a}}) == {}
