@@ -194,6 +194,24 @@ def two_way_signal(s: np.ndarray) -> dict:
     return row
 
 
+def amortized_tables(store, task: str, budget: str) -> dict[str, tuple[tuple[int, int], dict]]:
+    """Per conditioned source run: ``((episode_seed, episodes), {config: per-episode successes})``.
+
+    The amortized evaluations of one source on the same episodes (same episode seed and
+    count); where a source has several such groups, the one with the most configurations.
+    """
+    tables: dict[str, dict] = {}
+    for r in store.runs(task=task, budget=budget):
+        if r.spec.evaluator != "amortized" or r.state != RunState.COMPLETE:
+            continue
+        res = r.result
+        group = tables.setdefault(res["source_key"], {}).setdefault(
+            (int(res["episode_seed"]), int(res["episodes"])), {}
+        )
+        group[r.spec.config] = np.asarray(res["successes"], float)
+    return {src: max(groups.items(), key=lambda kv: len(kv[1])) for src, groups in tables.items()}
+
+
 def between_config_signal(store, task: str, budget: str) -> dict:
     """Whether one conditioned run's amortized estimates differ between configurations at all.
 
@@ -213,19 +231,9 @@ def between_config_signal(store, task: str, budget: str) -> dict:
     correlation of the shared configurations' success rates (the ranking's reproducibility
     across conditioned runs).
     """
-    tables: dict[str, dict] = {}
-    for r in store.runs(task=task, budget=budget):
-        if r.spec.evaluator != "amortized" or r.state != RunState.COMPLETE:
-            continue
-        res = r.result
-        group = tables.setdefault(res["source_key"], {}).setdefault(
-            (res["episode_seed"], res["episodes"]), {}
-        )
-        group[r.spec.config] = np.asarray(res["successes"], float)
     out: dict = {"per_source": {}}
     means_by_source: dict[str, dict[str, float]] = {}
-    for source, groups in sorted(tables.items()):
-        (seed, n), table = max(groups.items(), key=lambda kv: len(kv[1]))
+    for source, ((seed, _), table) in sorted(amortized_tables(store, task, budget).items()):
         configs = sorted(table)
         k = len(configs)
         if k < 3:

@@ -33,7 +33,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _meta  # noqa: E402  (benchmarks/ is not a package)
-from bench_amortized_validation import two_way_signal  # noqa: E402
+from bench_amortized_validation import amortized_tables, two_way_signal  # noqa: E402
 
 from tactopt.store import RunState, open_store  # noqa: E402
 
@@ -45,25 +45,17 @@ def quaternion_angle(q, g) -> np.ndarray:
     return 2.0 * np.arccos(np.clip(c, 0.0, 1.0))
 
 
-def stored_evaluations(store, source_key: str) -> tuple[int, int, dict[str, float]]:
-    """The stored amortized evaluations of ``source_key``: episode seed, count, config -> success.
+def stored_evaluations(store, source) -> tuple[int, int, dict[str, float]]:
+    """The stored amortized evaluations of ``source``: episode seed, count, config -> success.
 
-    Where evaluations with several (seed, count) exist, the group with most configurations.
+    Where evaluations with several (seed, count) exist, the group with most configurations
+    (:func:`bench_amortized_validation.amortized_tables`).
     """
-    groups: dict[tuple[int, int], dict[str, float]] = {}
-    for r in store.runs():
-        if r.spec.evaluator != "amortized" or r.state is not RunState.COMPLETE:
-            continue
-        res = r.result
-        if res.get("source_key") != source_key:
-            continue
-        groups.setdefault((int(res["episode_seed"]), int(res["episodes"])), {})[r.spec.config] = float(
-            res["final_success"]
-        )
-    if not groups:
-        raise SystemExit(f"error: no amortized evaluation of source {source_key} in the store")
-    (seed, n), configs = max(groups.items(), key=lambda kv: len(kv[1]))
-    return seed, n, configs
+    found = amortized_tables(store, source.spec.task, source.spec.budget).get(source.key)
+    if found is None:
+        raise SystemExit(f"error: no amortized evaluation of source {source.key} in the store")
+    (seed, n), table = found
+    return seed, n, {c: float(v.mean()) for c, v in table.items()}
 
 
 def evaluate_source(store, source_key: str, progress=None) -> dict:
@@ -76,7 +68,7 @@ def evaluate_source(store, source_key: str, progress=None) -> dict:
     src = store.get(source_key)
     if src is None or src.state is not RunState.COMPLETE:
         raise SystemExit(f"error: source run {source_key} is missing or not complete")
-    seed, n, stored = stored_evaluations(store, source_key)
+    seed, n, stored = stored_evaluations(store, src)
     policy, base = load_policy(src.artifacts["checkpoint"]), spec_config(src.spec)
     seeds = episode_seeds(n, seed)
     success, angle = {}, {}
