@@ -80,27 +80,31 @@ MODELS = ("default", "evidence", *(f"tau={t:g}" for t in FIXED_TAUS), "lasso_res
 
 
 def curves(land, kind: str, n_low: int, n_grid=N_GRID, models=MODELS) -> dict:
-    """``{model: {n: Spearman}}`` on one landscape and bias kind, the default's retrains.
+    """Spearman per model and ``n`` on one landscape and bias kind, the default's retrains.
 
-    Also ``detrimental_truth`` (the detrimental channels' true effects) and ``sigma_at_12``
-    (the shipped model's fitted noise sd from the first 12 retrains).
+    Returns ``{"curves": {model: {n: Spearman}}, "detrimental_truth": [...],
+    "noise_sd": {"retrains": n, "sigma": s}}``: besides the curves, the detrimental channels'
+    true effects and the shipped model's fitted noise sd from the first 12 retrains (for
+    scale: how large a learning effect is against the retrains' noise).
     """
     truth = mf.exact_main_effects(lambda X: land.success(X, mf.TASK))
     _, Xh, yh = mf.default_curve(land, truth, max(n_grid))
     Xl, yl = mf.amortized_data(land, kind, n_low)
     det = np.array([c == "detrimental" for c in land.classes])
     n_mid = 12 if 12 in n_grid else n_grid[len(n_grid) // 2]
-    out = {
-        # how large a learning effect is against the retrains' noise (the docs' arithmetic)
-        "detrimental_truth": truth[det].round(4).tolist(),
-        f"sigma_at_{n_mid}": round(BiasCorrectedLinearModel().fit(Xl, yl, Xh[:n_mid], yh[:n_mid]).sigma_, 4),
-    }
+    sigma = BiasCorrectedLinearModel().fit(Xl, yl, Xh[:n_mid], yh[:n_mid]).sigma_
     with warnings.catch_warnings():
         # LassoCV on a handful of rows may stop before its tolerance; its estimate still counts
         warnings.simplefilter("ignore", ConvergenceWarning)
-        for m in models:
-            out[m] = {n: mf.spearman(model_effects(m, Xl, yl, Xh[:n], yh[:n]), truth) for n in n_grid}
-    return out
+        out = {
+            m: {n: mf.spearman(model_effects(m, Xl, yl, Xh[:n], yh[:n]), truth) for n in n_grid}
+            for m in models
+        }
+    return {
+        "curves": out,
+        "detrimental_truth": truth[det].round(4).tolist(),
+        "noise_sd": {"retrains": n_mid, "sigma": round(float(sigma), 4)},
+    }
 
 
 def summarize(per_land: list[dict], n_grid=N_GRID) -> dict:
@@ -114,8 +118,8 @@ def summarize(per_land: list[dict], n_grid=N_GRID) -> dict:
     for kind in per_land[0]["kinds"]:
         rows = [r["kinds"][kind] for r in per_land]
         s = {}
-        for m in (k for k in rows[0] if isinstance(rows[0][k], dict)):
-            A = np.array([[r[m][n] for n in n_grid] for r in rows])
+        for m in rows[0]["curves"]:
+            A = np.array([[r["curves"][m][n] for n in n_grid] for r in rows])
             s[m] = {
                 "mean": dict(zip(n_grid, A.mean(0).round(4).tolist())),
                 "worst": dict(zip(n_grid, A.min(0).round(4).tolist())),
@@ -124,14 +128,17 @@ def summarize(per_land: list[dict], n_grid=N_GRID) -> dict:
         need = {m: next((n for n in n_grid if s[m]["mean"][n] >= target - 1e-12), None) for m in s}
         summary[kind] = {"target": target, "models": s, "retrains_to_reach_target": need}
         det = [v for r in rows for v in r.get("detrimental_truth", [])]
-        sig = [v for r in rows for k, v in r.items() if k.startswith("sigma_at_")]
+        sig = [r["noise_sd"]["sigma"] for r in rows if "noise_sd" in r]
         if det and sig:
             summary[kind]["detrimental_truth"] = {
                 "median": round(float(np.median(det)), 4),
                 "min": min(det),
                 "max": max(det),
             }
-            summary[kind]["sigma_median"] = round(float(np.median(sig)), 4)
+            summary[kind]["noise_sd"] = {
+                "retrains": rows[0]["noise_sd"]["retrains"],
+                "median": round(float(np.median(sig)), 4),
+            }
     return summary
 
 

@@ -45,7 +45,9 @@ def test_summary_targets_the_default_at_its_largest_n_and_counts_retrains(bench)
     grid = (6, 12, 24)
 
     def land(default, other):
-        return {"kinds": {"k": {"default": dict(zip(grid, default)), "m": dict(zip(grid, other))}}}
+        return {
+            "kinds": {"k": {"curves": {"default": dict(zip(grid, default)), "m": dict(zip(grid, other))}}}
+        }
 
     s = bench.summarize(
         [land((0.2, 0.5, 0.9), (0.8, 0.92, 0.95)), land((0.4, 0.7, 0.9), (0.6, 0.86, 0.93))], grid
@@ -56,8 +58,10 @@ def test_summary_targets_the_default_at_its_largest_n_and_counts_retrains(bench)
     assert k["models"]["m"]["worst"][6] == pytest.approx(0.6)
     assert k["retrains_to_reach_target"] == {"default": 24, "m": 24}
     one = land((0.2, 0.5, 0.9), (0.8, 0.92, 0.95))
-    one["kinds"]["k"].update(detrimental_truth=[-0.03, -0.01, -0.02], sigma_at_12=0.025)
+    one["kinds"]["k"].update(
+        detrimental_truth=[-0.03, -0.01, -0.02], noise_sd={"retrains": 12, "sigma": 0.025}
+    )
     s = bench.summarize([one], grid)
     assert s["k"]["retrains_to_reach_target"] == {"default": 24, "m": 12}
     assert s["k"]["detrimental_truth"] == {"median": -0.02, "min": -0.03, "max": -0.01}
-    assert s["k"]["sigma_median"] == 0.025
+    assert s["k"]["noise_sd"] == {"retrains": 12, "median": 0.025}
