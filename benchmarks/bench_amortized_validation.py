@@ -244,18 +244,24 @@ def between_config_signal(store, task: str, budget: str) -> dict:
         means_by_source[source] = {c: float(table[c].mean()) for c in configs}
     sources = sorted(means_by_source)
     if len(sources) >= 2:
-        a, b = means_by_source[sources[0]], means_by_source[sources[1]]
-        shared = sorted(set(a) & set(b))
+        n_shared, rho = shared_spearman(means_by_source[sources[0]], means_by_source[sources[1]])
         out["between_sources"] = {
             "sources": sources[:2],
-            "n_shared_configs": len(shared),
-            "spearman_success_rates": float(
-                stats.spearmanr([a[c] for c in shared], [b[c] for c in shared]).statistic
-            )
-            if len(shared) >= 3
-            else None,
+            "n_shared_configs": n_shared,
+            "spearman_success_rates": rho,
         }
     return out
+
+
+def shared_spearman(a: dict[str, float], b: dict[str, float]) -> tuple[int, float | None]:
+    """Configurations ``a`` and ``b`` share, and the Spearman correlation of their values there.
+
+    ``None`` with fewer than 3 shared configurations.
+    """
+    shared = sorted(set(a) & set(b))
+    if len(shared) < 3:
+        return len(shared), None
+    return len(shared), float(stats.spearmanr([a[c] for c in shared], [b[c] for c in shared]).statistic)
 
 
 def main(argv=None) -> None:

@@ -33,7 +33,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _meta  # noqa: E402  (benchmarks/ is not a package)
-from bench_amortized_validation import amortized_tables, two_way_signal  # noqa: E402
+from bench_amortized_validation import amortized_tables, shared_spearman, two_way_signal  # noqa: E402
 
 from tactopt.store import RunState, open_store  # noqa: E402
 
@@ -109,17 +109,15 @@ def summarize(ev: dict) -> dict:
 
 def between_sources(per: dict) -> dict:
     """Spearman, per score, of the configurations two sources share (ranking reproducibility)."""
-    from scipy.stats import spearmanr
-
     keys = sorted(per)
     if len(keys) < 2:
         return {}
     a, b = per[keys[0]]["per_config"], per[keys[1]]["per_config"]
-    common = sorted(set(a) & set(b))
-    out = {"sources": keys[:2], "n_shared": len(common)}
+    out = {"sources": keys[:2]}
     for m in ("success", "final_angle_rad"):
-        r = spearmanr([a[c][m] for c in common], [b[c][m] for c in common])[0] if len(common) >= 3 else None
-        out[f"spearman_{m}"] = None if r is None or not np.isfinite(r) else round(float(r), 4)
+        n, r = shared_spearman({c: v[m] for c, v in a.items()}, {c: v[m] for c, v in b.items()})
+        out["n_shared"] = n
+        out[f"spearman_{m}"] = None if r is None or not np.isfinite(r) else round(r, 4)
     return out
 
 
