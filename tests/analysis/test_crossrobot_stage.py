@@ -32,7 +32,8 @@ def _stage(tmp_path, hand: str, seeds: tuple[int, ...]):
         budget="smoke",
         pipeline_id="test",
     )
-    imp = SimpleNamespace(model=SimpleNamespace(coef_=RANKING))
+    lasso = SimpleNamespace(coef_=RANKING)  # the ImportanceOutput fields the stage reads
+    imp = SimpleNamespace(model=lasso, effects=lasso, section=SimpleNamespace(groups_from=None))
     return store, CrossRobotStage(hands=(hand,)).run(ctx, imp, {})
 
 

@@ -336,6 +336,9 @@ class ImportanceOutput:
     groups: dict[str, np.ndarray]
     section: Importance
     measured: dict[str, ConfigResult]  # every A21 subset measured on the main task
+    # the model whose ``coef_`` chose D1..D6: the Lasso, or the retrain stage's bias-corrected
+    # model (``section.groups_from``); the cost gap and the cross-robot mapping follow it
+    effects: Any = None
 
 
 @dataclass
@@ -379,7 +382,7 @@ class ImportanceStage(Stage):
             classify=rule,
             n_channels=h.n_channels,
         ).fit(np.array(X, float), np.array(y), groups=np.array(g))
-        groups = verification_groups(imp.coef_ if corrected is None else corrected.coef_)
+        groups = verification_groups((imp if corrected is None else corrected).coef_)
         rank_of = {int(j): k + 1 for k, j in enumerate(imp.ranking_)}
         channels = tuple(
             ChannelImportance(c["name"], c["coef"], c["normalized"], c["class"], tuple(c["ci"]), rank_of[j])
@@ -404,7 +407,7 @@ class ImportanceStage(Stage):
             fidelity=combine_fidelity(ctx.fidelity(c) for c in by_conf),
             groups_from=None if corrected is None else BIAS_CORRECTED,
         )
-        return ImportanceOutput(imp, groups, section, by_conf)
+        return ImportanceOutput(imp, groups, section, by_conf, imp if corrected is None else corrected)
 
 
 # -- verification (Sec. V-A) and transfer (Sec. V-B) ----------------------------------------
@@ -549,7 +552,7 @@ class CostGapStage(Stage):
         )
         if not signal.separable:
             log.warning("pipeline %s: %s", ctx.pipeline_id, signal.summary)
-        model = imp.model if corrected is None else corrected
+        model = imp.effects
         cg = cost_gap(
             ranking(model.coef_),  # the Lasso's ranking_, or the bias-corrected effects' order
             lambda M: np.clip(model.predict(M), 0.0, 1.0),
@@ -676,18 +679,16 @@ class CrossRobotStage(Stage):
     hands: tuple[str, ...] = ()
     name = "cross_robot"
 
-    def run(
-        self, ctx: StudyContext, imp: ImportanceOutput, labels: dict[str, str], corrected=None
-    ) -> CrossRobot:
+    def run(self, ctx: StudyContext, imp: ImportanceOutput, labels: dict[str, str]) -> CrossRobot:
         """Map the Shadow Hand's channel effects to the four-fingered hands.
 
-        ``corrected`` (the retrain stage's model, when used) gives the effects instead of the
-        Lasso, so the hands get the same D-groups the Shadow Hand's verification used.
+        The effects are those that chose the Shadow Hand's D1..D6 (``imp.effects``: the Lasso,
+        or the bias-corrected model when retrains are used), so the hands get the same ranking.
         """
         if ctx.hand != "shadow":  # the mapping of Sec. V-C starts from the Shadow Hand's ranking
             return CrossRobot()
-        coef = imp.model.coef_ if corrected is None else corrected.coef_
-        ranking_from = None if corrected is None else BIAS_CORRECTED
+        coef = imp.effects.coef_
+        ranking_from = imp.section.groups_from
         ff = four_finger_importance(coef)
         channels = tuple(ff["channels"])
         groups = {k: tuple(v) for k, v in ff["groups"].items()}

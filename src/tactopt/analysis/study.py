@@ -586,7 +586,7 @@ class PipelineStudy:
         labels.update({lab: g.config for lab, g in imp.section.groups.items()})
         if c.cross_robot:  # trains runs (Sec. V-C); else it only reads the store
             self._enter("cross_robot")
-        cross = st["cross_robot"].run(ctx, imp, labels, corrected)
+        cross = st["cross_robot"].run(ctx, imp, labels)
         result = self._result(stage1, sampling, imp, ver, stats, gap, cross, t0)
         if retrained is not None:
             result = dataclasses.replace(result, multifidelity=retrained.section)
