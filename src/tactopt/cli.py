@@ -4,8 +4,11 @@ Every command parses its arguments, calls the library, and prints. Errors in wha
 user gave (unknown sensor, malformed file, impossible budget, unusable store...) are the
 library's :class:`tactopt.errors.TactoptError`; they print one line starting with
 ``error:`` and exit with status 2, and every argument is checked before a store or an
-output file is touched, so nothing is written. Any other exception is a bug: it exits with
-status 1 and shows its traceback. A command whose runs failed exits with status 1.
+output file is touched, so nothing is written. A full or failing disk under the store or its
+artifacts (:class:`tactopt.errors.StorageError`) prints one ``error:`` line and exits with
+status 3; the store keeps every finished run and the rerun resumes. Any other exception is
+a bug: it exits with status 1 and shows its traceback. A command whose runs failed exits
+with status 1.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ from rich import box
 from rich.console import Console
 from rich.table import Table
 
-from tactopt.errors import InputError, TactoptError
+from tactopt.errors import STORAGE_EXIT, InputError, StorageError, TactoptError
 from tactopt.method import Method
 from tactopt.store.base import RunState
 
@@ -358,6 +361,7 @@ def _open_store(path: str):
     _OPENED.append(st)
     if getattr(st, "readonly", False):
         raise UsageError(f"store {path!r} is read-only; pass a writable --store")
+    st.release_dead_runs()  # runs of a killed process (or one a full disk stopped) say so
     return st
 
 
@@ -1662,12 +1666,17 @@ def main(argv: list[str] | None = None) -> int:
 
     0 success; 1 when a run failed, or on an internal error (a bug: its traceback is
     printed); 2 on bad input (a :class:`~tactopt.errors.TactoptError` or a command-line
-    usage error: one `error:` line); 130 when interrupted.
+    usage error: one `error:` line); 3 when the disk holding the store or its artifacts is
+    full or fails (a :class:`~tactopt.errors.StorageError`: one `error:` line; free space and
+    rerun the same command); 130 when interrupted.
     """
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
         # standalone_mode=False: click returns a command's `typer.Exit` code instead of exiting
         rc = app(args=argv, standalone_mode=False, prog_name="tactopt")
+    except StorageError as e:  # the disk, not the input: its own status
+        _error(str(e))
+        return STORAGE_EXIT
     except TactoptError as e:
         _error(str(e))
         return 2

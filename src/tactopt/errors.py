@@ -73,3 +73,59 @@ def read_text(path: str | Path, what: str, error: type[TactoptError] = InputErro
         raise error(
             f"{name} is not UTF-8 text (invalid byte at offset {e.start}); save it as UTF-8"
         ) from None
+
+
+#: Exit status of the command line for a :class:`StorageError` (2 is bad input, 1 a bug or a
+#: failed run): the machine's disk, not the input or the code, stopped the command.
+STORAGE_EXIT = 3
+
+_NO_SPACE = {28, 122}  # ENOSPC, EDQUOT (Linux)
+_IO_ERROR = {5}  # EIO
+_SQLITE_FULL, _SQLITE_IOERR = 13, 10  # primary result codes (the low byte of an extended one)
+
+
+class StorageError(TactoptError):
+    """The disk under a store or its artifact folder failed: full, or an I/O error.
+
+    Not the user's input and not a bug: the command stops with one ``error:`` line naming
+    the file and what happened, and exit status :data:`STORAGE_EXIT`. Finished runs are kept;
+    an interrupted run resumes when the same command is rerun after the space is freed.
+    """
+
+    @classmethod
+    def of(cls, fault: str, path: str | Path, what: str = "") -> StorageError:
+        """``no space left on the device holding PATH: free space and rerun ...``."""
+        where = f"{what} {str(path)!r}" if what else repr(str(path))
+        if fault == "no space":
+            msg = f"no space left on the device holding {where}"
+        else:
+            msg = f"{fault} on the device holding {where}"
+        return cls(
+            f"{msg}: free space (or fix the disk) and rerun the same command; finished runs are"
+            " kept and the rerun resumes where this one stopped"
+        )
+
+
+def storage_fault(exc: BaseException | None) -> str | None:
+    """``"no space"`` or ``"an I/O error"`` if ``exc`` (or an exception it was raised from or
+    while handling) is a full disk or an I/O error, from the OS, SQLite or a library that
+    wraps them (torch's checkpoint writer raises a ``RuntimeError`` from the ``OSError``).
+    Else None."""
+    seen = 0
+    while exc is not None and seen < 8:
+        if isinstance(exc, StorageError):
+            return "no space" if str(exc).startswith("no space") else "an I/O error"
+        if isinstance(exc, OSError):
+            if exc.errno in _NO_SPACE:
+                return "no space"
+            if exc.errno in _IO_ERROR:
+                return "an I/O error"
+        code = getattr(exc, "sqlite_errorcode", None)  # sqlite3.Error, Python >= 3.11
+        if isinstance(code, int):
+            if code & 0xFF == _SQLITE_FULL:
+                return "no space"
+            if code & 0xFF == _SQLITE_IOERR:
+                return "an I/O error"
+        exc = exc.__cause__ or exc.__context__
+        seen += 1
+    return None

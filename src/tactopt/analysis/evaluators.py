@@ -36,10 +36,14 @@ import numpy as np
 from tactopt.analysis.landscape import COARSE_CHANNELS, SyntheticLandscape
 from tactopt.configs import N_A21, config_to_mask, mask_to_config, resolve
 from tactopt.envs.tasks import TASKS, task_hand
-from tactopt.errors import InputError
+from tactopt.errors import InputError, StorageError
 from tactopt.hands import Hand, get_hand
 from tactopt.store import RunSpec, RunState, Store, StoreError
-from tactopt.store.sqlite import default_worker, worker_is_dead
+from tactopt.store.workers import default_worker, worker_is_dead
+
+#: Keys of the runs this process is computing now (a run it holds but is not computing was
+#: left by an evaluation stopped by a storage fault, and is taken over by the next claim).
+_COMPUTING: set[str] = set()
 
 log = logging.getLogger(__name__)
 
@@ -244,8 +248,11 @@ class SyntheticEvaluator:
             if self.store.claim(spec.key, me):
                 return None
             holder = rec.worker
-            # "synthetic" was the worker name before workers were host:pid
-            if rec.state is RunState.RUNNING and (holder == "synthetic" or worker_is_dead(holder)):
+            # "synthetic" was the worker name before workers were host:pid; a run held by this
+            # very process but not being computed in it was left by an evaluation that a
+            # storage fault stopped before it could release the run (see _run_one)
+            orphan = holder == me and spec.key not in _COMPUTING
+            if rec.state is RunState.RUNNING and (holder == "synthetic" or orphan or worker_is_dead(holder)):
                 if self.store.claim(spec.key, me, steal_from=holder):
                     log.info("run %s: took it over from worker %s", spec.key, holder)
                     return None
@@ -261,6 +268,7 @@ class SyntheticEvaluator:
         rec = self._claim_or_wait(spec)
         if rec is not None:
             return _record_to_seed_result(rec)
+        _COMPUTING.add(spec.key)
         try:
             if self.on_evaluate is not None:
                 self.on_evaluate(spec)
@@ -277,12 +285,17 @@ class SyntheticEvaluator:
             }
             self.store.complete(spec.key, result, {})
         except BaseException:
-            # released as failed: a resumed or concurrent pipeline claims it again
+            # released as failed: a resumed or concurrent pipeline claims it again. On a full
+            # disk the release fails too; the run then stays held by this process, which is
+            # gone at the next command and, within this process, not in _COMPUTING: either way
+            # the next claim takes it over.
             try:
                 self.store.fail(spec.key, traceback.format_exc())
-            except StoreError:  # pragma: no cover - completed elsewhere
+            except (StoreError, StorageError):  # completed elsewhere, or no space to say so
                 pass
             raise
+        finally:
+            _COMPUTING.discard(spec.key)
         self.n_computed += 1
         return _record_to_seed_result(self.store.get(spec.key))
 

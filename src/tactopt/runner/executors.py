@@ -26,8 +26,10 @@ import os
 import socket
 import time
 from collections.abc import Callable, Sequence
+from contextlib import suppress
 from pathlib import Path
 
+from tactopt.errors import STORAGE_EXIT, StorageError
 from tactopt.runner.jobs import job_kind, run_job
 from tactopt.runner.options import Executor, RunOptions, RunOptionsError, options_from
 from tactopt.runner.progress import JobStatus, ProgressCallback, RichProgress, job_status
@@ -56,8 +58,13 @@ def artifacts_root_for(store: Store, artifacts_root: str | Path | None = None) -
     return str(artifacts.claim_artifacts_root(store, root))
 
 
-def _process_main(spec: dict, store: Store, options: RunOptions) -> None:
-    run_job(spec, store, options)
+def _process_main(spec: dict, store: Store, options: RunOptions, faults=None) -> None:
+    try:
+        run_job(spec, store, options)
+    except StorageError as e:  # told to the parent, which stops the batch with this message
+        if faults is not None:
+            faults.put(str(e))
+        raise SystemExit(STORAGE_EXIT) from None
 
 
 class _Poller:
@@ -149,6 +156,7 @@ class PoolExecutor(ExecutorBackend):
         if callbacks:
             raise RunOptionsError("run option callbacks: the pool executor trains in other processes")
         ctx = mp.get_context("spawn")
+        faults = ctx.SimpleQueue()  # a worker's StorageError message
         pending, running = list(todo), {}
         host = socket.gethostname()
         try:
@@ -157,7 +165,7 @@ class PoolExecutor(ExecutorBackend):
                     spec = pending.pop(0)
                     p = ctx.Process(
                         target=_process_main,
-                        args=(spec.to_dict(), store, options),
+                        args=(spec.to_dict(), store, options, faults),
                         name=f"tactopt-{spec.key}",
                     )
                     p.start()
@@ -166,6 +174,9 @@ class PoolExecutor(ExecutorBackend):
                 for p in [p for p in running if not p.is_alive()]:
                     p.join()
                     spec = running.pop(p)
+                    if p.exitcode == STORAGE_EXIT and not faults.empty():
+                        # the disk is full: no other job would get further; stop them all
+                        raise StorageError(faults.get())
                     if p.exitcode != 0:
                         log.warning("worker for run %s exited with code %s", spec.key, p.exitcode)
                     _fail_if_orphaned(
@@ -179,7 +190,8 @@ class PoolExecutor(ExecutorBackend):
             for p, spec in running.items():
                 p.terminate()
                 p.join(timeout=10)
-                _fail_if_orphaned(store, spec.key, f"{host}:{p.pid}", "interrupted: the executor stopped")
+                with suppress(StorageError):  # a full disk: the run stays resumable
+                    _fail_if_orphaned(store, spec.key, f"{host}:{p.pid}", "interrupted: the executor stopped")
 
 
 class RayExecutor(ExecutorBackend):
@@ -187,9 +199,18 @@ class RayExecutor(ExecutorBackend):
 
     A Ray instance already initialised in this process is used as it is; one started here
     (``jobs`` CPUs, or the cluster at ``address``) is shut down afterwards.
+
+    A task whose worker or node dies (a node lost from the cluster, an OOM kill) is recorded
+    as failed and submitted again, up to :attr:`retries` times: the new task claims the
+    failed run and resumes it from its last checkpoint, on whichever node Ray picks (the
+    store and the artifact folder must be on a file system every node sees). The driver does
+    this rather than Ray's own ``max_retries``, because a retried task could not tell that
+    the run's holder is dead when it ran on another host.
     """
 
     kind = Executor.RAY
+    #: Resubmissions of a job whose task died, before it is left failed.
+    retries = 2
 
     def run(self, todo, store, options, poll=_no_poll, callbacks=()):
         if callbacks:
@@ -208,20 +229,42 @@ class RayExecutor(ExecutorBackend):
             cpus = min(float(options.env_procs), float(ray.cluster_resources().get("CPU", 1.0)))
             remote = ray.remote(num_cpus=cpus, max_retries=0)(run_job)
             refs = {remote.remote(spec.to_dict(), store, options): spec for spec in todo}
+            tries = {spec.key: 0 for spec in todo}
             while refs:
                 done, _ = ray.wait(list(refs), num_returns=len(refs), timeout=options.poll_s)
                 for ref in done:
                     spec = refs.pop(ref)
                     try:
                         ray.get(ref)
+                    except StorageError as e:  # Ray's task error is also the error it wraps
+                        for other in refs:
+                            ray.cancel(other, force=True)
+                        raise StorageError(_cause_message(e)) from None
                     except Exception as e:  # the worker died: run_job itself never raises
                         rec = store.get(spec.key)
-                        if rec.state is not RunState.COMPLETE:
-                            store.fail(spec.key, f"ray task failed: {e!r}")
+                        if rec.state is RunState.COMPLETE:
+                            continue
+                        store.fail(spec.key, f"ray task failed: {e!r}")
+                        if tries[spec.key] < self.retries:  # resumes from its checkpoint
+                            tries[spec.key] += 1
+                            log.warning(
+                                "run %s: its Ray task died (%s); resubmitted (%d of %d)",
+                                spec.key,
+                                type(e).__name__,
+                                tries[spec.key],
+                                self.retries,
+                            )
+                            refs[remote.remote(spec.to_dict(), store, options)] = spec
                 poll()
         finally:
             if started:
                 ray.shutdown()
+
+
+def _cause_message(e: BaseException) -> str:
+    """The message of the StorageError a Ray task raised (Ray's wrapper adds a traceback)."""
+    cause = getattr(e, "cause", None)
+    return str(cause if isinstance(cause, StorageError) else e).strip().splitlines()[-1]
 
 
 _BACKENDS: dict[Executor, type[ExecutorBackend]] = {

@@ -28,7 +28,7 @@ import numpy as np
 from tactopt.conditioning import ConditionedConfig, mask_observation, presence
 from tactopt.configs import Config
 from tactopt.envs.spec_tasks import ensure_spec_task
-from tactopt.errors import InputError
+from tactopt.errors import InputError, StorageError
 from tactopt.runner.options import RunOptions
 from tactopt.store import RunRecord, RunSpec, RunState, Store, artifacts
 from tactopt.training import RunBusy, TrainingCallback, train_spec
@@ -235,8 +235,10 @@ def run_job(
 ) -> str | None:
     """Run one job of either kind. Returns None, or the error text (already in the store).
 
-    Only a spec of no runnable kind raises (an :class:`InputError`, before anything runs);
-    whatever the job raises is recorded and returned.
+    Only a spec of no runnable kind raises (an :class:`InputError`, before anything runs),
+    and a full or failing disk (a :class:`~tactopt.errors.StorageError`: the job is recorded
+    as failed where the store can still be written, and resumes when rerun); whatever else
+    the job raises is recorded and returned.
 
     Parameters
     ----------
@@ -276,5 +278,7 @@ def run_job(
     except RunBusy as e:  # someone else is running it; leave it to them
         log.warning("%s", e)
         return str(e)
+    except StorageError:  # the disk is full or failing: every other job would fail too
+        raise
     except BaseException:  # recorded by train_spec / evaluate_spec as failed
         return traceback.format_exc()

@@ -13,7 +13,8 @@ its cube task (:func:`tactopt.envs.spec_tasks.register_cube_task`), registered h
 every worker (:attr:`tactopt.runner.RunOptions.hand_specs`).
 
 Everything is checked when the plan is built (unknown task, configuration or budget, empty
-lists, non-positive counts, duplicates, unknown keys): a bad plan is a :class:`PlanError`
+lists, non-positive counts, duplicates, unknown keys, a value of the wrong type, more runs
+than :data:`MAX_RUNS` unless the caller raises the cap): a bad plan is a :class:`PlanError`
 before anything runs. Each configuration and the budget are resolved once, there: the plan
 holds :class:`~tactopt.configs.Config` and :class:`~tactopt.training.Budget` objects, and its
 specs are built from them (a configuration file is read once, not once per run).
@@ -23,7 +24,7 @@ from __future__ import annotations
 
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +43,29 @@ from tactopt.training import Budget, BudgetError, get_budget
 
 class PlanError(InputError):
     """The plan is invalid; the message says which field and why."""
+
+
+#: The most runs a plan may expand to unless the caller raises the cap (``tactopt run
+#: --max-runs``). The paper's largest stage is 22 configurations x 3 seeds = 66 runs; a
+#: thousand is a large study (about 1,000 core-hours at ``quick``), so a plan above it is far
+#: more often a typo (``seeds = 100000`` for ``[100000]``) than a wish, and would fill the
+#: store with pending runs before the first one trains.
+MAX_RUNS = 1000
+
+_ITEM = {"tasks": "a task name or a hand spec file (a string)", "configs": "a configuration (a string)"}
+
+
+def _check_count(counts: Mapping[str, int], max_runs: int | None, name: str) -> None:
+    """Refuse a plan of more than ``max_runs`` runs, before its lists are expanded."""
+    n = 1
+    for v in counts.values():
+        n *= v
+    if max_runs is not None and n > max_runs:
+        parts = " x ".join(f"{v:,} {k}" for k, v in counts.items())
+        raise PlanError(
+            f"plan {name!r} expands to {n:,} runs ({parts}), more than the cap of {max_runs:,};"
+            f" check the plan, or raise the cap (tactopt run --max-runs {n})"
+        )
 
 
 @dataclass(frozen=True)
@@ -64,17 +88,34 @@ class Plan:
     seeds: tuple[int, ...]
     budget: Budget
     name: str = "plan"
+    #: The cap on :attr:`n_runs` (``None``: no cap); not part of the plan's identity.
+    max_runs: int | None = field(default=MAX_RUNS, compare=False, repr=False)
 
     def __post_init__(self):
-        for field in ("tasks", "configs", "seeds"):
-            v = getattr(self, field)
+        for key in ("tasks", "configs", "seeds"):
+            v = getattr(self, key)
             if isinstance(v, (str, bytes)) or not isinstance(v, Sequence):
-                raise PlanError(f"plan {self.name!r}: {field} must be a list, got {v!r}")
+                raise PlanError(f"plan {self.name!r}: {key} must be a list, got {_short(v)}")
             if len(v) == 0:
-                raise PlanError(f"plan {self.name!r}: {field} is empty")
+                raise PlanError(f"plan {self.name!r}: {key} is empty")
+        _check_count(
+            {k: len(getattr(self, k)) for k in ("tasks", "configs", "seeds")}, self.max_runs, self.name
+        )
+        for key in ("tasks", "configs", "seeds"):
+            v = getattr(self, key)
+            for item in v:
+                ok = (
+                    isinstance(item, int) and not isinstance(item, bool)
+                    if key == "seeds"
+                    else (isinstance(item, str) or (key == "configs" and isinstance(item, Config)))
+                )
+                if not ok:
+                    want = _ITEM.get(key, "a non-negative integer")
+                    raise PlanError(f"plan {self.name!r}: each of {key} must be {want}, got {_short(item)}")
             if len(set(v)) != len(v):
-                raise PlanError(f"plan {self.name!r}: {field} has duplicates: {list(v)}")
-            object.__setattr__(self, field, tuple(v))
+                dups = sorted({str(x) for x in v if v.count(x) > 1})
+                raise PlanError(f"plan {self.name!r}: {key} has duplicates: {_short(dups)}")
+            object.__setattr__(self, key, tuple(v))
         for t in self.tasks:
             try:
                 resolve_task(t)
@@ -115,7 +156,10 @@ class Plan:
         return [make_spec(t, c, s, self.budget) for t in self.tasks for c in self.configs for s in self.seeds]
 
     @classmethod
-    def from_dict(cls, raw: Mapping[str, Any], source: str = "<dict>") -> Plan:
+    def from_dict(
+        cls, raw: Mapping[str, Any], source: str = "<dict>", max_runs: int | None = MAX_RUNS
+    ) -> Plan:
+        """The plan of a TOML table; ``max_runs`` as :attr:`max_runs`."""
         allowed = {"name", "tasks", "configs", "seeds", "budget"}
         unknown = set(raw) - allowed
         if unknown:
@@ -127,9 +171,14 @@ class Plan:
         if isinstance(seeds, int) and not isinstance(seeds, bool):
             if seeds < 1:
                 raise PlanError(f"{source}: seeds must be a positive count or a list, got {seeds}")
+            # counted before the list is built: `seeds = 10**12` must not build it
+            counts = {k: len(raw[k]) if isinstance(raw[k], list) else 1 for k in ("tasks", "configs")}
+            _check_count({**counts, "seeds": seeds}, max_runs, str(raw.get("name", Path(source).stem)))
             seeds = list(range(seeds))
         if not isinstance(raw["budget"], str):
-            raise PlanError(f"{source}: budget must be a preset name, got {raw['budget']!r}")
+            raise PlanError(f"{source}: budget must be a preset name, got {_short(raw['budget'])}")
+        if not isinstance(raw.get("name", ""), str):
+            raise PlanError(f"{source}: name must be a string, got {_short(raw['name'])}")
         tasks = raw["tasks"]
         if isinstance(tasks, list):
             base = Path(source).parent
@@ -140,6 +189,7 @@ class Plan:
             seeds=seeds,
             budget=raw["budget"],
             name=str(raw.get("name", Path(source).stem)),
+            max_runs=max_runs,
         )
 
 
@@ -155,15 +205,24 @@ def _spec_task(path: Path, source: str) -> str:
         raise PlanError(f"{source}: tasks: {e}") from None
 
 
-def load_plan(path: str | Path) -> Plan:
-    """Read and validate a TOML plan; a bad one is a :class:`PlanError`."""
+def _short(value, limit: int = 80) -> str:
+    """``repr(value)``, cut to about ``limit`` characters for a message."""
+    r = repr(value)
+    return r if len(r) <= limit else f"{r[:limit]}... ({len(r):,} characters)"
+
+
+def load_plan(path: str | Path, max_runs: int | None = MAX_RUNS) -> Plan:
+    """Read and validate a TOML plan; a bad one is a :class:`PlanError`.
+
+    ``max_runs``: refuse a plan of more runs (:data:`MAX_RUNS`; ``None``: no cap).
+    """
     p = Path(path)
     text = read_text(p, "plan file", PlanError)  # missing, a directory, unreadable, not UTF-8
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise PlanError(f"{p}: not valid TOML: {e}") from None
-    return Plan.from_dict(raw, source=str(p))
+    return Plan.from_dict(raw, source=str(p), max_runs=max_runs)
 
 
 def run_plan(

@@ -24,6 +24,7 @@ import logging
 import os
 from pathlib import Path
 
+from tactopt.errors import StorageError, storage_fault
 from tactopt.store.base import Store, StoreError
 
 log = logging.getLogger(__name__)
@@ -90,6 +91,8 @@ def claim_artifacts_root(store: Store, root: str | Path) -> Path:
     try:
         root.mkdir(parents=True, exist_ok=True)
     except OSError as e:
+        if storage_fault(e):
+            raise StorageError.of(storage_fault(e), root, "artifact folder") from None
         raise StoreError(f"cannot create artifact folder {str(root)!r}: {e.strerror or e}") from None
     marker = root / MARKER
     mine = {"store_id": sid, "store": str(Path(getattr(store, "path", "")).resolve())}
@@ -104,9 +107,16 @@ def claim_artifacts_root(store: Store, root: str | Path) -> Path:
             ) from None
         return root
     except OSError as e:
+        if storage_fault(e):
+            raise StorageError.of(storage_fault(e), root, "artifact folder") from None
         raise StoreError(f"cannot claim artifact folder {str(root)!r}: {e.strerror or e}") from None
-    with os.fdopen(fd, "w") as f:
-        json.dump(mine, f)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(mine, f)
+    except OSError as e:  # a full disk: no half-written marker left to refuse the next run
+        marker.unlink(missing_ok=True)
+        fault = storage_fault(e) or "an I/O error"
+        raise StorageError.of(fault, root, "artifact folder") from None
     return root
 
 

@@ -14,6 +14,7 @@ from tactopt import __version__
 from tactopt.errors import TactoptError
 from tactopt.store.canonical import canonical_json
 from tactopt.store.export import EPOCH_COLUMNS, RUN_COLUMNS, epochs_frame, runs_frame, write_table
+from tactopt.store.workers import worker_is_dead
 
 
 class StoreError(TactoptError, RuntimeError):
@@ -158,6 +159,32 @@ class Store(abc.ABC):
     def meta_keys(self, namespace: str) -> list[str]: ...
 
     # -- conveniences shared by all backends -------------------------------------------
+
+    def release_dead_runs(self) -> list[str]:
+        """Mark ``failed`` every ``running`` run whose worker was a process of this host that
+        has ended (killed, or stopped by a full disk before it could record why).
+
+        Such a run is resumable either way (:func:`tactopt.training.run.claim_run` takes a
+        dead worker's run over); this makes the store say so instead of showing a run that
+        nobody trains. Workers of other hosts are left alone: their life cannot be checked
+        from here. Returns the keys marked.
+        """
+        marked = []
+        for rec in self.runs(state=RunState.RUNNING):
+            if worker_is_dead(rec.worker):
+                try:
+                    # steal_from: only while that dead worker still holds it
+                    if not self.claim(rec.key, f"{rec.worker}+released", steal_from=rec.worker):
+                        continue
+                    self.fail(
+                        rec.key,
+                        f"interrupted: worker {rec.worker} ended without recording a result"
+                        " (killed, or stopped by a full disk); rerun to resume from its checkpoint",
+                    )
+                except StoreError:  # completed meanwhile
+                    continue
+                marked.append(rec.key)
+        return marked
 
     @property
     def store_id(self) -> str | None:

@@ -4,15 +4,26 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import sqlite3
 import time
 import uuid
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
+from tactopt.errors import StorageError, storage_fault
 from tactopt.store.base import RunRecord, RunSpec, RunState, Store, StoreError, canonical_json
+from tactopt.store.workers import default_worker, worker_is_dead
+
+__all__ = ["SQLiteStore", "default_worker", "open_store", "worker_is_dead"]
+
+#: The write-ahead log is checkpointed into the database every this many pages (SQLite's
+#: default is 1,000: a WAL of ~4 MB before the first checkpoint) and truncated to
+#: :data:`WAL_LIMIT` bytes after one, so a store needs little free space beyond its own
+#: size, and a disk that filled up needs little freed before a rerun can checkpoint.
+WAL_PAGES = 256
+WAL_LIMIT = 1 << 20
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
@@ -47,27 +58,6 @@ BEGIN SELECT RAISE(ABORT, 'run is complete and immutable'); END;
 """
 
 
-def default_worker() -> str:
-    """``host:pid`` of this process (what :func:`worker_is_dead` can check)."""
-    return f"{socket.gethostname()}:{os.getpid()}"
-
-
-def worker_is_dead(worker: str | None) -> bool:
-    """True for a ``host:pid`` worker on this host whose process is gone."""
-    if not worker or ":" not in worker:
-        return False
-    host, _, pid = worker.rpartition(":")
-    if host != socket.gethostname() or not pid.isdigit():
-        return False
-    try:
-        os.kill(int(pid), 0)
-    except ProcessLookupError:
-        return True
-    except PermissionError:
-        return False
-    return False
-
-
 class SQLiteStore(Store):
     """:class:`Store` in one SQLite file (WAL journal, 60 s busy timeout).
 
@@ -90,6 +80,16 @@ class SQLiteStore(Store):
     StoreError
         If ``path`` is a directory, not an SQLite file, an SQLite file that is not a tactopt
         store, or cannot be created; the message names the path.
+    StorageError
+        From any method, when the disk holding the file is full or fails (SQLite's
+        ``SQLITE_FULL`` / ``SQLITE_IOERR``): the transaction is rolled back, so the store
+        holds what it held before the call. Free space and retry.
+
+    Notes
+    -----
+    Free space: the file grows with its runs (~0.5 MB for a synthetic pipeline, a few kB per
+    trained epoch), plus the WAL beside it: at most :data:`WAL_PAGES` pages (1 MB) between
+    checkpoints, truncated to :data:`WAL_LIMIT` after each (docs/pipeline.md, "Disk space").
     """
 
     def __init__(self, path: str | Path, readonly: bool | None = None):
@@ -130,6 +130,9 @@ class SQLiteStore(Store):
                 )
         except sqlite3.DatabaseError as e:
             self.close()
+            fault = storage_fault(e)
+            if fault is not None:
+                raise StorageError.of(fault, self.path, "store") from None
             raise StoreError(f"cannot open store {self.path!r}: {e}") from None
 
     def __getstate__(self):
@@ -151,6 +154,8 @@ class SQLiteStore(Store):
                 conn.execute("PRAGMA journal_mode=WAL")
                 conn.execute("PRAGMA synchronous=NORMAL")
                 conn.execute("PRAGMA foreign_keys=ON")
+                conn.execute(f"PRAGMA wal_autocheckpoint={WAL_PAGES}")
+                conn.execute(f"PRAGMA journal_size_limit={WAL_LIMIT}")
             conn.row_factory = sqlite3.Row
             self._conn, self._pid = conn, os.getpid()
         return self._conn
@@ -172,27 +177,35 @@ class SQLiteStore(Store):
             return conn
         raise StoreError(f"cannot open store {self.path!r} for reading")
 
-    class _Tx:
-        def __init__(self, conn):
-            self.conn = conn
+    @contextmanager
+    def _faults(self) -> Iterator[None]:
+        """A full disk or an I/O error from SQLite as :class:`StorageError` naming the store."""
+        try:
+            yield
+        except sqlite3.Error as e:
+            fault = storage_fault(e)
+            if fault is None:
+                raise
+            raise StorageError.of(fault, self.path, "store") from None
 
-        def __enter__(self):
-            self.conn.execute("BEGIN IMMEDIATE")
-            return self.conn
-
-        def __exit__(self, exc_type, exc, tb):
-            if exc_type is None:
-                self.conn.execute("COMMIT")
-            else:
-                self.conn.execute("ROLLBACK")
-            return False
-
-    def _tx(self):
+    @contextmanager
+    def _tx(self) -> Iterator[sqlite3.Connection]:
+        """One ``BEGIN IMMEDIATE`` transaction: committed, or rolled back on any error."""
         if self.readonly:
             raise StoreError(
                 f"store {self.path!r} is open read-only (the file or its folder is not writable)"
             )
-        return self._Tx(self._connect())
+        with self._faults():
+            conn = self._connect()
+            conn.execute("BEGIN IMMEDIATE")
+            try:
+                yield conn
+                conn.execute("COMMIT")
+            except BaseException:
+                # after SQLITE_FULL or SQLITE_IOERR SQLite may have rolled back already
+                with suppress(sqlite3.Error):
+                    conn.execute("ROLLBACK")
+                raise
 
     def close(self):
         if self._conn is not None:
@@ -247,7 +260,8 @@ class SQLiteStore(Store):
         return self.get(key)
 
     def get(self, key: str) -> RunRecord | None:
-        row = self._connect().execute("SELECT * FROM runs WHERE key=?", (key,)).fetchone()
+        with self._faults():
+            row = self._connect().execute("SELECT * FROM runs WHERE key=?", (key,)).fetchone()
         return self._record(row) if row else None
 
     def claim(
@@ -275,11 +289,12 @@ class SQLiteStore(Store):
             )
 
     def epochs(self, key: str) -> list[dict]:
-        rows = (
-            self._connect()
-            .execute("SELECT epoch, metrics FROM epochs WHERE key=? ORDER BY epoch", (key,))
-            .fetchall()
-        )
+        with self._faults():
+            rows = (
+                self._connect()
+                .execute("SELECT epoch, metrics FROM epochs WHERE key=? ORDER BY epoch", (key,))
+                .fetchall()
+            )
         return [{"epoch": r["epoch"], **json.loads(r["metrics"])} for r in rows]
 
     def truncate_epochs(self, key: str, after: int) -> None:
@@ -332,7 +347,9 @@ class SQLiteStore(Store):
             + (" WHERE " + " AND ".join(where) if where else "")
             + " ORDER BY created_at, key"
         )
-        return [self._record(r) for r in self._connect().execute(sql, args).fetchall()]
+        with self._faults():
+            rows = self._connect().execute(sql, args).fetchall()
+        return [self._record(r) for r in rows]
 
     def put_meta(self, namespace, key, value) -> None:
         with self._tx() as c:
@@ -342,19 +359,21 @@ class SQLiteStore(Store):
             )
 
     def get_meta(self, namespace, key, default=None):
-        row = (
-            self._connect()
-            .execute("SELECT value FROM meta WHERE namespace=? AND key=?", (namespace, key))
-            .fetchone()
-        )
+        with self._faults():
+            row = (
+                self._connect()
+                .execute("SELECT value FROM meta WHERE namespace=? AND key=?", (namespace, key))
+                .fetchone()
+            )
         return json.loads(row["value"]) if row else default
 
     def meta_keys(self, namespace):
-        rows = (
-            self._connect()
-            .execute("SELECT key FROM meta WHERE namespace=? ORDER BY key", (namespace,))
-            .fetchall()
-        )
+        with self._faults():
+            rows = (
+                self._connect()
+                .execute("SELECT key FROM meta WHERE namespace=? ORDER BY key", (namespace,))
+                .fetchall()
+            )
         return [r["key"] for r in rows]
 
 

@@ -20,7 +20,6 @@ holds the critic, the targets, the optimisers and the replay buffer.
 from __future__ import annotations
 
 import logging
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +36,7 @@ from tactopt.store.artifacts import default_artifacts_root
 from tactopt.training.budget import Budget
 from tactopt.training.ddpg_her import DDPGHer, DDPGHerArgs
 from tactopt.training.evaluate import evaluate_policy, standard_error
+from tactopt.training.files import atomic_save
 
 log = logging.getLogger(__name__)
 
@@ -90,11 +90,7 @@ def policy_state(agent: DDPGHer, spec: RunSpec) -> dict:
 
 def save_policy(agent: DDPGHer, spec: RunSpec, path: str | Path) -> Path:
     """Write ``agent``'s policy artifact to ``path`` atomically (temp file + rename)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    torch.save(policy_state(agent, spec), tmp)
-    os.replace(tmp, path)
-    return path
+    return atomic_save(policy_state(agent, spec), path, "policy file")
 
 
 @dataclass(frozen=True)
@@ -277,10 +273,7 @@ def export_policy(checkpoint: str | Path, out: str | Path | None = None) -> Path
     checkpoint = Path(checkpoint)
     ck = torch.load(checkpoint, weights_only=False, map_location="cpu")
     out = Path(out) if out is not None else checkpoint.with_name(POLICY_FILE)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    torch.save(_state_from_checkpoint(ck), tmp)
-    os.replace(tmp, out)
-    return out
+    return atomic_save(_state_from_checkpoint(ck), out, "policy file")
 
 
 def export_policies(store: Store) -> list[Path]:

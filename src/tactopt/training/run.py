@@ -36,6 +36,7 @@ import torch
 
 from tactopt.configs import Config, config_from_dict, resolve
 from tactopt.envs.tasks import task_hand
+from tactopt.errors import StorageError, storage_fault
 from tactopt.sensors.shadow import NON_TOUCH_OBS_DIM
 from tactopt.store import RunRecord, RunSpec, RunState, Store, StoreError
 from tactopt.store.sqlite import default_worker, worker_is_dead
@@ -43,6 +44,7 @@ from tactopt.training.budget import Budget
 from tactopt.training.callbacks import CallbackList, TrainingCallback
 from tactopt.training.ddpg_her import DDPGHer, DDPGHerArgs
 from tactopt.training.evaluate import evaluate_policy, make_vec_env
+from tactopt.training.files import atomic_save
 from tactopt.training.policy import POLICY_FILE, save_policy
 
 log = logging.getLogger(__name__)
@@ -128,12 +130,6 @@ def bool_entries(params: Mapping[str, Any], obs_dim: int) -> int:
             return obs_dim - NON_TOUCH_OBS_DIM
         return int(params["n_channels"]) + masked_channels(params)
     return masked_channels(params)
-
-
-def _atomic_save(obj: Any, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
 
 
 def _quarantine(path: Path, key: str, why: str) -> Path:
@@ -232,6 +228,8 @@ def record_failure(store: Store, key: str) -> None:
         store.fail(key, traceback.format_exc())
     except StoreError:  # pragma: no cover - completed concurrently
         pass
+    except StorageError:  # the disk is full: the run stays resumable (release_dead marks it)
+        log.warning("run %s: could not record its failure: the store's disk is full or failing", key)
 
 
 def train_spec(
@@ -287,8 +285,11 @@ def train_spec(
             tensorboard,
             stepper=stepper,
         )
-    except BaseException:
+    except BaseException as e:
         record_failure(store, spec.key)
+        fault = storage_fault(e)
+        if fault is not None and not isinstance(e, StorageError):  # e.g. TensorBoard's writer
+            raise StorageError.of(fault, artifacts_dir, "artifact folder") from None
         raise
     store.complete(spec.key, result, artifacts)
     rec = store.get(spec.key)
@@ -410,7 +411,7 @@ def _train(
                         writer.add_scalar(k, v, env_steps)
                     writer.add_scalar("epoch", epoch, env_steps)
                     writer.flush()
-                _atomic_save(
+                atomic_save(
                     {
                         "epoch": epoch,
                         "agent": agent.state_dict(),
