@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint clean-venv browser
+.PHONY: demo test lint docs clean-venv browser
 
 $(STAMP): requirements.lock pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -30,6 +30,10 @@ test: $(STAMP) browser
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
+
+# docs/export.md's column tables, from the schema in src/tactopt/store/export.py
+docs: $(STAMP)
+	$(BIN)/python -c "from tactopt.store.export import update_docs; update_docs('docs/export.md')"
 
 clean-venv:
 	rm -rf $(VENV)

@@ -29,7 +29,7 @@ from rich import box
 from rich.console import Console
 from rich.table import Table
 
-from tactopt.errors import STORAGE_EXIT, InputError, StorageError, TactoptError
+from tactopt.errors import STORAGE_EXIT, InputError, StorageError, TactoptError, faulted_file, storage_fault
 from tactopt.method import Method
 from tactopt.store.base import RunState
 
@@ -370,6 +370,9 @@ def _make_dir(path: Path, what: str) -> None:
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as e:
+        fault = storage_fault(e)
+        if fault is not None:  # a full disk is not bad input
+            raise StorageError.of(fault, path, what) from None
         raise UsageError(f"cannot create {what} {str(path)!r}: {e.strerror or e}") from None
 
 
@@ -413,6 +416,8 @@ def export(
             out_path.parent.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(dir=out_path.parent, suffix=out_path.suffix)
         except OSError as e:  # e.g. a read-only file system, where os.access cannot tell
+            if storage_fault(e) is not None:  # a full disk is not bad input
+                raise StorageError.of(storage_fault(e), out_path, "export file") from None
             raise UsageError(f"cannot write export path {str(out_path)!r}: {e.strerror or e}") from None
         os.close(fd)
         return tmp
@@ -536,6 +541,11 @@ def run_cmd(
     address: str | None = typer.Option(
         None, help="Ray: 'auto' or HOST:PORT of a running cluster (default: start a local one)."
     ),
+    max_runs: int | None = typer.Option(
+        None,
+        min=1,
+        help="Refuse a plan of more runs than this (default 1,000; a guard against seeds = 100000).",
+    ),
 ):
     """Run a plan (tasks x configurations x seeds at one budget) into the store.
 
@@ -553,7 +563,7 @@ def run_cmd(
 
     # plan (its configurations and budget resolved once) and options validated before the
     # store is touched
-    p = load_plan(plan)
+    p = load_plan(plan, **({} if max_runs is None else {"max_runs": max_runs}))
     options = RunOptions(executor=executor, jobs=jobs, address=address, progress=True)
     recs = run_plan(p, _open_store(store), options)
     states = [r.state.value for r in recs]
@@ -986,6 +996,11 @@ def _study_tasks(task: str, verify_tasks: str | None, transfer: str) -> dict:
     from tactopt.envs import resolve_task
 
     verify, pairs = _split(verify_tasks or ""), _transfer_pairs(transfer)
+    if verify_tasks is not None and not verify:
+        raise UsageError(
+            f"--verify-tasks {verify_tasks!r} names no task: give one or more (e.g. block,egg),"
+            " or leave the option out for the hand's default tasks"
+        )
     if len(set(verify)) != len(verify):
         raise UsageError(f"--verify-tasks {verify_tasks!r}: a task is listed twice")
     for t in [task, *verify, *(x for p in pairs for x in p)]:
@@ -1480,6 +1495,8 @@ def guide(
 
     if sensors is not None:
         check_budget(sensors)
+    if cost_exponent != 1.0:
+        _cost_model(None, cost_exponent)  # the exponent checked before the store is read
     pid, data = find_pipeline_result(_open_existing_store(store), pipeline_id)
     hand = data.get("hand")  # a study of another hand: its masks and channels (absent: Shadow)
     cm = _cost_model(cost_file, cost_exponent, hand) if (cost_file or cost_exponent != 1.0) else None
@@ -1567,7 +1584,8 @@ MAX_EVAL_EPISODES = 100_000
 @app.command()
 def evaluate(
     run: str = typer.Argument(
-        ..., help="Run key or a unique prefix (see `tactopt runs`), or a policy.pt / checkpoint.pt file."
+        ...,
+        help="Run key or a unique prefix of at least 4 characters (see `tactopt runs`), or a policy.pt / checkpoint.pt file.",
     ),
     task: str | None = typer.Option(
         None,
@@ -1691,7 +1709,18 @@ def main(argv: list[str] | None = None) -> int:
         hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
         _error((e.format_message() if hasattr(e, "format_message") else str(e)) + hint)
         return 2
-    except Exception:  # not the user's fault: a bug, shown as one
+    except Exception as e:
+        fault = storage_fault(e)
+        if fault is not None:  # a write no layer below translated (a report's plot ...)
+            where = faulted_file(e)
+            _error(
+                StorageError.of(fault, where, "file")
+                if where
+                else f"{'no space left' if fault == 'no space' else fault} on a device this command"
+                " writes to: free space (or fix the disk) and rerun the same command"
+            )
+            return STORAGE_EXIT
+        # not the user's fault: a bug, shown as one
         traceback.print_exc()
         err.print(
             "[bold red]internal error:[/] this is a bug in tactopt, not a problem with your input; "

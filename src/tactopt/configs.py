@@ -35,19 +35,96 @@ from __future__ import annotations
 import functools
 import json
 import re
+import sys
 import tomllib
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tactopt.errors import InputError, read_text
+from tactopt.errors import InputError, TactoptError, read_text
 from tactopt.hands import Hand, HandError, get_hand, hands
 from tactopt.sensors import Face, Finger, Segment, SensorSet, shadow_hand_sensors
 
 
 class ConfigError(InputError):
     """A configuration, channel, mask or config file is invalid; the message says why."""
+
+
+#: The most characters of a user's value an error message quotes (:func:`clip`): enough to
+#: recognize any real name (an ``A21[...]`` with all 21 channels is about 200 characters, and
+#: its start says which it is), short enough that a 7 MB field gives a one-line message.
+QUOTE_CHARS = 80
+
+
+def clip(value, limit: int = QUOTE_CHARS) -> str:
+    """``repr(value)`` for an error message, at most about ``limit`` characters of it.
+
+    A longer string is quoted as ``'its first 80 characters'... (N characters)``; a list or
+    tuple as ``[item, item, ... (N items)]``, its items clipped so, as many as fit in
+    ``limit``; anything else as the start of its repr and ``... (N characters)``. A short
+    value is its plain repr, so messages about ordinary values read as they always did.
+    """
+    if isinstance(value, str):
+        if len(value) <= limit:
+            return repr(value)
+        return f"{value[:limit]!r}... ({len(value)} characters)"
+    if isinstance(value, (list, tuple)):
+        parts: list[str] = []
+        used = 0
+        for x in value:
+            part = clip(x, limit)
+            if parts and used + len(part) > limit:
+                break
+            parts.append(part)
+            used += len(part) + 2
+        more = f", ... ({len(value)} items)" if len(parts) < len(value) else ""
+        return "[" + ", ".join(parts) + more + "]"
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text)} characters)"
+
+
+def parse_table_file(text: str, suffix: str, where: str, error: type[TactoptError]):
+    """The value of a TOML (``suffix`` ``.toml``) or JSON file's ``text``; any failure is ``error``.
+
+    Besides a syntax error (``WHERE is malformed: ...``), the parsers raise two errors of
+    their own that are the file's fault too, each an ``error`` here: a value nested too deeply
+    for Python's recursion limit (``[[[[...]]]]`` a thousand deep), and an integer of more
+    than 4300 digits (Python's limit on converting a decimal string to an int).
+    """
+    try:
+        return tomllib.loads(text) if suffix.lower() == ".toml" else json.loads(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
+        raise error(f"{where} is malformed: {e}") from None
+    except RecursionError:
+        raise error(f"{where} is malformed: its values are nested too deeply") from None
+    except ValueError as e:  # int("9" * 5000): Python's limit on digits
+        if "digits" in str(e):
+            raise error(f"{where} is malformed: {_too_many_digits(text)}") from None
+        raise error(f"{where} is malformed: {e}") from None
+
+
+def _too_many_digits(text: str) -> str:
+    """``a number on line N has more than 4300 digits`` (the first such run of digits)."""
+    limit = sys.get_int_max_str_digits()
+    m = re.search(rf"\d{{{limit + 1}}}", text)
+    line = f" on line {text.count(chr(10), 0, m.start()) + 1}" if m else ""
+    return f"a number{line} has more than {limit} digits"
+
+
+def read_user_file(path: Path, what: str, error: type[TactoptError]) -> str:
+    """:func:`tactopt.errors.read_text`, also when the OS refuses the name itself.
+
+    A name longer than the file system allows (``File name too long``) makes the checks in
+    ``read_text`` raise :class:`OSError`; here it is ``error`` naming the file (clipped).
+    """
+    try:
+        return read_text(path, what, error)
+    except OSError as e:
+        raise error(f"{what} {clip(str(path))} cannot be read: {e.strerror or e}") from None
 
 
 FINGER_LABELS = {
@@ -167,29 +244,26 @@ def validate_channels(channels, config_name: str = "?", sensors: SensorSet | Non
     sensors = sensors or shadow_hand_sensors()
     seen_names: set[str] = set()
     owner: dict[str, str] = {}
+    cfg = clip(config_name)
     for ch in channels:
         if not ch.name:
-            raise ConfigError(f"configuration {config_name!r}: a channel has an empty name")
+            raise ConfigError(f"configuration {cfg}: a channel has an empty name")
+        name = clip(ch.name)
         if ch.name in seen_names:
-            raise ConfigError(f"configuration {config_name!r}: duplicated channel {ch.name!r}")
+            raise ConfigError(f"configuration {cfg}: duplicated channel {name}")
         seen_names.add(ch.name)
         if not ch.sensors:
-            raise ConfigError(f"configuration {config_name!r}: channel {ch.name!r} has no sensors")
+            raise ConfigError(f"configuration {cfg}: channel {name} has no sensors")
         for s in ch.sensors:
             if sensors.resolve_name(s) != s:
                 full = sensors.resolve_name(s)
                 why = f" (write it in full: {full!r})" if full else " (see `tactopt sensors`)"
-                raise ConfigError(
-                    f"configuration {config_name!r}: channel {ch.name!r} has unknown sensor {s!r}{why}"
-                )
+                raise ConfigError(f"configuration {cfg}: channel {name} has unknown sensor {clip(s)}{why}")
             if owner.get(s) == ch.name:
-                raise ConfigError(
-                    f"configuration {config_name!r}: sensor {s!r} is listed twice in channel {ch.name!r}"
-                )
+                raise ConfigError(f"configuration {cfg}: sensor {s!r} is listed twice in channel {name}")
             if s in owner:
                 raise ConfigError(
-                    f"configuration {config_name!r}: sensor {s!r} is in two channels, "
-                    f"{owner[s]!r} and {ch.name!r}"
+                    f"configuration {cfg}: sensor {s!r} is in two channels, {clip(owner[s])} and {name}"
                 )
             owner[s] = ch.name
 
@@ -228,7 +302,7 @@ def _builtin(name: str, hand: Hand) -> Config:
     if hand.name != "shadow":
         if name not in hand.config_names:
             raise ConfigError(
-                f"unknown built-in configuration {name!r} for hand {hand.name!r}; choose one of "
+                f"unknown built-in configuration {clip(name)} for hand {hand.name!r}; choose one of "
                 f"{list(hand.config_names)}{_not_this_hands(name, hand)}"
             )
         if name == "A0":
@@ -236,7 +310,7 @@ def _builtin(name: str, hand: Hand) -> Config:
         return Config(name, tuple(Channel(n, m) for n, m in hand.base_channels), hand=hand.name)
     if name not in BUILTIN_NAMES:
         raise ConfigError(
-            f"unknown built-in configuration {name!r}; choose one of {list(BUILTIN_NAMES)}"
+            f"unknown built-in configuration {clip(name)}; choose one of {list(BUILTIN_NAMES)}"
             f"{_not_this_hands(name, hand)}"
         )
     s = shadow_hand_sensors()
@@ -301,11 +375,11 @@ def subset(base: str, channel_names, hand: str | Hand | None = None) -> Config:
     for n in wanted:
         if n not in known:
             raise ConfigError(
-                f"unknown channel {n!r} in {base}[...]; {base}'s channels are {b.channel_names}"
+                f"unknown channel {clip(n)} in {base}[...]; {base}'s channels are {b.channel_names}"
             )
-    dup = {n for n in wanted if wanted.count(n) > 1}
+    dup = sorted(n for n, k in Counter(wanted).items() if k > 1)  # Counter: linear in the list
     if dup:
-        raise ConfigError(f"channel(s) {sorted(dup)} listed twice in {base}[...]")
+        raise ConfigError(f"channel(s) {dup} listed twice in {base}[...]")
     keep = set(wanted)
     chans = tuple(c for c in b.channels if c.name in keep)
     return Config(canonical_subset_name(base, [c.name for c in chans], hand), chans, hand=b.hand)
@@ -349,10 +423,10 @@ def parse_mask(mask, hand: str | Hand | None = None) -> np.ndarray:
         bad = next((i for i, c in enumerate(t) if c not in "01"), None)
         if bad is not None:
             raise ConfigError(
-                f"mask {mask!r} has {t[bad]!r} at position {bad + 1}; a mask holds only 0s and 1s ({order})"
+                f"mask {clip(mask)} has {t[bad]!r} at position {bad + 1}; a mask holds only 0s and 1s ({order})"
             )
         if len(t) != N_A21:
-            raise ConfigError(f"mask {mask!r} has {len(t)} characters, a mask has {N_A21} ({order})")
+            raise ConfigError(f"mask {clip(mask)} has {len(t)} characters, a mask has {N_A21} ({order})")
         return np.array([c == "1" for c in t], dtype=bool)
     arr = np.asarray(mask)
     if arr.shape != (N_A21,):
@@ -412,16 +486,18 @@ def load_config_file(path: str | Path, hand: str | Hand | None = None) -> Config
 
     An optional ``hand = "allegro"`` says whose sensors or base the file names (default
     ``hand``, else the Shadow Hand); a file for another hand than ``hand`` is an error.
+    ``name``, ``base``, ``description`` and ``hand`` are strings; any other value, and any
+    malformed entry, is a :class:`ConfigError` naming the file and the key.
     """
     p = Path(path)
     if p.suffix.lower() not in (".toml", ".json"):
-        raise ConfigError(f"config file {str(p)!r}: use a .toml or .json extension")
-    text = read_text(p, "config file", ConfigError)
-    try:
-        raw = tomllib.loads(text) if p.suffix.lower() == ".toml" else json.loads(text)
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
-        raise ConfigError(f"config file {str(p)!r} is malformed: {e}") from None
+        raise ConfigError(f"config file {clip(str(p))}: use a .toml or .json extension")
+    text = read_user_file(p, "config file", ConfigError)
+    raw = parse_table_file(text, p.suffix, f"config file {str(p)!r}", ConfigError)
     return config_from_dict(raw, source=str(p), hand=hand)
+
+
+_CONFIG_KEYS = ("name", "base", "channels", "description", "hand")
 
 
 def config_from_dict(raw: dict, source: str = "<dict>", hand: str | Hand | None = None) -> Config:
@@ -432,13 +508,22 @@ def config_from_dict(raw: dict, source: str = "<dict>", hand: str | Hand | None 
     """
     if not isinstance(raw, dict):
         raise ConfigError(f"{source}: expected a table/object at top level")
-    unknown = set(raw) - {"name", "base", "channels", "description", "hand"}
+    unknown = set(raw) - set(_CONFIG_KEYS)
     if unknown:
         raise ConfigError(
-            f"{source}: unknown key(s) {sorted(unknown)}; allowed: name, base, channels, description, hand"
+            f"{source}: unknown key(s) {clip(sorted(unknown))}; allowed: {', '.join(_CONFIG_KEYS)}"
         )
+    for key in ("name", "base", "description", "hand"):
+        if key in raw and not isinstance(raw[key], str):
+            raise ConfigError(f"{source}: {key!r} must be a string, got {clip(raw[key])}")
     if "hand" in raw:
-        own = get_hand(str(raw["hand"]))
+        try:
+            own = get_hand(raw["hand"])
+        except InputError:
+            known = sorted(x.name for x in hands())
+            raise ConfigError(
+                f"{source}: 'hand': unknown hand {clip(raw['hand'])}; choose one of {known} (see `tactopt hands`)"
+            ) from None
         if hand is not None and get_hand(hand) is not own:
             raise ConfigError(
                 f"{source}: configuration is for hand {own.name!r}, not for hand {get_hand(hand).name!r}"
@@ -449,33 +534,38 @@ def config_from_dict(raw: dict, source: str = "<dict>", hand: str | Hand | None 
     channels = raw.get("channels")
     if channels is None or not isinstance(channels, list):
         raise ConfigError(f"{source}: 'channels' must be a list")
-    if "base" in raw:
-        base = raw["base"]
-        if not all(isinstance(c, str) for c in channels):
-            raise ConfigError(f"{source}: with 'base', 'channels' is a list of {base}'s channel names")
-        sub = subset(str(base), channels, h)
-        return Config(str(name), sub.channels, hand=h.name)
+    try:
+        if "base" in raw:
+            base = raw["base"]
+            if not all(isinstance(c, str) for c in channels):
+                raise ConfigError(f"with 'base', 'channels' is a list of channel names of {clip(base)}")
+            return Config(name, subset(base, channels, h).channels, hand=h.name)
+        return Config(name, _channels_from_list(channels, h), hand=h.name)
+    except ConfigError as e:
+        raise ConfigError(f"{source}: {e}") from None
+
+
+def _channels_from_list(channels: list, h: Hand) -> tuple[Channel, ...]:
+    """The channels of a config file's ``[[channels]]`` tables (``name`` and ``sensors``)."""
     s = _hand_sensors(h) or shadow_hand_sensors()
     see = "`tactopt sensors`" if h.name == "shadow" else f"`tactopt sensors --hand {h.name}`"
     chans = []
     for i, ch in enumerate(channels):
         if not isinstance(ch, dict) or "name" not in ch or "sensors" not in ch:
-            raise ConfigError(f"{source}: channel #{i + 1} needs 'name' and 'sensors'")
-        if not isinstance(ch["sensors"], list):
-            raise ConfigError(f"{source}: channel {ch['name']!r}: 'sensors' must be a list")
+            raise ConfigError(f"channel #{i + 1} needs 'name' and 'sensors'")
+        if not isinstance(ch["name"], str) or not ch["name"]:
+            raise ConfigError(f"channel #{i + 1}: 'name' must be a non-empty string, got {clip(ch['name'])}")
+        name = clip(ch["name"])
+        if not isinstance(ch["sensors"], list) or not all(isinstance(x, str) for x in ch["sensors"]):
+            raise ConfigError(f"channel {name}: 'sensors' must be a list of sensor names")
         full = []
         for sname in ch["sensors"]:
-            r = s.resolve_name(str(sname))
+            r = s.resolve_name(sname)
             if r is None:
-                raise ConfigError(
-                    f"{source}: channel {ch['name']!r} has unknown sensor {sname!r} (see {see})"
-                )
+                raise ConfigError(f"channel {name} has unknown sensor {clip(sname)} (see {see})")
             full.append(r)
-        chans.append(Channel(str(ch["name"]), tuple(full)))
-    try:
-        return Config(str(name), tuple(chans), hand=h.name)
-    except ConfigError as e:
-        raise ConfigError(f"{source}: {e}") from None
+        chans.append(Channel(ch["name"], tuple(full)))
+    return tuple(chans)
 
 
 def resolve(spec: str | Config, hand: str | Hand | None = None) -> Config:
@@ -511,13 +601,13 @@ def resolve(spec: str | Config, hand: str | Hand | None = None) -> Config:
         base, body = m.group(1), m.group(2)
         if base not in builtins:
             raise ConfigError(
-                f"unknown base configuration {base!r}; choose one of {list(builtins)}{_not_this_hands(base, h)}"
+                f"unknown base configuration {clip(base)}; choose one of {list(builtins)}{_not_this_hands(base, h)}"
             )
         names = [x.strip() for x in body.split(",")]
         if names == [""]:
             names = []  # `A21[]`: the empty subset
         elif "" in names:
-            raise ConfigError(f"configuration {t!r} has an empty channel name (two commas in a row?)")
+            raise ConfigError(f"configuration {clip(t)} has an empty channel name (two commas in a row?)")
         return subset(base, names, h)
     if t.isdigit():  # all digits: meant as a mask; parse_mask says what is wrong with it
         return mask_to_config(t, h)
@@ -526,7 +616,7 @@ def resolve(spec: str | Config, hand: str | Hand | None = None) -> Config:
         return load_config_file(p, h)
     example = "A21[Thumb2,Ring2]" if h.name == "shadow" else f"{h.base_config}[{h.channel_names[-1]}]"
     raise ConfigError(
-        f"cannot read configuration {spec!r}: give a built-in ({', '.join(builtins)}), "
+        f"cannot read configuration {clip(spec)}: give a built-in ({', '.join(builtins)}), "
         f"a subset like '{example}', a {h.n_channels}-character"
         f" 0/1 mask, or a .toml/.json file{_not_this_hands(t, h)}"
     )

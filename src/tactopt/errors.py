@@ -120,12 +120,25 @@ def storage_fault(exc: BaseException | None) -> str | None:
                 return "no space"
             if exc.errno in _IO_ERROR:
                 return "an I/O error"
+            if exc.errno is None and "No space left on device" in str(exc):  # pyarrow's writer
+                return "no space"
         code = getattr(exc, "sqlite_errorcode", None)  # sqlite3.Error, Python >= 3.11
         if isinstance(code, int):
             if code & 0xFF == _SQLITE_FULL:
                 return "no space"
             if code & 0xFF == _SQLITE_IOERR:
                 return "an I/O error"
+        exc = exc.__cause__ or exc.__context__
+        seen += 1
+    return None
+
+
+def faulted_file(exc: BaseException | None) -> str | None:
+    """The file named by the first :class:`OSError` in ``exc``'s chain (its ``filename``)."""
+    seen = 0
+    while exc is not None and seen < 8:
+        if isinstance(exc, OSError) and exc.filename:
+            return str(exc.filename)
         exc = exc.__cause__ or exc.__context__
         seen += 1
     return None

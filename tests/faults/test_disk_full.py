@@ -70,7 +70,7 @@ def test_train_on_a_disk_that_fills_stops_with_one_line_and_resumes(tmpfs, tmp_p
     store = tmpfs.path / "t.db"
     rc, _, err = _cli([*TRAIN, "--store", str(store)], capsys)
     _one_storage_error(rc, err, "checkpoint.pt")
-    (rec, eps), = _runs(store).values()
+    ((rec, eps),) = _runs(store).values()
     assert rec.state is RunState.FAILED and "no space left" in (rec.error or "")
     # epoch 1 was logged, then its checkpoint did not fit: the rerun resumes from epoch 0's
     assert [e["epoch"] for e in eps] == [0, 1]
@@ -136,3 +136,25 @@ def test_a_synthetic_pipeline_on_a_full_disk_resumes_to_the_same_result(tmpfs, t
         guides.append(json.loads(out))
     assert guides[0] == guides[1]
     assert not (tmpfs.path / "p.db-wal").exists() or (tmpfs.path / "p.db-wal").stat().st_size <= 1 << 20
+
+
+def test_export_and_report_to_a_full_disk_say_so_and_leave_nothing(tmpfs, tmp_path, capsys, monkeypatch):
+    """The store is fine; the output folder is full: exit 3 naming the output, no half file."""
+    monkeypatch.chdir(tmp_path)
+    store = str(tmp_path / "s.db")
+    rc, _, err = _cli([*PIPELINE, "--store", store], capsys)
+    assert rc == 0, err
+    filler = tmpfs.fill(leave=0)
+    for argv, names in (
+        (["export", str(tmpfs.path / "runs.parquet")], "runs.parquet"),
+        (["export", str(tmpfs.path / "runs.csv")], "runs.csv"),
+        (["report", "--out", str(tmpfs.path / "report")], str(tmpfs.path)),
+    ):
+        rc, _, err = _cli([*argv, "--store", store], capsys)
+        _one_storage_error(rc, err, names)
+        _no_temp_files(tmpfs.path)
+        assert not (tmpfs.path / "runs.parquet").exists() and not (tmpfs.path / "runs.csv").exists()
+    filler.unlink()
+    rc, _, err = _cli(["export", str(tmpfs.path / "runs.csv"), "--store", store], capsys)
+    assert rc == 0, err
+    assert (tmpfs.path / "runs.csv").read_text().startswith("key,task,config,seed,")

@@ -126,7 +126,7 @@ def test_ray_executor_runs_two_jobs_into_the_store(tmp_path):
         ('tasks = ["block"]\nconfigs = ["A21"]\nseeds = 1\nbudget = "smoke"\nepochs = 3', "unknown keys"),
         ('tasks = ["block"]\nconfigs = ["A21"]\nbudget = "smoke"', "missing keys"),
         ('tasks = ["block"]\nconfigs = ["A21", "A21"]\nseeds = 1\nbudget = "smoke"', "duplicates"),
-        ('tasks = ["block"\n', "not valid TOML"),
+        ('tasks = ["block"\n', "is malformed"),
     ],
 )
 def test_bad_plans_are_rejected_before_anything_runs(tmp_path, body, match):

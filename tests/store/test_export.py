@@ -3,6 +3,7 @@
 import json
 import os
 import stat
+from pathlib import Path
 
 import pandas as pd
 import pyarrow as pa
@@ -10,7 +11,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from tactopt.runner import LIST_COLUMNS, list_runs
-from tactopt.store import RunSpec, open_store
+from tactopt.store import RunSpec, export, open_store
 from tactopt.store.export import EPOCH_COLUMNS, RUN_COLUMNS, SCHEMA_VERSION, arrow_schema
 
 
@@ -150,3 +151,45 @@ def test_list_runs_is_a_view_of_the_store_frame(tmp_path):
         df.drop(columns="error"), full.loc[:, list(LIST_COLUMNS)].drop(columns="error")
     )
     assert df.loc[df.state == "failed", "error"].iloc[0] == "ValueError: boom"
+
+
+# -- docs/export.md: its column tables are the schema's, in the files' order -------------------
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "export.md"
+
+
+@pytest.mark.parametrize(
+    ("columns", "meanings"),
+    [(RUN_COLUMNS, export.RUN_MEANINGS), (EPOCH_COLUMNS, export.EPOCH_MEANINGS)],
+    ids=["runs", "epochs"],
+)
+def test_every_column_has_a_meaning(columns, meanings):
+    assert list(meanings) == [name for name, _ in columns]  # no column left out, none extra
+    assert all(kind in export.KIND_WORDS for _, kind in columns)
+
+
+def test_docs_tables_are_the_schema():
+    """A column added, moved or renamed in export.py without `make docs` fails here."""
+    text = DOCS.read_text()
+    assert export.docs_with_schema(text) == text, "docs/export.md is stale: run `make docs`"
+    runs = text.split(export.DOCS_BEGIN.format("runs"))[1].split(export.DOCS_END.format("runs"))[0]
+    listed = [line.split("`")[1] for line in runs.splitlines() if line.startswith("| `")]
+    assert listed == [name for name, _ in RUN_COLUMNS]
+    assert listed.index("seed") == listed.index("config") + 1  # issue 23: seed follows config
+
+
+def test_files_have_the_documented_order(tmp_path):
+    store = open_store(tmp_path / "s.db")
+    store.submit(_spec(0))
+    for suffix in (".csv", ".parquet"):
+        out = tmp_path / f"runs{suffix}"
+        store.export(out)
+        got = list(pd.read_csv(out).columns) if suffix == ".csv" else pq.read_schema(out).names
+        assert got == [name for name, _ in RUN_COLUMNS]
+
+
+def test_stale_docs_are_caught():
+    text = DOCS.read_text().replace("| `seed` | integer | the spec's seed |\n", "")
+    assert export.docs_with_schema(text) != text
+    with pytest.raises(ValueError, match="runs table"):
+        export.docs_with_schema("no markers here")

@@ -115,3 +115,27 @@ def test_a_store_that_cannot_be_created_names_its_path(tmp_path):
         open_store(tmp_path / "file" / "sub" / "r.db")
     with pytest.raises(StoreError, match="does not exist"):
         open_store(tmp_path / "nope.db", readonly=True)
+
+
+def test_a_new_store_opened_at_once_by_several_threads(tmp_path):
+    """SQLite skips its busy handler for `PRAGMA journal_mode=WAL`: without the retry in
+    `_journal_mode_wal`, one of four threads opening one new store got "database is locked"
+    in about 4 of 100 tries (measured), so 100 tries fail on such code almost surely."""
+    import threading
+
+    errors = []
+
+    def open_close(path):
+        try:
+            open_store(path).close()
+        except Exception as e:  # collected: the assertion shows the first
+            errors.append(e)
+
+    for trial in range(100):
+        path = tmp_path / f"s{trial}.db"
+        threads = [threading.Thread(target=open_close, args=(path,)) for _ in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    assert not errors, errors[0]

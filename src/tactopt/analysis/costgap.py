@@ -35,9 +35,7 @@ A :class:`CostModel` has per-channel costs (default 1 each) and an exponent ``ga
 
 from __future__ import annotations
 
-import json
 import math
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,8 +44,17 @@ import numpy as np
 
 from tactopt.analysis.signal import SignalVerdict
 from tactopt.analysis.surrogate import masks_to_ints
-from tactopt.configs import A21_CHANNELS, N_A21, mask_to_config, mask_to_string, parse_mask
-from tactopt.errors import InputError, read_text
+from tactopt.configs import (
+    A21_CHANNELS,
+    N_A21,
+    clip,
+    mask_to_config,
+    mask_to_string,
+    parse_mask,
+    parse_table_file,
+    read_user_file,
+)
+from tactopt.errors import InputError
 from tactopt.hands import get_hand
 
 NORMALIZATIONS = ("minmax", "max")
@@ -61,6 +68,14 @@ class CostModelError(InputError):
     """An invalid cost model or cost-model file; the message names the file or the value."""
 
 
+#: The largest cost exponent ``gamma`` a :class:`CostModel` takes. A normalized cost is a
+#: fraction ``x`` in [0, 1] raised to ``gamma``; past about 100 every configuration short of
+#: all channels costs practically nothing (one channel off of 21: ``(20/21) ** 100 = 0.008``),
+#: and at ``gamma = 1e308`` ``x ** gamma`` underflows to 0 for every ``x < 1``, so every cost
+#: prints as 0.000 and the cost gap is the performance alone. Such an exponent is a typo.
+MAX_EXPONENT = 100.0
+
+
 def check_budget(budget, n_channels: int = N_A21) -> int:
     """Validate a sensor budget: an integer in ``[0, 21]`` (``[0, n]`` on an n-channel hand)."""
     n = int(n_channels)
@@ -69,6 +84,14 @@ def check_budget(budget, n_channels: int = N_A21) -> int:
     if not 0 <= int(budget) <= n:
         raise BudgetError(f"sensor budget {budget} is impossible: A{n} has {n} channels, choose 0..{n}")
     return int(budget)
+
+
+def _finite(v: int | float) -> bool:
+    """Whether ``v`` is finite as a float (an int past 1.8e308 is not: ``float`` overflows)."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
 
 
 @dataclass(frozen=True)
@@ -98,14 +121,24 @@ class CostModel:
         known = self.channel_names
         unknown = sorted(set(self.costs) - set(known))
         if unknown:
-            raise CostModelError(f"cost model: unknown channel(s) {unknown}; channels are {list(known)}")
-        bad = {k: v for k, v in self.costs.items() if not (isinstance(v, (int, float)) and v > 0)}
-        if bad or self.default <= 0:
             raise CostModelError(
-                f"cost model: costs must be positive numbers, got {bad or {'default': self.default}}"
+                f"cost model: unknown channel(s) {clip(unknown)}; channels are {list(known)}"
             )
-        if not self.exponent > 0:
-            raise CostModelError(f"cost model: exponent must be > 0, got {self.exponent}")
+        bad = {k: v for k, v in self.costs.items() if not (isinstance(v, (int, float)) and v > 0)}
+        if bad or not self.default > 0:
+            raise CostModelError(
+                f"cost model: costs must be positive numbers, got {clip(bad or {'default': self.default})}"
+            )
+        if not 0 < self.exponent <= MAX_EXPONENT:  # also NaN, inf
+            raise CostModelError(
+                f"cost model: exponent must be > 0 and at most {MAX_EXPONENT:g}, got {self.exponent}"
+            )
+        try:
+            total = sum(float(self.costs.get(n, self.default)) for n in self.channel_names)
+        except OverflowError:  # an int cost past the largest float
+            total = math.inf
+        if not math.isfinite(total):
+            raise CostModelError(f"cost model: the channels' costs add up to {total}; choose smaller costs")
 
     @property
     def channel_names(self) -> tuple[str, ...]:
@@ -146,23 +179,20 @@ class CostModel:
         where = f"cost model file {str(p)!r}"
         if p.suffix.lower() not in (".toml", ".json"):
             raise CostModelError(f"{where}: use a .toml or .json extension")
-        text = read_text(p, "cost model file", CostModelError)
-        try:
-            raw = tomllib.loads(text) if p.suffix.lower() == ".toml" else json.loads(text)
-        except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
-            raise CostModelError(f"{where} is malformed: {e}") from None
+        text = read_user_file(p, "cost model file", CostModelError)
+        raw = parse_table_file(text, p.suffix, where, CostModelError)
         if not isinstance(raw, dict):
             raise CostModelError(f"{where}: expected a table/object at top level")
         unknown = set(raw) - {"costs", "exponent"}
         if unknown:
-            raise CostModelError(f"{where}: unknown key(s) {sorted(unknown)}; allowed: costs, exponent")
+            raise CostModelError(f"{where}: unknown key(s) {clip(sorted(unknown))}; allowed: costs, exponent")
         costs = raw.get("costs", {})
         if not isinstance(costs, dict):
             raise CostModelError(f"{where}: 'costs' must be a table of channel = cost")
         for k, v in [*costs.items(), ("exponent", raw.get("exponent", 1.0))]:
             # bool is an int in Python; a cost of `true` is a typo, not 1
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise CostModelError(f"{where}: {k!r} must be a finite number, got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
+                raise CostModelError(f"{where}: {clip(k)} must be a finite number, got {clip(v)}")
         costs = dict(costs)
         default = float(costs.pop("default", 1.0))
         try:

@@ -10,25 +10,56 @@ of A21 (``A92`` ...) are returned separately, as they cannot enter the A21 analy
 
 Another hand (``hand="allegro"``): configurations are that hand's (``A17``,
 ``A17[Thumb1,Palm]``, 17-character masks); one of another hand is an error naming it.
+
+A row is at most :data:`MAX_ROW_CHARS` characters and :data:`MAX_ROW_FIELDS` fields, and a
+field at most csv's field limit (131072 characters); a longer one is an error naming the row
+and its line. Reading is linear in the file's size, and an error message quotes at most
+:data:`~tactopt.configs.QUOTE_CHARS` characters of any value.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import itertools
 import math
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tactopt.configs import A21_CHANNELS, ConfigError, config_to_mask, mask_to_int, resolve
-from tactopt.errors import InputError, read_text
+from tactopt.configs import (
+    A21_CHANNELS,
+    QUOTE_CHARS,
+    ConfigError,
+    clip,
+    config_to_mask,
+    mask_to_int,
+    read_user_file,
+    resolve,
+)
+from tactopt.errors import InputError
 from tactopt.hands import Hand, get_hand
 
 
 class RunsCSVError(InputError):
     """A malformed ``runs.csv``; the message names the row and the reason."""
+
+
+#: The most characters one row of a runs CSV may hold (its fields' characters and the
+#: commas between them; a quoted field may carry the row over several lines). A real row is
+#: far shorter: an ``A21[...]`` naming all 21 channels is about 200 characters, the longest
+#: built-in subset (``A92[...]`` with all 92 channels) 1725, and a file exported from a store
+#: (``tactopt export``, columns renamed) adds an error traceback, a result and its parameters
+#: as JSON, a few kB each. 1 MiB leaves a wide margin and refuses at once a file such as one
+#: 7 MB line ``A21[Thumb2,Thumb2,...`` of 10**6 commas.
+MAX_ROW_CHARS = 1 << 20
+
+#: The most fields one row (and the header) may have. An unquoted ``A92[...]`` with all 92
+#: channels splits into 92 fields, and an export has 29 columns; 10 000 is generous for any
+#: spreadsheet and keeps the row's work bounded.
+MAX_ROW_FIELDS = 10_000
 
 
 @dataclass(frozen=True)
@@ -47,13 +78,53 @@ class RunsTable:
 
 
 def _rejoin_config(fields: list[str], ci: int, n_cols: int) -> list[str]:
-    """Undo the split of an unquoted ``A21[Thumb2,Ring2]`` at its commas."""
+    """Undo the split of an unquoted ``A21[Thumb2,Ring2]`` at its commas.
+
+    One pass over the fields after ``ci`` to the first holding ``]``, one join and one slice
+    assignment: linear in the row (the list is changed in place and returned).
+    """
     if len(fields) <= n_cols or ci >= len(fields) or "[" not in fields[ci] or "]" in fields[ci]:
         return fields
-    j = ci
-    while j + 1 < len(fields) and "]" not in fields[j]:
-        j += 1
-    return fields[:ci] + [",".join(fields[ci : j + 1])] + fields[j + 1 :]
+    end = next((j for j in range(ci + 1, len(fields)) if "]" in fields[j]), len(fields) - 1)
+    fields[ci : end + 1] = [",".join(fields[ci : end + 1])]
+    return fields
+
+
+def _rows(text: str, p: Path):
+    """``(line, fields)`` for each row of the CSV ``text``: the line the row starts on (1-based).
+
+    Each row is checked against :data:`MAX_ROW_FIELDS` and :data:`MAX_ROW_CHARS`, and csv's
+    own errors (a field past its limit, ...) are a :class:`RunsCSVError` naming the row (data
+    rows from 1, as :func:`read_runs_csv` counts them) and its line.
+    """
+    reader = csv.reader(io.StringIO(text, newline=""))
+    line = 1
+    for row in itertools.count():
+        where = f"{p}: the header (line 1)" if row == 0 else f"{p}: row {row} (line {line})"
+        try:
+            fields = next(reader)
+        except StopIteration:
+            return
+        except csv.Error as e:
+            if "field limit" in str(e):
+                why = (
+                    f"a field is longer than {csv.field_size_limit()} characters (csv's field limit;"
+                    f" a runs CSV row holds at most {MAX_ROW_CHARS})"
+                )
+            else:
+                why = f"not readable as CSV ({e})"
+            raise RunsCSVError(f"{where}: {why}") from None
+        if len(fields) > MAX_ROW_FIELDS:
+            raise RunsCSVError(
+                f"{where}: {len(fields)} fields; a runs CSV row has at most {MAX_ROW_FIELDS} (MAX_ROW_FIELDS)"
+            )
+        n_chars = sum(map(len, fields)) + len(fields) - 1
+        if n_chars > MAX_ROW_CHARS:
+            raise RunsCSVError(
+                f"{where}: {n_chars} characters; a runs CSV row has at most {MAX_ROW_CHARS} (MAX_ROW_CHARS)"
+            )
+        yield line, fields
+        line = reader.line_num + 1
 
 
 _A21_INDEX = {name: j for j, name in enumerate(A21_CHANNELS)}
@@ -109,23 +180,29 @@ def read_runs_csv(path: str | Path, task: str | None = None, hand: str | Hand | 
     base, index = h.base_config, {name: j for j, name in enumerate(h.channel_names)}
     n_ch = len(index)
     empty = RunsTable(np.zeros((0, n_ch), bool), np.zeros(0), (), (), (), ())
-    if not p.exists() and not p.is_symlink():
+    try:
+        missing = not p.exists() and not p.is_symlink()
+    except OSError:  # a name the OS refuses (too long): read_user_file says so
+        missing = False
+    if missing:
         return empty
-    text = read_text(p, "runs file", RunsCSVError)  # a directory, binary or UTF-16 file: an error
+    text = read_user_file(p, "runs file", RunsCSVError)  # a directory, binary or UTF-16 file: an error
     if not text.strip():
         return empty
-    lines = list(csv.reader(io.StringIO(text, newline="")))
-    header = [c.strip() for c in lines[0]] if lines else []
-    dup = sorted({c for c in header if header.count(c) > 1})
+    records = _rows(text, p)
+    header = [c.strip() for c in next(records, (1, []))[1]]
+    dup = sorted(c for c, k in Counter(header).items() if k > 1)
     if dup:
-        raise RunsCSVError(f"{p}: the header names column(s) {dup} more than once (columns: {header})")
+        raise RunsCSVError(
+            f"{p}: the header names column(s) {clip(dup)} more than once (columns: {clip(header)})"
+        )
     for need in ("config", "success"):
         if need not in header:
-            raise RunsCSVError(f"{p}: missing column {need!r} (columns: {header})")
+            raise RunsCSVError(f"{p}: missing column {need!r} (columns: {clip(header)})")
     ci = header.index("config")
     codes, succ, tasks, seeds, rows, ignored = [], [], [], [], [], []
-    for i, fields in enumerate(lines[1:], start=1):
-        where = f"{p}: row {i} (line {i + 1})"
+    for i, (line, fields) in enumerate(records, start=1):
+        where = f"{p}: row {i} (line {line})"
         if not any(f.strip() for f in fields):
             continue  # blank line
         fields = _rejoin_config(fields, ci, len(header))
@@ -143,17 +220,21 @@ def read_runs_csv(path: str | Path, task: str | None = None, hand: str | Hand | 
         try:
             val = float(s)
         except ValueError:
-            raise RunsCSVError(f"{where}: 'success' {s!r} is not a number") from None
+            raise RunsCSVError(f"{where}: 'success' {clip(s)} is not a number") from None
         if not math.isfinite(val) or not 0.0 <= val <= 1.0:
             raise RunsCSVError(f"{where}: 'success' {val} is outside [0, 1]")
         seed = r.get("seed") or None
         if seed is not None:
             try:
                 seed = int(seed)
-            except ValueError:
-                raise RunsCSVError(f"{where}: 'seed' {seed!r} is not an integer") from None
+            except ValueError:  # also more than 4300 digits
+                raise RunsCSVError(f"{where}: 'seed' {clip(seed)} is not an integer") from None
             if seed < 0:
-                raise RunsCSVError(f"{where}: 'seed' {seed} is negative; seeds are integers >= 0")
+                n = str(seed)
+                raise RunsCSVError(
+                    f"{where}: 'seed' {n if len(n) <= QUOTE_CHARS else clip(n)} is negative;"
+                    " seeds are integers >= 0"
+                )
         t = r.get("task") or None
         if task is not None and t is not None and t != task:
             continue
@@ -162,7 +243,7 @@ def read_runs_csv(path: str | Path, task: str | None = None, hand: str | Hand | 
             try:
                 conf = resolve(cfg, hand)
             except ConfigError as e:
-                raise RunsCSVError(f"{where}: bad 'config' {cfg!r}: {e}") from None
+                raise RunsCSVError(f"{where}: bad 'config' {clip(cfg)}: {e}") from None
             try:
                 z = mask_to_int(config_to_mask(conf), h)
             except ConfigError:

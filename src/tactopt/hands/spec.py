@@ -29,7 +29,8 @@ little``; segments ``proximal middle distal`` (front pads) and ``tip`` (the fing
 Loading checks everything before the hand is used: the model loads, every touch sensor of
 the model is placed by the spec, every sensor the spec names is a touch sensor of the model,
 and every finger listed has sensors. Each problem is a :class:`HandSpecError` naming the file
-and the entry.
+and the entry; ``description``, ``palm_body``, ``pattern`` and ``palm_pattern`` are strings,
+and a value of another type is such an error too.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from __future__ import annotations
 import enum
 import hashlib
 import re
+import sys
 import tomllib
 from pathlib import Path
 
@@ -80,13 +82,32 @@ _KEYS = {
     "sensors",
 }
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_-]*$")
+#: The optional keys whose value is a string.
+_STRING_KEYS = ("description", "palm_body", "pattern", "palm_pattern")
+#: The most characters of a value a message quotes (as :data:`tactopt.configs.QUOTE_CHARS`;
+#: this layer sits below configs and cannot import it).
+_QUOTE_CHARS = 80
+
+
+def _clip(value, limit: int = _QUOTE_CHARS) -> str:
+    """``repr(value)``, a long one cut to about ``limit`` characters and its length said (as
+    :func:`tactopt.configs.clip`, which this layer cannot import)."""
+    if isinstance(value, str):
+        return repr(value) if len(value) <= limit else f"{value[:limit]!r}... ({len(value)} characters)"
+    if isinstance(value, list) and value:
+        shown = [_clip(x, limit) for x in value[:3]]
+        return "[" + ", ".join(shown) + (f", ... ({len(value)} items)]" if len(value) > 3 else "]")
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
 def _enum(kind: type[enum.Enum], value, what: str, err) -> enum.Enum:
     try:
         return kind(value)
     except ValueError:
-        raise err(f"{what} {value!r} is not supported; choose one of {[k.value for k in kind]}") from None
+        raise err(
+            f"{what} {_clip(value)} is not supported; choose one of {[k.value for k in kind]}"
+        ) from None
 
 
 def load_hand_spec(path: str | Path, register: bool = True) -> Hand:
@@ -117,20 +138,35 @@ def load_hand_spec(path: str | Path, register: bool = True) -> Hand:
 
     if p.suffix.lower() != ".toml":
         raise HandSpecError(f"{where}: use a .toml file")
-    text = read_text(p, "hand spec", HandSpecError)
+    try:
+        text = read_text(p, "hand spec", HandSpecError)
+    except OSError as e:  # a name the OS refuses (too long): read_text's checks raise it
+        raise err(f"cannot be read: {e.strerror or e}") from None
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise err(f"malformed TOML: {e}") from None
+    except RecursionError:
+        raise err("malformed TOML: its values are nested too deeply") from None
+    except ValueError as e:  # an integer of more than 4300 digits
+        if "digits" in str(e):
+            limit = sys.get_int_max_str_digits()
+            m = re.search(rf"\d{{{limit + 1}}}", text)
+            line = f" on line {text.count(chr(10), 0, m.start()) + 1}" if m else ""
+            raise err(f"malformed TOML: a number{line} has more than {limit} digits") from None
+        raise err(f"malformed TOML: {e}") from None
     unknown = set(raw) - _KEYS
     if unknown:
-        raise err(f"unknown key(s) {sorted(unknown)}; allowed: {', '.join(sorted(_KEYS))}")
+        raise err(f"unknown key(s) {_clip(sorted(unknown))}; allowed: {', '.join(sorted(_KEYS))}")
     for key in ("name", "model", "object", "goal"):
         if not isinstance(raw.get(key), str) or not raw[key].strip():
             raise err(f"'{key}' is required (a string)")
+    for key in _STRING_KEYS:
+        if key in raw and not isinstance(raw[key], str):
+            raise err(f"'{key}' must be a string, got {_clip(raw[key])}")
     name = raw["name"].strip()
     if not _NAME_RE.match(name):
-        raise err(f"name {name!r}: use lower-case letters, digits, '-' and '_', starting with a letter")
+        raise err(f"name {_clip(name)}: use lower-case letters, digits, '-' and '_', starting with a letter")
     if name == "shadow":
         raise err("name 'shadow' is the built-in Shadow Hand's; choose another")
     obj = _enum(ObjectKind, raw["object"], "object", err)
@@ -140,6 +176,12 @@ def load_hand_spec(path: str | Path, register: bool = True) -> Hand:
     if not model_path.is_absolute():
         model_path = p.parent / model_path
     probe = Hand(name=name, description="", model=model_path, fingers=())
+    try:
+        found = model_path.is_file()
+    except OSError as e:  # a name the OS refuses (too long)
+        raise err(f"model: model file {_clip(str(model_path))} cannot be read: {e.strerror or e}") from None
+    if not found:  # as load_model says it, with the name clipped
+        raise err(f"model: model file {_clip(str(model_path))} does not exist")
     try:
         model = probe.load_model()
     except HandError as e:
@@ -167,7 +209,7 @@ def load_hand_spec(path: str | Path, register: bool = True) -> Hand:
         fingers = []
         for f in fl:
             if f not in FINGER_NAMES:
-                raise err(f"fingers: unknown finger {f!r}; choose from {list(FINGER_NAMES)}")
+                raise err(f"fingers: unknown finger {_clip(f)}; choose from {list(FINGER_NAMES)}")
             if Finger(f) not in has_sensors:
                 raise err(f"fingers: finger {f!r} has no touch sensors in the model")
             fingers.append(Finger(f))
@@ -183,7 +225,7 @@ def load_hand_spec(path: str | Path, register: bool = True) -> Hand:
 
     hand = Hand(
         name=name,
-        description=str(raw.get("description") or f"{len(fingers)}-fingered hand from {p.name}"),
+        description=raw.get("description") or f"{len(fingers)}-fingered hand from {p.name}",
         model=model_path,
         fingers=tuple(fingers),
         classify=classify,
@@ -211,6 +253,16 @@ def spec_digest(text: str, model_path: Path) -> str:
     return h.hexdigest()
 
 
+def _compile(pattern: str, key: str, err) -> re.Pattern:
+    """``re.compile(pattern)``; a pattern that is not a regular expression is ``err`` naming ``key``."""
+    try:
+        return re.compile(pattern)
+    except (re.error, OverflowError) as e:  # OverflowError: a repetition count like a{99999999999}
+        raise err(f"{key}: not a regular expression ({e})") from None
+    except RecursionError:
+        raise err(f"{key}: not a regular expression (nested too deeply)") from None
+
+
 def _classifier(raw: dict, in_model: list[str], err):
     """The spec's naming rule: ``[sensors]`` entries first, then the pattern (or the convention)."""
     table = raw.get("sensors", {})
@@ -222,14 +274,18 @@ def _classifier(raw: dict, in_model: list[str], err):
         if s not in model_set:
             close = [n for n in in_model if s.lower() in n.lower() or n.lower() in s.lower()][:3]
             hint = f"; did you mean {close}?" if close else ""
-            raise err(f"[sensors] {s!r}: the model has no touch sensor of that name{hint}")
+            raise err(f"[sensors] {_clip(s)}: the model has no touch sensor of that name{hint}")
         if v == "palm":
             explicit[s] = PALM_ANATOMY
             continue
-        if not isinstance(v, dict) or set(v) != {"finger", "segment"}:
+        if (
+            not isinstance(v, dict)
+            or set(v) != {"finger", "segment"}
+            or not all(isinstance(x, str) for x in v.values())
+        ):
             raise err(f'[sensors] {s!r}: give {{ finger = ..., segment = ... }} or "palm"')
         try:
-            explicit[s] = anatomy(str(v["finger"]), str(v["segment"]))
+            explicit[s] = anatomy(v["finger"], v["segment"])
         except ValueError as e:
             raise err(f"[sensors] {s!r}: {e}") from None
     pattern = raw.get("pattern")
@@ -237,14 +293,11 @@ def _classifier(raw: dict, in_model: list[str], err):
     if pattern is None and explicit:
         rx = None
     else:
-        try:
-            rx = re.compile(pattern or CONVENTION_PATTERN)
-            palm_rx = re.compile(palm_pattern)
-        except re.error as e:
-            raise err(f"pattern: not a regular expression ({e})") from None
+        rx = _compile(pattern or CONVENTION_PATTERN, "pattern", err)
+        palm_rx = _compile(palm_pattern, "palm_pattern", err)
         missing = {"finger", "segment"} - set(rx.groupindex)
         if missing:
-            raise err(f"pattern {rx.pattern!r} lacks the named group(s) {sorted(missing)}")
+            raise err(f"pattern {_clip(rx.pattern)} lacks the named group(s) {sorted(missing)}")
 
     def classify(name: str):
         if name in explicit:

@@ -28,6 +28,7 @@ from tactopt.analysis.importance import POSTERIOR_BAND
 from tactopt.analysis.result import BIAS_CORRECTED, combine_fidelity
 from tactopt.analysis.signal import next_steps
 from tactopt.configs import ConfigError
+from tactopt.errors import StorageError, storage_fault
 from tactopt.report import builders as B
 from tactopt.report import data as D
 from tactopt.report import plots as P
@@ -222,20 +223,27 @@ def build_report(store, out_dir: str | Path, pipeline_id: str | None = None) -> 
 
     data = load_report_data(store, pipeline_id)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    figs = _Figures(out)
-    with matplotlib.rc_context({"font.size": 9}):
-        parts = _sections(_View.of(data), figs)
-    page = _page(data, parts)
-    # figures of an earlier build that this one did not draw (e.g. Fig. 7 now skipped)
-    written = set(figs.files)
-    for old in figs.dir.glob("fig*"):
-        if old.suffix in (".png", ".svg") and old not in written:
-            old.unlink()
     index = out / "index.html"
     tmp = out / ".index.html.tmp"
-    tmp.write_text(page, encoding="utf-8")
-    tmp.replace(index)  # readers never see a half-written page
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        figs = _Figures(out)
+        with matplotlib.rc_context({"font.size": 9}):
+            parts = _sections(_View.of(data), figs)
+        page = _page(data, parts)
+        # figures of an earlier build that this one did not draw (e.g. Fig. 7 now skipped)
+        written = set(figs.files)
+        for old in figs.dir.glob("fig*"):
+            if old.suffix in (".png", ".svg") and old not in written:
+                old.unlink()
+        tmp.write_text(page, encoding="utf-8")
+        tmp.replace(index)  # readers never see a half-written page
+    except OSError as e:  # a full disk or an I/O error: StorageError naming the folder
+        fault = storage_fault(e)
+        if fault is None:
+            raise
+        tmp.unlink(missing_ok=True)
+        raise StorageError.of(fault, out, "report folder") from None
     log.info("wrote %s (%d figure files)", index, len(figs.files))
     return index
 

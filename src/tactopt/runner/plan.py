@@ -22,17 +22,17 @@ specs are built from them (a configuration file is read once, not once per run).
 
 from __future__ import annotations
 
-import tomllib
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tactopt.configs import Config, ConfigError, resolve
+from tactopt.configs import Config, ConfigError, clip, parse_table_file, read_user_file, resolve
 from tactopt.envs import resolve_task
 from tactopt.envs.spec_tasks import register_cube_task
 from tactopt.envs.tasks import task_hand
-from tactopt.errors import InputError, read_text
+from tactopt.errors import InputError
 from tactopt.hands.spec import load_hand_spec
 from tactopt.runner.executors import run_specs
 from tactopt.runner.options import RunOptions, options_from
@@ -95,7 +95,7 @@ class Plan:
         for key in ("tasks", "configs", "seeds"):
             v = getattr(self, key)
             if isinstance(v, (str, bytes)) or not isinstance(v, Sequence):
-                raise PlanError(f"plan {self.name!r}: {key} must be a list, got {_short(v)}")
+                raise PlanError(f"plan {self.name!r}: {key} must be a list, got {clip(v)}")
             if len(v) == 0:
                 raise PlanError(f"plan {self.name!r}: {key} is empty")
         _check_count(
@@ -111,10 +111,10 @@ class Plan:
                 )
                 if not ok:
                     want = _ITEM.get(key, "a non-negative integer")
-                    raise PlanError(f"plan {self.name!r}: each of {key} must be {want}, got {_short(item)}")
+                    raise PlanError(f"plan {self.name!r}: each of {key} must be {want}, got {clip(item)}")
             if len(set(v)) != len(v):
-                dups = sorted({str(x) for x in v if v.count(x) > 1})
-                raise PlanError(f"plan {self.name!r}: {key} has duplicates: {_short(dups)}")
+                dups = sorted(str(x) for x, n in Counter(v).items() if n > 1)
+                raise PlanError(f"plan {self.name!r}: {key} has duplicates: {clip(dups)}")
             object.__setattr__(self, key, tuple(v))
         for t in self.tasks:
             try:
@@ -176,9 +176,9 @@ class Plan:
             _check_count({**counts, "seeds": seeds}, max_runs, str(raw.get("name", Path(source).stem)))
             seeds = list(range(seeds))
         if not isinstance(raw["budget"], str):
-            raise PlanError(f"{source}: budget must be a preset name, got {_short(raw['budget'])}")
+            raise PlanError(f"{source}: budget must be a preset name, got {clip(raw['budget'])}")
         if not isinstance(raw.get("name", ""), str):
-            raise PlanError(f"{source}: name must be a string, got {_short(raw['name'])}")
+            raise PlanError(f"{source}: name must be a string, got {clip(raw['name'])}")
         tasks = raw["tasks"]
         if isinstance(tasks, list):
             base = Path(source).parent
@@ -205,23 +205,16 @@ def _spec_task(path: Path, source: str) -> str:
         raise PlanError(f"{source}: tasks: {e}") from None
 
 
-def _short(value, limit: int = 80) -> str:
-    """``repr(value)``, cut to about ``limit`` characters for a message."""
-    r = repr(value)
-    return r if len(r) <= limit else f"{r[:limit]}... ({len(r):,} characters)"
-
-
 def load_plan(path: str | Path, max_runs: int | None = MAX_RUNS) -> Plan:
     """Read and validate a TOML plan; a bad one is a :class:`PlanError`.
 
     ``max_runs``: refuse a plan of more runs (:data:`MAX_RUNS`; ``None``: no cap).
     """
     p = Path(path)
-    text = read_text(p, "plan file", PlanError)  # missing, a directory, unreadable, not UTF-8
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise PlanError(f"{p}: not valid TOML: {e}") from None
+    # missing, a directory, unreadable, not UTF-8, a name too long for the OS
+    text = read_user_file(p, "plan file", PlanError)
+    # not TOML, nested too deeply for the parser, or a number of more than 4300 digits
+    raw = parse_table_file(text, ".toml", f"plan file {clip(str(p))}", PlanError)
     return Plan.from_dict(raw, source=str(p), max_runs=max_runs)
 
 

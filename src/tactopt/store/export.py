@@ -27,7 +27,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from tactopt.errors import InputError
+from tactopt.errors import InputError, StorageError, storage_fault
 from tactopt.store.canonical import canonical_json
 
 #: Bumped when a column is removed or changes meaning (adding one is compatible).
@@ -86,6 +86,100 @@ EPOCH_COLUMNS: tuple[tuple[str, str], ...] = (
     ("actor_loss", "float"),
     ("metrics", "str"),
 )
+
+#: What each column of :data:`RUN_COLUMNS` means: the third column of docs/export.md's runs
+#: table, which :func:`schema_markdown` writes from these two tuples (so the docs list the
+#: columns in the files' order; ``tests/store/test_export.py`` checks they match).
+RUN_MEANINGS: Mapping[str, str] = {
+    "key": "the run's id: a hash of its spec",
+    "task": "the spec's task",
+    "config": "the spec's sensor configuration",
+    "seed": "the spec's seed",
+    "budget": "the spec's budget preset",
+    "evaluator": "the spec's evaluator: `rl`, `synthetic`, ...",
+    "version": "the spec's version (of the evaluator's code)",
+    "state": "`pending`, `running`, `complete` or `failed`",
+    "attempts": "times the run was claimed",
+    "worker": "the worker that last claimed it",
+    "error": "the traceback of the last failure (missing once the run is retried or complete)",
+    "epochs": "**epochs with metrics in the store**: the run's progress (0 for runs that log none, "
+    "e.g. synthetic runs by default)",
+    "epochs_total": "epochs the run plans: its budget's `epochs` (training), its `n_epochs` (synthetic)",
+    "test_success": "test success of the last logged epoch",
+    "final_success": "the result: mean success of the evaluation epochs after training (Sec. IV-D)",
+    "stderr": "standard error of `final_success`, where the evaluator reports one (amortized)",
+    "eval_successes": "success of each evaluation epoch",
+    "eval_episodes": "episodes per evaluation epoch",
+    "env_steps": "environment steps of the training",
+    "grad_steps": "gradient steps of the training",
+    "wall_time_s": "training wall time in seconds",
+    "checkpoint": "path of the training checkpoint (for a zero-shot run: its source's checkpoint)",
+    "policy": "path of the policy-only file (`tactopt.load_policy`)",
+    "created_at": "when the run was submitted (UTC)",
+    "started_at": "when the run was last claimed (UTC)",
+    "finished_at": "when the run completed or failed (UTC)",
+    "params": "the spec's parameters as canonical JSON",
+    "result": "the whole result as canonical JSON (every field, including those without a column)",
+    "artifacts": "every artifact path as canonical JSON (`checkpoint`, `policy`, `tensorboard`, ...)",
+}
+
+#: What each column of :data:`EPOCH_COLUMNS` means (as :data:`RUN_MEANINGS`).
+EPOCH_MEANINGS: Mapping[str, str] = {
+    "key": "the run's id, as in the runs table",
+    "task": "the run's task",
+    "config": "the run's sensor configuration",
+    "seed": "the run's seed",
+    "budget": "the run's budget preset",
+    "evaluator": "the run's evaluator",
+    "epoch": "the epoch's index, from 0",
+    "test_success": "success over the epoch's test episodes",
+    "train_success": "success of the epoch's exploring training episodes",
+    "env_steps": "environment steps at the end of the epoch",
+    "grad_steps": "gradient steps at the end of the epoch",
+    "samples": "samples learned from by the end of the epoch (gradient steps x batch size)",
+    "wall_time": "seconds since the run started (resumes included)",
+    "epoch_time": "seconds this epoch took",
+    "critic_loss": "the epoch's mean critic loss",
+    "actor_loss": "the epoch's mean actor loss",
+    "metrics": "all the epoch's metrics as canonical JSON",
+}
+
+#: A column kind in words, as docs/export.md's table of types names it.
+KIND_WORDS: Mapping[str, str] = {
+    "str": "text",
+    "int": "integer",
+    "int?": "integer or missing",
+    "float": "number",
+    "floats": "list of numbers",
+    "datetime": "time",
+}
+
+#: The generated tables in docs/export.md sit between these lines (``{}``: ``runs``, ``epochs``).
+DOCS_BEGIN = "<!-- {} table: written by `make docs` from tactopt/store/export.py; edit it there -->"
+DOCS_END = "<!-- end of generated {} table -->"
+
+
+def schema_markdown(table: str) -> str:
+    """The Markdown table of ``table``'s columns (``runs`` or ``epochs``), in the files' order."""
+    columns, meanings = {"runs": (RUN_COLUMNS, RUN_MEANINGS), "epochs": (EPOCH_COLUMNS, EPOCH_MEANINGS)}[
+        table
+    ]
+    lines = ["| column | kind | meaning |", "|---|---|---|"]
+    lines += [f"| `{name}` | {KIND_WORDS[kind]} | {meanings[name]} |" for name, kind in columns]
+    return "\n".join(lines)
+
+
+def docs_with_schema(text: str) -> str:
+    """``text`` (docs/export.md) with each generated table replaced by :func:`schema_markdown`."""
+    for table in ("runs", "epochs"):
+        begin, end = DOCS_BEGIN.format(table), DOCS_END.format(table)
+        head, sep, rest = text.partition(begin + "\n")
+        _, sep2, tail = rest.partition(end)
+        if not sep or not sep2:
+            raise ValueError(f"docs/export.md has no {begin!r} ... {end!r} block")
+        text = f"{head}{begin}\n{schema_markdown(table)}\n{end}{tail}"
+    return text
+
 
 _RESULT_COLUMNS = ("final_success", "stderr", "eval_successes", "eval_episodes", "env_steps", "grad_steps")
 
@@ -220,6 +314,11 @@ def write_table(df, path: str | Path, columns: Sequence[tuple[str, str]]) -> Non
     try:
         _write(df, tmp, p.suffix, columns)
         os.replace(tmp, p)
+    except OSError as e:  # a full disk or an I/O error: StorageError naming the export file
+        fault = storage_fault(e)
+        if fault is None:
+            raise
+        raise StorageError.of(fault, p, "export file") from None
     finally:
         tmp.unlink(missing_ok=True)
 
@@ -246,3 +345,9 @@ def _write(df, path: Path, suffix: str, columns) -> None:
             s = s.astype("Int64")  # NaN -> null, so Parquet holds integers
         arrays.append(pa.array(s, type=field.type, from_pandas=True))
     pq.write_table(pa.Table.from_arrays(arrays, schema=schema), path)
+
+
+def update_docs(path: str | Path = "docs/export.md") -> None:
+    """Rewrite the generated tables of ``path`` (``make docs``)."""
+    p = Path(path)
+    p.write_text(docs_with_schema(p.read_text()))

@@ -25,6 +25,31 @@ __all__ = ["SQLiteStore", "default_worker", "open_store", "worker_is_dead"]
 WAL_PAGES = 256
 WAL_LIMIT = 1 << 20
 
+#: How long a connection waits for another writer's lock before "database is locked".
+BUSY_S = 60.0
+
+
+def _journal_mode_wal(conn: sqlite3.Connection) -> None:
+    """``PRAGMA journal_mode=WAL``, retried while another connection holds a lock.
+
+    SQLite does not call its busy handler for this pragma: where two processes (or threads)
+    open a new store at once, one of them gets "database is locked" at once instead of
+    waiting ``timeout`` (measured: 4 of 100 tries of four threads opening one new store).
+    So it is retried here, with a short back-off, for as long as any other statement waits.
+    """
+    end = time.monotonic() + BUSY_S
+    delay = 0.001
+    while True:
+        try:
+            conn.execute("PRAGMA journal_mode=WAL")
+            return
+        except sqlite3.OperationalError as e:
+            if "locked" not in str(e) or time.monotonic() > end:
+                raise
+            time.sleep(delay)
+            delay = min(delay * 2, 0.1)
+
+
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
     key TEXT PRIMARY KEY,
@@ -150,8 +175,8 @@ class SQLiteStore(Store):
             if self.readonly:
                 conn = self._connect_readonly()
             else:
-                conn = sqlite3.connect(self.path, timeout=60.0, isolation_level=None)
-                conn.execute("PRAGMA journal_mode=WAL")
+                conn = sqlite3.connect(self.path, timeout=BUSY_S, isolation_level=None)
+                _journal_mode_wal(conn)
                 conn.execute("PRAGMA synchronous=NORMAL")
                 conn.execute("PRAGMA foreign_keys=ON")
                 conn.execute(f"PRAGMA wal_autocheckpoint={WAL_PAGES}")
@@ -167,7 +192,7 @@ class SQLiteStore(Store):
         for query in ("mode=ro", "immutable=1"):
             conn = None
             try:
-                conn = sqlite3.connect(f"{base}?{query}", uri=True, timeout=60.0, isolation_level=None)
+                conn = sqlite3.connect(f"{base}?{query}", uri=True, timeout=BUSY_S, isolation_level=None)
                 conn.execute("SELECT count(*) FROM sqlite_master").fetchone()
             except sqlite3.OperationalError:
                 if conn is not None:

@@ -322,12 +322,21 @@ def _run_dir(store: Store, key: str) -> Path:
     return Path(default_artifacts_root(store)) / key
 
 
+#: The shortest run-key prefix looked up (shorter ones match too many runs to be meant).
+MIN_PREFIX = 4
+
+
 def _find_record(store: Store, run: str) -> RunRecord:
     rec = store.get(run)
     if rec is not None:
         return rec
-    matches = [r for r in store.runs() if r.key.startswith(run)] if len(run) >= 4 else []
     where = getattr(store, "path", "the store")
+    if len(run) < MIN_PREFIX:
+        raise InputError(
+            f"run {run!r}: a run key prefix needs at least {MIN_PREFIX} characters"
+            f" (see `tactopt runs` for the keys in store {str(where)!r}), and there is no such file"
+        )
+    matches = [r for r in store.runs() if r.key.startswith(run)]
     if not matches:
         raise InputError(f"no run {run!r} in store {str(where)!r} (see `tactopt runs`), and no such file")
     if len(matches) > 1:
@@ -343,7 +352,8 @@ def load_policy(run: str | Path | RunRecord, store: Store | str | Path | None = 
 
     Parameters
     ----------
-    run : a run key or a unique prefix of one (``tactopt runs`` lists them), a
+    run : a run key or a unique prefix of one of at least :data:`MIN_PREFIX` (4) characters
+        (``tactopt runs`` lists them), a
         :class:`RunRecord`, a ``policy.pt`` / ``checkpoint.pt`` file, or a run's folder.
     store : a :class:`Store` or a store path (for run keys; default ``results/tactopt.db``).
 
