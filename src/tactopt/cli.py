@@ -627,19 +627,30 @@ def _runs_table(df, store: str) -> Table:
             t.add_column(c, overflow="fold")
     for c in ("state", "epochs", "success", "time"):
         t.add_column(c, justify="left" if c == "state" else "right", no_wrap=True)
+    from tactopt.store.workers import worker_is_dead
+
+    stopped = 0
     for _, r in df.iterrows():
+        state = str(r["state"])
+        if state == "running" and worker_is_dead(r.get("worker")):  # killed, or stopped by a full disk
+            state, stopped = "stopped", stopped + 1
         success = r.get("final_success")
         if success is None or success != success:  # None or NaN: not complete
             success = r.get("test_success")
         cells = [str(r["key"])[:8], str(r["task"]), str(r["config"]), _count(r["seed"])]
         cells += [str(r[c]) for c in ("budget", "evaluator") if c not in shared]
         cells += [
-            str(r["state"]),
+            state,
             f"{_count(r['epochs'])}/{_count(r['epochs_total'])}",
             _num(success, "{:.3f}") + _stderr(r.get("stderr")),
         ]
         cells.append(_duration(r.get("wall_time_s")))
         t.add_row(*cells)
+    if stopped:
+        t.caption = (
+            f"stopped: {stopped} run(s) held by a process of this host that has ended (killed, or"
+            " stopped by a full disk); rerun its command to resume from the last checkpoint"
+        )
     return t
 
 

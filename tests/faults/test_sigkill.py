@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 
+from tactopt.cli import main
 from tactopt.store import RunState, open_store
 
 TIMING = {"wall_time", "epoch_time"}
@@ -119,7 +120,7 @@ def reference(tmp_path_factory):
     return d / "ref.db", key, rec, epochs
 
 
-def test_sigkill_during_a_conditioned_training_run_resumes_from_its_checkpoint(reference, tmp_path):
+def test_sigkill_during_a_conditioned_training_run_resumes_from_its_checkpoint(reference, tmp_path, capsys):
     _, key, ref, ref_epochs = reference
     db = tmp_path / "s.db"
     checkpoint = tmp_path / "s.db.artifacts" / key / "checkpoint.pt"
@@ -128,6 +129,10 @@ def test_sigkill_during_a_conditioned_training_run_resumes_from_its_checkpoint(r
     ((_, (killed, before)),) = _records(db).items()
     assert killed.state is RunState.RUNNING  # what SIGKILL leaves: a run nobody trains
     assert [e["epoch"] for e in before][:1] == [0]
+    capsys.readouterr()
+    assert main(["runs", "--store", str(db)]) == 0  # `runs` only reads, and says so
+    shown = capsys.readouterr().out
+    assert "stopped" in shown and "running" not in shown and "rerun its command" in shown
 
     _run(["-c", CLI, *TRAIN, "--store", str(db)], tmp_path)
     ((_, (rec, epochs)),) = _records(db).items()
