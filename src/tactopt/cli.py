@@ -32,6 +32,7 @@ from rich.table import Table
 from tactopt.errors import STORAGE_EXIT, InputError, StorageError, TactoptError, faulted_file, storage_fault
 from tactopt.method import Method
 from tactopt.store.base import RunState
+from tactopt.store.workers import worker_is_dead
 
 if TYPE_CHECKING:  # numpy-backed: not imported for `--help`
     from tactopt.analysis.result import ChannelImportance, CostGapResult, PipelineResult
@@ -627,8 +628,6 @@ def _runs_table(df, store: str) -> Table:
             t.add_column(c, overflow="fold")
     for c in ("state", "epochs", "success", "time"):
         t.add_column(c, justify="left" if c == "state" else "right", no_wrap=True)
-    from tactopt.store.workers import worker_is_dead
-
     stopped = 0
     for _, r in df.iterrows():
         state = str(r["state"])
