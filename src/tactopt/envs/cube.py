@@ -55,10 +55,13 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
-from gymnasium_robotics.core import GoalEnv
-from gymnasium_robotics.utils import rotations
 
+from tactopt._compat import import_gymnasium_robotics
 from tactopt.errors import InputError
+
+import_gymnasium_robotics()  # first, so that its Adroit notice is not printed
+from gymnasium_robotics.core import GoalEnv  # noqa: E402
+from gymnasium_robotics.utils import rotations  # noqa: E402
 
 #: Episode length of the registered ids (the Shadow Hand block's).
 EPISODE_STEPS = 100
