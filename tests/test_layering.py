@@ -94,16 +94,6 @@ HEAVY = {
 #: The TODOs name the helper who owns the file (see the project's notes), not a person.
 KNOWN: dict[tuple[str, str], str] = {
     # -- cycles dodged inside a function ------------------------------------------------
-    ("tactopt.training.policy", "tactopt.training.run"): (
-        "Policy.env_config calls run.env_config, and run imports policy. TODO(runner): move "
-        "spec_config/env_config (RunSpec -> Config, no torch) to a module below both "
-        "(e.g. training/specs.py) and import it at the top of run.py and policy.py"
-    ),
-    ("tactopt.analysis.evaluators", "tactopt.analysis.amortized"): (
-        "make_evaluator builds the AmortizedEvaluator, which imports evaluators. "
-        "TODO(pipeline-study, issue 9 item 3: one evaluator factory): put the factory above "
-        "both evaluator modules"
-    ),
     ("tactopt.hands._mjcf", "tactopt.hands.allegro"): (
         "all_facts lists the hands whose modules import _mjcf. TODO(hands): register the "
         "hands from hands/__init__ (or pass them in) instead"
@@ -152,8 +142,6 @@ KNOWN: dict[tuple[str, str], str] = {
         "loaded via report.data -> analysis.signal. TODO(pipeline-study)"
     ),
     ("tactopt.runner.specs", "tactopt.conditioning"): "loaded via runner.jobs. TODO(runner)",
-    ("tactopt.training.run", "tactopt.training.policy"): "imported at the top already. TODO(runner)",
-    ("tactopt.training.run", "tactopt.conditioning"): "light (configs only). TODO(runner)",
 }
 
 

@@ -1056,7 +1056,7 @@ def _pipeline_evaluator(kind: EvaluatorKind, config, store: str, rl: dict, amort
     """
     from dataclasses import replace
 
-    from tactopt.analysis.evaluators import make_evaluator
+    from tactopt.analysis.factory import make_evaluator
     from tactopt.analysis.study import make_pipeline_evaluator
 
     if kind is EvaluatorKind.synthetic:

@@ -9,7 +9,8 @@ from tactopt.analysis.amortized import (
     SourceRunError,
     amortized_spec,
 )
-from tactopt.analysis.evaluators import EvalRequest, make_evaluator
+from tactopt.analysis.evaluators import EvalRequest
+from tactopt.analysis.factory import make_evaluator
 from tactopt.conditioning import MaskDistributionError, presence
 from tactopt.configs import resolve
 from tactopt.envs import make_env

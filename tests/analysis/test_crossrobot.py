@@ -94,7 +94,7 @@ def test_cross_robot_configs_refuse_a_hand_without_the_17_channels():
 
 def test_cross_robot_plan_trains_each_distinct_config_on_each_hands_task():
     from tactopt.analysis.crossrobot import cross_robot_configs, cross_robot_plan
-    from tactopt.training.run import spec_config
+    from tactopt.training.spec import spec_config
 
     c = coefs(Thumb4=0.02, Fore4=0.006, Ring2=0.003, Mid1=-0.01)
     plan = cross_robot_plan(c, hands=("allegro", "leap"), seeds=(0, 1), budget="smoke")

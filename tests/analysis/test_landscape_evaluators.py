@@ -10,8 +10,8 @@ from tactopt.analysis.evaluators import (
     EvaluationError,
     RLEvaluator,
     SyntheticEvaluator,
-    make_evaluator,
 )
+from tactopt.analysis.factory import make_evaluator
 from tactopt.analysis.landscape import SyntheticLandscape, TaskProfile
 from tactopt.configs import A21_CHANNELS
 from tactopt.store import RunRecord, RunSpec, RunState

@@ -11,7 +11,7 @@ from tactopt.runner import make_spec
 from tactopt.store import RunState, open_store
 from tactopt.training import get_budget, train_spec
 from tactopt.training.collect import EnvPool
-from tactopt.training.run import bool_entries, spec_config
+from tactopt.training.spec import bool_entries, spec_config
 
 ALLEGRO_OBS = 16 + 16 + 6 + 7  # 16 hinge joints: qpos, qvel; object qvel; achieved goal
 

@@ -9,7 +9,7 @@ from tactopt.configs import Channel, Config, builtin, is_named, resolve
 from tactopt.runner import make_spec, run_specs
 from tactopt.store import RunSpec, RunState, open_store
 from tactopt.training import get_budget
-from tactopt.training.run import env_config, spec_config
+from tactopt.training.spec import env_config, spec_config
 
 TIPS = """name = "tips"
 [[channels]]

@@ -19,8 +19,8 @@ from tactopt.analysis.evaluators import (
     SeedResult,
     SyntheticEvaluator,
     evaluate_config,
-    make_evaluator,
 )
+from tactopt.analysis.factory import make_evaluator
 from tactopt.analysis.importance import LassoImportance, verification_groups
 from tactopt.analysis.landscape import SyntheticLandscape
 from tactopt.analysis.pipeline import PipelineResult, importance_from_csv, run_pipeline, suggest_from_csv

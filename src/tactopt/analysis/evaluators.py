@@ -420,23 +420,6 @@ def evaluate_config(
 EVALUATORS = ("synthetic", "rl", "amortized")
 
 
-def make_evaluator(name: str, store: Store, **kwargs) -> Evaluator:
-    """Build the evaluator called ``name`` (``synthetic``, ``rl`` or ``amortized``).
-
-    ``amortized``: :class:`tactopt.analysis.amortized.AmortizedEvaluator` (success of a
-    configuration-conditioned policy under each configuration; ``fidelity = "amortized"``).
-    """
-    if name == "synthetic":
-        return SyntheticEvaluator(store, **kwargs)
-    if name == "rl":
-        return RLEvaluator(store, **kwargs)
-    if name == "amortized":
-        from tactopt.analysis.amortized import AmortizedEvaluator
-
-        return AmortizedEvaluator(store, **kwargs)
-    raise InputError(f"unknown evaluator {name!r}; choose one of {list(EVALUATORS)}")
-
-
 __all__ = [
     "EvalRequest",
     "SeedResult",
@@ -446,7 +429,6 @@ __all__ = [
     "SyntheticEvaluator",
     "RLEvaluator",
     "EVALUATORS",
-    "make_evaluator",
     "evaluate_config",
     "SYNTHETIC_EPOCHS",
     "N_A21",

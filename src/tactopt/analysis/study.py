@@ -28,7 +28,8 @@ from tactopt.analysis import paper as paper_method
 from tactopt.analysis.costgap import CostGap, CostModel
 from tactopt.analysis.crossrobot import FOUR_FINGER_CHANNELS, hand_task
 from tactopt.analysis.designs import b_design
-from tactopt.analysis.evaluators import EVALUATORS, SYNTHETIC_EPOCHS, Evaluator, make_evaluator
+from tactopt.analysis.evaluators import EVALUATORS, SYNTHETIC_EPOCHS, Evaluator
+from tactopt.analysis.factory import make_evaluator
 from tactopt.analysis.importance import LassoImportance
 from tactopt.analysis.landscape import SyntheticLandscape
 from tactopt.analysis.multifidelity import MIN_LOW_CONFIGS

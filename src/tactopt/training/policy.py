@@ -37,6 +37,7 @@ from tactopt.training.budget import Budget
 from tactopt.training.ddpg_her import DDPGHer, DDPGHerArgs
 from tactopt.training.evaluate import evaluate_policy, standard_error
 from tactopt.training.files import atomic_save
+from tactopt.training.spec import env_config, masked_channels
 
 log = logging.getLogger(__name__)
 
@@ -62,11 +63,6 @@ def _to_numpy(obj):
     return obj
 
 
-def _masked_channels(params: Mapping[str, Any]) -> int:
-    # as tactopt.training.run.masked_channels (not imported: run imports this module)
-    return int(params["n_channels"]) if params.get("conditioning") is not None else 0
-
-
 def policy_state(agent: DDPGHer, spec: RunSpec) -> dict:
     """The policy artifact's content for ``agent``, trained as run ``spec``."""
     return {
@@ -80,7 +76,7 @@ def policy_state(agent: DDPGHer, spec: RunSpec) -> dict:
             "act_dim": int(agent.act_dim),
             "horizon": int(agent.T),
             "max_u": float(agent.max_u),
-            "masked_channels": _masked_channels(spec.params),
+            "masked_channels": masked_channels(spec.params),
         },
         "actor": {k: v.detach().clone() for k, v in agent.actor.state_dict().items()},
         "o_norm": _to_torch(agent.o_norm.state_dict()),
@@ -194,8 +190,6 @@ class Policy:
 
     def env_config(self):
         """What envs for this policy are built with (its config, or its conditioned base)."""
-        from tactopt.training.run import env_config
-
         return env_config(self.spec)
 
     def act(self, o: np.ndarray, g: np.ndarray, explore: bool = False) -> np.ndarray:
@@ -257,7 +251,7 @@ def _state_from_checkpoint(ck: Mapping[str, Any]) -> dict:
         lambda *x: None,
         seed=0,
         max_u=1.0,  # not in checkpoints; 1 on every Shadow Hand task (its action space)
-        masked_channels=_masked_channels(spec.params),
+        masked_channels=masked_channels(spec.params),
     )
     agent.actor.load_state_dict(a["actor"])
     agent.o_norm.load_state_dict(a["o_norm"])

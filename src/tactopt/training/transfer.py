@@ -21,7 +21,8 @@ import numpy as np
 from tactopt.errors import InputError
 from tactopt.store import RunRecord, RunSpec, RunState, Store, StoreError
 from tactopt.training.evaluate import evaluate_policy
-from tactopt.training.run import load_policy, spec_config
+from tactopt.training.run import load_policy
+from tactopt.training.spec import spec_config
 
 EVALUATOR = "zero-shot"
 N_BLOCKS = 50
