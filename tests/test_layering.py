@@ -3,7 +3,7 @@
 The folder tree reads as the pipeline, and each layer imports only from the layers before
 it (docs/architecture.md)::
 
-    base (errors, _compat, method, tactopt.__version__)
+    base (errors, _compat, method, version)
       -> sensors, hands -> configs, conditioning -> envs -> store -> training -> runner
       -> analysis -> report -> cli and the package's Python API (tactopt/__init__.py)
 
@@ -42,6 +42,7 @@ ROOT = "tactopt"
 LAYERS: dict[str, int] = {
     "tactopt.errors": 0,
     "tactopt._compat": 0,
+    "tactopt.version": 0,  # __version__ alone: read by the store, the report, the results
     "tactopt.method": 0,  # the --method enum, parsed at the CLI's edge; imports only errors
     "tactopt.sensors": 1,
     "tactopt.hands": 1,  # a hand is data: model, sensor taxonomy, channel layout
@@ -54,7 +55,7 @@ LAYERS: dict[str, int] = {
     "tactopt.analysis": 7,
     "tactopt.report": 8,
     "tactopt.cli": 9,
-    "tactopt": 9,  # the package's Python API (lazy re-exports); __version__ is base, see below
+    "tactopt": 9,  # the package's Python API (lazy re-exports); __version__ lives in tactopt.version
 }
 LAYER_NAMES = (
     "base",
@@ -237,11 +238,6 @@ def parents(module: str) -> list[str]:
     return [".".join(parts[:i]) for i in range(1, len(parts))]
 
 
-def is_version_import(imp: Import) -> bool:
-    """``from tactopt import __version__``: package metadata, base layer, never a cycle."""
-    return imp.target == ROOT and bool(imp.names) and set(imp.names) <= {"__version__"}
-
-
 class Graph:
     """Top-level imports: what importing a module runs, its parent packages included."""
 
@@ -249,7 +245,7 @@ class Graph:
         self.modules = modules
         self.top: dict[str, set[str]] = {m: set() for m in modules}
         for imp in imports:
-            if imp.function is None and not is_version_import(imp):
+            if imp.function is None:
                 self.top[imp.importer].add(imp.target)
         self._closure: dict[str, frozenset[str]] = {}
 
@@ -327,10 +323,8 @@ def findings(sources: dict[str, tuple[str, bool]]) -> dict[tuple[str, str], str]
     for imp in imports:
         where = f"{imp.importer}:{imp.line}" + (f" in {imp.function}()" if imp.function else "")
         if is_internal(imp.target):
-            # the package root: ``from tactopt import __version__`` is base-layer metadata;
-            # any other name from the root is the Python API, the top layer
-            if is_version_import(imp):
-                continue
+            # the package root is the Python API, the top layer (``__version__`` included:
+            # read it from tactopt.version)
             lo, hi = layer_of(imp.importer), layer_of(imp.target)
             if hi > lo:
                 found[(imp.importer, imp.target)] = (

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import importlib
 
-__version__ = "0.1.0"
+from tactopt.version import __version__ as __version__  # re-exported
 
 #: public name -> the module it lives in (imported on first access).
 _LAZY: dict[str, str] = {

@@ -33,6 +33,7 @@ from tactopt.errors import STORAGE_EXIT, InputError, StorageError, TactoptError,
 from tactopt.method import Method
 from tactopt.store.base import RunState
 from tactopt.store.workers import worker_is_dead
+from tactopt.version import __version__
 
 if TYPE_CHECKING:  # numpy-backed: not imported for `--help`
     from tactopt.analysis.result import ChannelImportance, CostGapResult, PipelineResult
@@ -120,8 +121,6 @@ ReadStoreOpt = typer.Option(DEFAULT_STORE, "--store", help="SQLite results store
 
 def _version(value: bool) -> None:
     if value:
-        from tactopt import __version__
-
         print(f"tactopt {__version__}")
         raise typer.Exit()
 

@@ -23,7 +23,6 @@ from dataclasses import dataclass, field, fields
 from datetime import UTC, datetime
 from typing import Any
 
-from tactopt import __version__
 from tactopt.analysis import paper as paper_method
 from tactopt.analysis.costgap import CostGap, CostModel
 from tactopt.analysis.crossrobot import FOUR_FINGER_CHANNELS, hand_task
@@ -63,6 +62,7 @@ from tactopt.hands import get_hand
 from tactopt.method import Method, parse_method
 from tactopt.store import Store
 from tactopt.training.budget import BUDGETS
+from tactopt.version import __version__
 
 log = logging.getLogger(__name__)
 

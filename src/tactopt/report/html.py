@@ -23,7 +23,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from tactopt import __version__
 from tactopt.analysis.importance import POSTERIOR_BAND
 from tactopt.analysis.result import BIAS_CORRECTED, combine_fidelity
 from tactopt.analysis.signal import next_steps
@@ -33,6 +32,7 @@ from tactopt.report import builders as B
 from tactopt.report import data as D
 from tactopt.report import plots as P
 from tactopt.report.data import STAGE1_ORDER, ReportData, load_report_data
+from tactopt.version import __version__
 
 log = logging.getLogger(__name__)
 

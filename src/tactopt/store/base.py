@@ -10,11 +10,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from tactopt import __version__
 from tactopt.errors import TactoptError
 from tactopt.store.canonical import canonical_json
 from tactopt.store.export import EPOCH_COLUMNS, RUN_COLUMNS, epochs_frame, runs_frame, write_table
 from tactopt.store.workers import worker_is_dead
+from tactopt.version import __version__
 
 
 class StoreError(TactoptError, RuntimeError):
