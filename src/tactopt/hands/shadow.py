@@ -10,7 +10,7 @@ reproduces A21 on these sensors (``tests/hands/test_hands.py`` checks it).
 
 from __future__ import annotations
 
-from tactopt.hands import Hand
+from tactopt.hands.base import Hand
 from tactopt.sensors.shadow import (
     NON_TOUCH_OBS_DIM,
     SENSOR_PREFIX,

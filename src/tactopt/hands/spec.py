@@ -43,7 +43,8 @@ import tomllib
 from pathlib import Path
 
 from tactopt.errors import read_text
-from tactopt.hands import (
+from tactopt.hands import register_hand
+from tactopt.hands.base import (
     CONVENTION_PALM_PATTERN,
     CONVENTION_PATTERN,
     FINGER_NAMES,
@@ -51,7 +52,6 @@ from tactopt.hands import (
     Hand,
     HandError,
     anatomy,
-    register_hand,
     touch_sensor_names,
 )
 from tactopt.sensors.shadow import Finger
