@@ -63,7 +63,7 @@ def evaluate_source(store, source_key: str, progress=None) -> dict:
     from tactopt.conditioning import presence
     from tactopt.runner.jobs import evaluation_pool, masked_policy
     from tactopt.training.evaluate import episode_seeds, torch_threads
-    from tactopt.training.run import load_policy
+    from tactopt.training.policy import load_policy
     from tactopt.training.spec import spec_config
 
     src = store.get(source_key)

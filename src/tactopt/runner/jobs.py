@@ -33,7 +33,8 @@ from tactopt.runner.options import RunOptions
 from tactopt.store import RunRecord, RunSpec, RunState, Store, artifacts
 from tactopt.training import RunBusy, TrainingCallback, train_spec
 from tactopt.training.evaluate import evaluate_policy, make_vec_env, standard_error
-from tactopt.training.run import CHECKPOINT, claim_run, load_policy, record_failure
+from tactopt.training.policy import load_policy
+from tactopt.training.run import CHECKPOINT, claim_run, record_failure
 from tactopt.training.spec import spec_config
 
 log = logging.getLogger(__name__)

@@ -9,7 +9,8 @@ from tactopt.training.budget import BUDGETS, Budget, BudgetError, get_budget
 from tactopt.training.callbacks import CallbackList, RunInterrupted, StopAfterEpoch, TrainingCallback
 from tactopt.training.collect import EnvPool, Episodes
 from tactopt.training.ddpg_her import DDPGHer, DDPGHerArgs, EpisodeReplay, Normalizer
-from tactopt.training.run import ALGO, RunBusy, load_policy, run_params, train_spec
+from tactopt.training.policy import load_policy
+from tactopt.training.run import ALGO, RunBusy, run_params, train_spec
 
 __all__ = [
     "ALGO",

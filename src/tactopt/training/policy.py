@@ -196,6 +196,10 @@ class Policy:
         """Actions for a batch of observations ``o`` and desired goals ``g`` (as in training)."""
         return self._agent.act(np.asarray(o, np.float32), np.asarray(g, np.float32), explore=explore)
 
+    def __call__(self, o: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """The greedy :meth:`act`: a policy is the ``act(o, g) -> u`` function the evaluators take."""
+        return self.act(o, g)
+
     def predict(
         self,
         observation: Mapping[str, np.ndarray],

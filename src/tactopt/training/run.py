@@ -42,7 +42,7 @@ from tactopt.training.callbacks import CallbackList, TrainingCallback
 from tactopt.training.ddpg_her import DDPGHer, DDPGHerArgs
 from tactopt.training.evaluate import evaluate_policy, make_vec_env
 from tactopt.training.files import atomic_save
-from tactopt.training.policy import POLICY_FILE, Policy, save_policy
+from tactopt.training.policy import POLICY_FILE, save_policy
 from tactopt.training.spec import bool_entries, env_config, masked_channels
 
 log = logging.getLogger(__name__)
@@ -413,14 +413,6 @@ def _train(
         return result, artifacts
     finally:
         pool.close()
-
-
-def load_policy(checkpoint: str | Path):
-    """The greedy actor of a checkpoint (or policy file) as ``act(o, g) -> u`` on batches.
-
-    See :func:`tactopt.training.policy.load_policy` for the SB3-style policy object.
-    """
-    return Policy.from_file(checkpoint).act
 
 
 def summarize(metrics: Mapping[str, Any]) -> str:

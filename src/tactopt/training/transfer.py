@@ -21,7 +21,7 @@ import numpy as np
 from tactopt.errors import InputError
 from tactopt.store import RunRecord, RunSpec, RunState, Store, StoreError
 from tactopt.training.evaluate import evaluate_policy
-from tactopt.training.run import load_policy
+from tactopt.training.policy import load_policy
 from tactopt.training.spec import spec_config
 
 EVALUATOR = "zero-shot"
