@@ -95,11 +95,6 @@ HEAVY = {
 #: The TODOs name the helper who owns the file (see the project's notes), not a person.
 KNOWN: dict[tuple[str, str], str] = {
     # -- cycles dodged inside a function ------------------------------------------------
-    ("tactopt.hands._mjcf", "tactopt.hands.allegro"): (
-        "all_facts lists the hands whose modules import _mjcf. TODO(hands): register the "
-        "hands from hands/__init__ (or pass them in) instead"
-    ),
-    ("tactopt.hands._mjcf", "tactopt.hands.leap"): "as hands._mjcf -> hands.allegro. TODO(hands)",
     # -- imports inside a function that save nothing: move them to the top ----------------
     (
         "tactopt.analysis.amortized",

@@ -15,7 +15,7 @@ index (xacro finger 0, Menagerie ``ff``), middle (1, ``mf``), ring (2, ``rf``), 
 
 from __future__ import annotations
 
-from tactopt.hands._mjcf import Fact, FingerFacts, HandFacts
+from tactopt.hands.facts import Fact, FingerFacts, HandFacts
 
 _M = "MuJoCo Menagerie wonik_allegro/right_hand.xml"
 _W = "Wonik allegro_hand_ros_v4 allegro_hand_description_right.xacro"

@@ -15,7 +15,7 @@ turns with it, then PIP and DIP flexion.
 
 from __future__ import annotations
 
-from tactopt.hands._mjcf import Fact, FingerFacts, HandFacts
+from tactopt.hands.facts import Fact, FingerFacts, HandFacts
 
 _M = "MuJoCo Menagerie leap_hand/right_hand.xml"
 _FINGER_RANGES = Fact(
