@@ -433,6 +433,74 @@ def test_a_cycle_dodging_or_needless_function_import_is_flagged():
     assert "not in HEAVY" in found[("tactopt.store.odd", "yaml")]
 
 
+def import_circles(sources: dict[str, tuple[str, bool]]) -> list[list[str]]:
+    """Circles of top-level imports between tactopt modules (each as a list of modules).
+
+    Only the imports a module writes count, not the implicit import of its parent
+    packages: ``hands/__init__`` importing ``hands.shadow``, which imports ``hands.base``, is
+    no circle, but ``shadow`` importing ``tactopt.hands`` back would be one. Found as the
+    strongly connected components of more than one module (Tarjan's algorithm), plus any
+    module that imports itself.
+    """
+    modules = frozenset(sources)
+    edges: dict[str, set[str]] = {m: set() for m in modules}
+    for m, (src, pkg) in sources.items():
+        for imp in _parse_cached(m, src, pkg, modules):
+            if imp.function is None and imp.target in modules and imp.target != m:
+                edges[m].add(imp.target)
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    circles: list[list[str]] = []
+
+    def strongconnect(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(edges[v]):
+            if w not in index:
+                strongconnect(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                circles.append(sorted(component))
+
+    for v in sorted(modules):
+        if v not in index:
+            strongconnect(v)
+    return circles
+
+
+def test_no_import_circles():
+    """Issue 25: each module imports only what sits below it, so the imports form no circle."""
+    circles = import_circles(package_sources())
+    assert not circles, "import circles (break them: move what both sides need below both):\n" + "\n".join(
+        " <-> ".join(c) for c in circles
+    )
+
+
+def test_a_new_import_circle_is_found():
+    a = "import tactopt.store.circ_b\n"
+    b = "from tactopt.store import circ_c\n"
+    c = "from tactopt.store.circ_a import x\n"
+    circles = import_circles(
+        _with({"tactopt.store.circ_a": a, "tactopt.store.circ_b": b, "tactopt.store.circ_c": c})
+    )
+    assert ["tactopt.store.circ_a", "tactopt.store.circ_b", "tactopt.store.circ_c"] in circles
+    # a module importing its parent package's other module is no circle
+    assert not import_circles(_with({"tactopt.store.circ_d": "from tactopt.store import base\n"}))
+
+
 @pytest.mark.parametrize("name", ["tactopt.sensors.shadow", "tactopt.cli", "tactopt"])
 def test_layer_of(name):
     assert layer_of(name) is not None
