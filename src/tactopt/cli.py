@@ -26,8 +26,10 @@ from typing import TYPE_CHECKING
 
 import typer
 from rich import box
-from rich.console import Console
+from rich.console import Console, Group
+from rich.padding import Padding
 from rich.table import Table
+from rich.text import Text
 
 from tactopt.errors import STORAGE_EXIT, InputError, StorageError, TactoptError, faulted_file, storage_fault
 from tactopt.method import Method
@@ -242,20 +244,48 @@ def hands_cmd(
     if fmt is Format.json:
         print(json.dumps(rows, indent=2))
         return
-    t = Table(title="hands")
-    for col in ("hand", "fingers", "touch sensors", "channels", "configs", "tasks", "description"):
-        t.add_column(col)
-    for r in rows:
-        t.add_row(
-            r["name"],
-            ",".join(r["fingers"]),
-            "-" if r["touch_sensors"] is None else str(r["touch_sensors"]),
-            "-" if r["channels"] is None else str(r["channels"]),
-            ", ".join(r["configs"]) or r.get("problem", ""),
-            ", ".join(r["tasks"]) or "-",
-            r["description"],
+    out.print(
+        _entries(
+            "hands",
+            [
+                (
+                    r["name"],
+                    r["description"],
+                    [
+                        ("fingers", ", ".join(r["fingers"])),
+                        ("touch sensors", "-" if r["touch_sensors"] is None else str(r["touch_sensors"])),
+                        ("channels", "-" if r["channels"] is None else str(r["channels"])),
+                        ("configs", ", ".join(r["configs"]) or r.get("problem", "")),
+                        ("tasks", ", ".join(r["tasks"]) or "-"),
+                    ],
+                )
+                for r in rows
+            ],
         )
-    out.print(t)
+    )
+
+
+def _entries(title: str, entries) -> Group:
+    """Records as a list, one block each: its name, a description, then ``label  value`` lines.
+
+    For listings whose names and ids the user types (tasks, hands): a table at 80 columns
+    cuts or wraps them (``block-rotate-z-pose-on…``); here a name stands whole on its own
+    line and a value wraps between its comma-separated items, never inside one, unless the
+    item alone is wider than the terminal. ``entries``: ``(name, description, [(label, value)])``.
+    """
+    parts: list = [Text(title, style="bold")]
+    for name, description, fields in entries:
+        grid = Table.grid(padding=(0, 2, 0, 0), pad_edge=False)
+        grid.add_column(no_wrap=True, style="dim")
+        grid.add_column(overflow="fold")
+        for label, value in fields:
+            grid.add_row(label, value)
+        parts += [
+            Text(""),
+            Text(name, style="bold"),
+            Padding(Group(Text(description), grid), (0, 0, 0, 2), expand=False),
+        ]
+    return Group(*parts)
 
 
 @configs_app.command("list")
@@ -676,13 +706,8 @@ def tasks():
     """The task names and the Gymnasium env ids they map to."""
     from tactopt.envs import TASKS
 
-    t = Table(title="tasks")
-    t.add_column("task")
-    t.add_column("env id (boolean touch)")
-    t.add_column("description")
-    for name, task_ in TASKS.items():
-        t.add_row(name, task_.env_id(), task_.description)
-    out.print(t)
+    entries = [(name, t.description, [("env id", t.env_id())]) for name, t in TASKS.items()]
+    out.print(_entries("tasks (env ids with boolean touch)", entries))
 
 
 # ---------------------------------------------------------------------------------------
