@@ -109,7 +109,7 @@ def test_a_run_on_a_node_that_dies_resumes_on_another(cluster, tmp_path, caplog)
     assert seen["killed_at_state"] is not RunState.COMPLETE  # killed mid-run, not after it
     assert any("its Ray task died" in r.getMessage() for r in caplog.records), caplog.text
     assert rec.state is RunState.COMPLETE, rec.error
-    assert rec.worker != seen["worker"] and rec.attempts >= 2  # finished by another process
+    assert rec.worker != seen["worker"] and rec.attempts == 2  # node 1's, then node 2's
     epochs = store.epochs(spec.key)
     assert epochs[0] == seen["epochs"][0]  # epoch 0, timings included, is node 1's: not retrained
     assert _strip(epochs) == _strip(ref_epochs)

@@ -136,7 +136,7 @@ def test_sigkill_during_a_conditioned_training_run_resumes_from_its_checkpoint(r
 
     _run(["-c", CLI, *TRAIN, "--store", str(db)], tmp_path)
     ((_, (rec, epochs)),) = _records(db).items()
-    assert rec.state is RunState.COMPLETE and rec.attempts >= 2
+    assert rec.state is RunState.COMPLETE and rec.attempts == 2  # the killed one and the rerun
     assert epochs[0] == before[0]  # epoch 0, timings included, is the killed process's: not retrained
     assert _strip(epochs) == _strip(ref_epochs)  # the resumed run continues as one never killed
     assert rec.result["eval_successes"] == ref.result["eval_successes"]

@@ -74,6 +74,19 @@ def test_steal_from_takes_a_run_over_only_from_the_worker_named(store):
     assert rec.worker == "w1" and rec.attempts == 2 and rec.state is RunState.RUNNING
 
 
+def test_release_fails_a_run_only_while_its_worker_holds_it_and_counts_no_attempt(store):
+    k = store.submit(spec()).key
+    assert not store.release(k, "dead", "x")  # pending: nobody holds it
+    assert store.claim(k, "dead")
+    assert not store.release(k, "someone-else", "x")
+    assert store.get(k).state is RunState.RUNNING
+    assert store.release(k, "dead", "interrupted")
+    rec = store.get(k)
+    assert rec.state is RunState.FAILED and rec.error == "interrupted" and rec.attempts == 1
+    assert not store.release(k, "dead", "again")  # a second releaser gets nothing
+    assert store.claim(k, "w1") and store.get(k).attempts == 2  # the rerun is the second attempt
+
+
 def test_every_store_has_an_id(store):
     assert isinstance(store.store_id, str) and len(store.store_id) >= 16
 

@@ -144,6 +144,15 @@ class Store(abc.ABC):
     def fail(self, key: str, error: str) -> None: ...
 
     @abc.abstractmethod
+    def release(self, key: str, worker: str, error: str) -> bool:
+        """Mark ``key`` ``failed`` with ``error`` if ``worker`` still holds it ``running``.
+
+        Returns whether it did. Unlike :meth:`claim` then :meth:`fail`, the run's
+        ``attempts`` is left as it was: a release is not an attempt to run it. Of two
+        processes releasing the same dead worker's run, exactly one does.
+        """
+
+    @abc.abstractmethod
     def set_artifacts(self, key: str, artifacts: Mapping[str, str]) -> None: ...
 
     @abc.abstractmethod
@@ -172,18 +181,12 @@ class Store(abc.ABC):
         marked = []
         for rec in self.runs(state=RunState.RUNNING):
             if worker_is_dead(rec.worker):
-                try:
-                    # steal_from: only while that dead worker still holds it
-                    if not self.claim(rec.key, f"{rec.worker}+released", steal_from=rec.worker):
-                        continue
-                    self.fail(
-                        rec.key,
-                        f"interrupted: worker {rec.worker} ended without recording a result"
-                        " (killed, or stopped by a full disk); rerun to resume from its checkpoint",
-                    )
-                except StoreError:  # completed meanwhile
-                    continue
-                marked.append(rec.key)
+                reason = (
+                    f"interrupted: worker {rec.worker} ended without recording a result"
+                    " (killed, or stopped by a full disk); rerun to resume from its checkpoint"
+                )
+                if self.release(rec.key, rec.worker, reason):  # only while that worker holds it
+                    marked.append(rec.key)
         return marked
 
     @property

@@ -346,6 +346,15 @@ class SQLiteStore(Store):
                 (str(error), time.time(), key),
             )
 
+    def release(self, key, worker, error) -> bool:
+        with self._tx() as c:
+            cur = c.execute(
+                "UPDATE runs SET state='failed', error=?, finished_at=? WHERE key=? AND state='running'"
+                " AND worker=?",
+                (str(error), time.time(), key, worker),
+            )
+            return cur.rowcount == 1
+
     def set_artifacts(self, key, artifacts) -> None:
         with self._tx() as c:
             self._require_mutable(c, key)
