@@ -553,6 +553,11 @@ def _channels_from_list(channels: list, h: Hand) -> tuple[Channel, ...]:
     for i, ch in enumerate(channels):
         if not isinstance(ch, dict) or "name" not in ch or "sensors" not in ch:
             raise ConfigError(f"channel #{i + 1} needs 'name' and 'sensors'")
+        unknown = sorted(str(k) for k in set(ch) - {"name", "sensors"})
+        if unknown:  # a typo such as 'sensor' beside 'sensors' would otherwise pass unseen
+            raise ConfigError(
+                f"channel #{i + 1}: unknown key(s) {clip(unknown)}; a channel has only 'name' and 'sensors'"
+            )
         if not isinstance(ch["name"], str) or not ch["name"]:
             raise ConfigError(f"channel #{i + 1}: 'name' must be a non-empty string, got {clip(ch['name'])}")
         name = clip(ch["name"])

@@ -107,6 +107,12 @@ CASES = [
         "'name' must be a string",
     ),
     (
+        "config-channel-unknown-key",
+        {"c.toml": _cfg('[[channels]]\nname = "Tip"\nsensors = ["robot0:TS_fftip_tip"]\nnote = "x"\n')},
+        ["configs", "show", "c.toml"],
+        "unknown key(s) ['note']",
+    ),
+    (
         "config-deep-json",
         {"c.json": "[" * 100_000 + "]" * 100_000},
         ["configs", "show", "c.json"],
