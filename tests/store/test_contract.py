@@ -184,3 +184,19 @@ def test_store_pickles_and_reconnects(tmp_path):
     with pytest.raises(StoreError, match="unsupported store URL"):
         open_store("postgres://x")
     assert len(open_store(f"sqlite:///{tmp_path / 'r.db'}").runs()) == 1
+
+
+def test_acquire_is_the_one_claim_or_take_over(store):
+    """Training and the evaluators claim through Store.acquire (issue 25 item 3, part)."""
+    s = spec()
+    got = store.acquire(s, "w1")
+    assert got.claimed and not got.done and store.get(s.key).worker == "w1"
+    busy = store.acquire(s, "w2")  # w1 is not a process of this host: it cannot be seen dead
+    assert not busy.claimed and not busy.done and busy.record.worker == "w1"
+    taken = store.acquire(s, "w2", holder_gone=lambda h: h == "w1")
+    assert taken.claimed and store.get(s.key).worker == "w2"
+    assert store.acquire(s, "w3", steal=True).claimed  # steal takes it from a live holder
+    store.complete(s.key, {"final_success": 0.5}, {})
+    done = store.acquire(s, "w4")
+    assert done.done and done.record.result["final_success"] == 0.5
+    assert store.get(s.key).attempts == 3  # w1, w2, w3; the complete run was not claimed again

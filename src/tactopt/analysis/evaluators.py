@@ -39,7 +39,7 @@ from tactopt.envs.tasks import TASKS, task_hand
 from tactopt.errors import InputError, StorageError
 from tactopt.hands import Hand, get_hand
 from tactopt.store import RunSpec, RunState, Store, StoreError
-from tactopt.store.workers import default_worker, worker_is_dead
+from tactopt.store.workers import default_worker
 
 #: Keys of the runs this process is computing now (a run it holds but is not computing was
 #: left by an evaluation stopped by a storage fault, and is taken over by the next claim).
@@ -241,22 +241,22 @@ class SyntheticEvaluator:
         """
         me = default_worker()
         deadline = time.monotonic() + self.wait_s
-        while True:
-            rec = self.store.get(spec.key) or self.store.submit(spec)
-            if rec.state is RunState.COMPLETE:
-                return rec
-            if self.store.claim(spec.key, me):
-                return None
-            holder = rec.worker
+
+        def gone(holder: str | None) -> bool:
             # "synthetic" was the worker name before workers were host:pid; a run held by this
             # very process but not being computed in it was left by an evaluation that a
             # storage fault stopped before it could release the run (see _run_one)
-            orphan = holder == me and spec.key not in _COMPUTING
-            if rec.state is RunState.RUNNING and (holder == "synthetic" or orphan or worker_is_dead(holder)):
-                if self.store.claim(spec.key, me, steal_from=holder):
-                    log.info("run %s: took it over from worker %s", spec.key, holder)
-                    return None
-                continue
+            return holder == "synthetic" or (holder == me and spec.key not in _COMPUTING)
+
+        while True:
+            got = self.store.acquire(spec, me, holder_gone=gone)
+            if got.claimed:
+                if got.record.state is RunState.RUNNING:
+                    log.info("run %s: took it over from worker %s", spec.key, got.record.worker)
+                return None
+            if got.done:
+                return got.record
+            holder = got.record.worker
             if time.monotonic() >= deadline:
                 raise EvaluationError(
                     f"run {spec.key} ({spec.config}/{spec.task}/seed {spec.seed}) is being computed by "

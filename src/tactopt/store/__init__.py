@@ -4,7 +4,7 @@
 contract every backend keeps.
 """
 
-from tactopt.store.base import RunRecord, RunSpec, RunState, Store, StoreError
+from tactopt.store.base import Claim, RunRecord, RunSpec, RunState, Store, StoreError
 from tactopt.store.sqlite import SQLiteStore, open_store
 
-__all__ = ["RunRecord", "RunSpec", "RunState", "Store", "StoreError", "SQLiteStore", "open_store"]
+__all__ = ["Claim", "RunRecord", "RunSpec", "RunState", "Store", "StoreError", "SQLiteStore", "open_store"]

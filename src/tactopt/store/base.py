@@ -6,14 +6,14 @@ import abc
 import enum
 import hashlib
 import json
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from tactopt.errors import TactoptError
 from tactopt.store.canonical import canonical_json
 from tactopt.store.export import EPOCH_COLUMNS, RUN_COLUMNS, epochs_frame, runs_frame, write_table
-from tactopt.store.workers import worker_is_dead
+from tactopt.store.workers import default_worker, worker_is_dead
 from tactopt.version import __version__
 
 
@@ -99,6 +99,22 @@ class RunRecord:
     finished_at: float | None = None
 
 
+@dataclass(frozen=True)
+class Claim:
+    """What :meth:`Store.acquire` got: the run to compute (``claimed``), or why not.
+
+    ``record`` is the run as it was read: ``complete`` (nothing to do), or held by another
+    live worker (``record.worker``) when not ``claimed``.
+    """
+
+    claimed: bool
+    record: RunRecord
+
+    @property
+    def done(self) -> bool:
+        return not self.claimed and self.record.state is RunState.COMPLETE
+
+
 class Store(abc.ABC):
     """Where runs, their per-epoch metrics, results and pipeline state live.
 
@@ -169,11 +185,42 @@ class Store(abc.ABC):
 
     # -- conveniences shared by all backends -------------------------------------------
 
+    def acquire(
+        self,
+        spec: RunSpec,
+        worker: str | None = None,
+        steal: bool = False,
+        holder_gone: Callable[[str | None], bool] | None = None,
+    ) -> Claim:
+        """Submit ``spec`` and claim its run for ``worker`` (default: this process): the one
+        claim-or-take-over protocol, used by training and by the evaluators alike.
+
+        A pending or failed run is claimed. A ``running`` one is taken over when its holder is
+        a process of this host that has ended (:func:`~tactopt.store.workers.worker_is_dead`),
+        when ``holder_gone(holder)`` says so (an evaluator's own orphaned runs), or with
+        ``steal``; the take-over succeeds only while that same holder still holds it, so of
+        two processes that both saw it die exactly one gets it. Otherwise the returned
+        :class:`Claim` is not ``claimed``: the run is complete (``done``) or busy elsewhere,
+        and the caller waits or says so.
+        """
+        me = worker or default_worker()
+        rec = self.get(spec.key) or self.submit(spec)
+        if rec.state is RunState.COMPLETE:
+            return Claim(False, rec)
+        if self.claim(spec.key, me):
+            return Claim(True, rec)
+        rec = self.get(spec.key)
+        holder = rec.worker
+        gone = steal or worker_is_dead(holder) or (holder_gone is not None and holder_gone(holder))
+        if rec.state is RunState.RUNNING and gone and self.claim(spec.key, me, steal_from=holder):
+            return Claim(True, rec)
+        return Claim(False, self.get(spec.key))
+
     def release_dead_runs(self) -> list[str]:
         """Mark ``failed`` every ``running`` run whose worker was a process of this host that
         has ended (killed, or stopped by a full disk before it could record why).
 
-        Such a run is resumable either way (:func:`tactopt.training.run.claim_run` takes a
+        Such a run is resumable either way (:meth:`acquire` takes a
         dead worker's run over); this makes the store say so instead of showing a run that
         nobody trains. Workers of other hosts are left alone: their life cannot be checked
         from here. Returns the keys marked.

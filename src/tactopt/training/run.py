@@ -35,8 +35,7 @@ import numpy as np
 import torch
 
 from tactopt.errors import StorageError, storage_fault
-from tactopt.store import RunRecord, RunSpec, RunState, Store, StoreError
-from tactopt.store.sqlite import default_worker, worker_is_dead
+from tactopt.store import RunRecord, RunSpec, Store, StoreError
 from tactopt.training.budget import Budget
 from tactopt.training.callbacks import CallbackList, TrainingCallback
 from tactopt.training.ddpg_her import DDPGHer, DDPGHerArgs
@@ -151,20 +150,15 @@ def claim_run(store: Store, spec: RunSpec, steal: bool = False) -> RunRecord | N
     """Submit ``spec`` and claim it for this process (every job kind starts here).
 
     Returns the complete record when there is nothing to do, else None (claimed). A run held
-    by a dead process on this host is taken over; one held by a live worker only with
-    ``steal``, else :class:`RunBusy`.
+    by a dead process on this host is taken over (:meth:`Store.acquire`); one held by a live
+    worker only with ``steal``, else :class:`RunBusy`.
     """
-    rec = store.submit(spec)
-    if rec.state is RunState.COMPLETE:
-        return rec
-    me = default_worker()
-    if not store.claim(spec.key, me, steal=False):
-        rec = store.get(spec.key)
-        if rec.state is RunState.COMPLETE:
-            return rec
-        if not (steal or worker_is_dead(rec.worker)) or not store.claim(spec.key, me, steal=True):
-            raise RunBusy(f"run {spec.key} is {rec.state.value} on worker {rec.worker}")
-    return None
+    got = store.acquire(spec, steal=steal)
+    if got.claimed:
+        return None
+    if got.done:
+        return got.record
+    raise RunBusy(f"run {spec.key} is {got.record.state.value} on worker {got.record.worker}")
 
 
 def record_failure(store: Store, key: str) -> None:
