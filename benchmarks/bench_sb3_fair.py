@@ -75,16 +75,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _meta  # noqa: E402  (benchmarks/ is not a package)
 from _systems import TimedLearn, pool_agent, sb3_ddpg_her  # noqa: E402
 
+from tactopt.sensors.shadow import NON_TOUCH_OBS_DIM  # noqa: E402
 from tactopt.training import DDPGHerArgs, get_budget  # noqa: E402
 from tactopt.training.evaluate import evaluate_policy, make_vec_env  # noqa: E402
-from tactopt.training.run import NON_TOUCH_OBS_DIM  # noqa: E402
 
 WORKERS, EPISODES_PER_WORKER, BATCHES, PER_WORKER_BATCH = 12, 2, 40, 256
 CYCLES_PER_EPOCH, TEST_EPISODES_PER_EPOCH = 100, 240
 
 
 class Ours:
-    """tactopt's paper-protocol cycle, as ``tactopt.training.run._train`` runs it."""
+    """tactopt's paper-protocol cycle, as ``tactopt.training.loop.TrainingLoop.epoch`` runs it."""
 
     def __init__(self, task, config, env_procs, buffer_size, seed=0):
         self.pool = make_vec_env(task, config, n_envs=WORKERS * EPISODES_PER_WORKER, procs=env_procs)

@@ -101,3 +101,26 @@ def test_a_run_of_an_older_learner_is_not_resumed_with_this_one(tmp_path):
         train_spec(old_spec, store, tmp_path / "art", tensorboard=False)
     assert store.get(old_spec.key).state is RunState.FAILED
     assert not (tmp_path / "art" / "checkpoint.pt").exists()
+
+
+def test_each_epoch_is_stored_logged_and_checkpointed_before_the_users_callbacks(tmp_path):
+    """The loop's own callbacks (training/loop.py) run first, in order: store, TensorBoard,
+    checkpoint; a user callback sees the epoch in the store and in the checkpoint."""
+    from tactopt.training.callbacks import TrainingCallback
+
+    store = open_store(tmp_path / "r.db")
+    spec = _spec(epochs=2)
+    art = tmp_path / "art"
+    seen = []
+
+    class Look(TrainingCallback):
+        def on_epoch_end(self, key, epoch, metrics):
+            ck = torch.load(art / "checkpoint.pt", weights_only=False)
+            logged = [e["epoch"] for e in store.epochs(key)]
+            events = list((art / "tb").glob("events.out.tfevents.*"))
+            seen.append(
+                (epoch, ck["epoch"], logged[-1], ck["env_steps"] == metrics["env_steps"], bool(events))
+            )
+
+    train_spec(spec, store, art, callbacks=[Look()], tensorboard=True)
+    assert seen == [(0, 0, 0, True, True), (1, 1, 1, True, True)]

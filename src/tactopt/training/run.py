@@ -27,7 +27,6 @@ import os
 import time
 import traceback
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,8 +38,8 @@ from tactopt.store import RunRecord, RunSpec, Store, StoreError
 from tactopt.training.budget import Budget
 from tactopt.training.callbacks import CallbackList, TrainingCallback
 from tactopt.training.ddpg_her import DDPGHer, DDPGHerArgs
-from tactopt.training.evaluate import evaluate_policy, make_vec_env
-from tactopt.training.files import atomic_save
+from tactopt.training.evaluate import make_vec_env
+from tactopt.training.loop import LogToStore, SaveCheckpoint, Streams, TensorBoardScalars, TrainingLoop
 from tactopt.training.policy import POLICY_FILE, save_policy
 from tactopt.training.spec import bool_entries, env_config, masked_channels
 
@@ -122,28 +121,6 @@ def _load_checkpoint(path: Path, spec: RunSpec, store: Store) -> dict | None:
         )
         return None
     return ck
-
-
-@dataclass(frozen=True)
-class _Streams:
-    agent: int
-    train: np.random.Generator
-    test: np.random.Generator
-    eval: np.random.Generator
-
-    @classmethod
-    def from_seed(cls, seed: int) -> _Streams:
-        a, tr, te, ev = np.random.SeedSequence(seed).spawn(4)
-        return cls(
-            int(a.generate_state(1)[0]),
-            np.random.default_rng(tr),
-            np.random.default_rng(te),
-            np.random.default_rng(ev),
-        )
-
-
-def _seeds(rng: np.random.Generator, n: int) -> np.ndarray:
-    return rng.integers(0, 2**31 - 1, size=n)
 
 
 def claim_run(store: Store, spec: RunSpec, steal: bool = False) -> RunRecord | None:
@@ -258,7 +235,7 @@ def _train(
     ckpt_path = out / CHECKPOINT
     for stale in out.glob(f".{CHECKPOINT}.*.tmp"):  # a save cut short by a kill; we hold the claim
         stale.unlink(missing_ok=True)
-    streams = _Streams.from_seed(int(spec.seed))
+    streams = Streams.from_seed(int(spec.seed))
 
     pool = make_vec_env(
         spec.task,
@@ -301,7 +278,7 @@ def _train(
                     getattr(streams, name).bit_generator.state = ck["streams"][name]
             except (KeyError, TypeError, ValueError, RuntimeError) as e:
                 _quarantine(ckpt_path, spec.key, f"does not fit this run ({type(e).__name__}: {e})")
-                agent, streams, ck = new_agent(), _Streams.from_seed(int(spec.seed)), None
+                agent, streams, ck = new_agent(), Streams.from_seed(int(spec.seed)), None
         if ck is not None:
             start_epoch = ck["epoch"] + 1
             env_steps, grad_steps, wall_before = ck["env_steps"], ck["grad_steps"], ck["wall_time"]
@@ -309,82 +286,27 @@ def _train(
         store.truncate_epochs(spec.key, after=start_epoch - 1)
         cb.on_run_start(spec.key, start_epoch, budget.epochs)
 
-        writer = None
-        if tensorboard:
-            from torch.utils.tensorboard import SummaryWriter
-
-            # Steps are env steps (SB3's convention), so curves of runs with different
-            # budgets share an x axis. purge_step drops the events a killed run wrote after
-            # its checkpoint: those at steps past the checkpoint's env steps.
-            writer = SummaryWriter(str(out / "tb"), purge_step=env_steps + 1 if ck is not None else 0)
-
-        t0 = time.perf_counter()
-        explore = lambda o, g: agent.act(o, g, explore=True)  # noqa: E731
-        greedy = lambda o, g: agent.act(o, g, explore=False)  # noqa: E731
+        tb = (
+            TensorBoardScalars(out / "tb", purge_step=env_steps + 1 if ck is not None else 0)
+            if tensorboard
+            else None
+        )
+        loop = TrainingLoop(
+            spec, budget, pool, agent, streams, start_epoch, env_steps, grad_steps, wall_before
+        )
         try:
-            for epoch in range(start_epoch, budget.epochs):
-                losses, train_success = [], []
-                t_epoch = time.perf_counter()
-                for _ in range(budget.cycles):
-                    eps = pool.rollout(explore, _seeds(streams.train, budget.episodes_per_cycle))
-                    agent.store_episodes(eps.o, eps.ag, eps.g, eps.u)
-                    env_steps += steps_per_cycle
-                    train_success.append(float(eps.success.mean()))
-                    for _ in range(budget.batches):
-                        losses.append(agent.train_batch())
-                    grad_steps += budget.batches
-                    agent.update_targets()
-                test = evaluate_policy(greedy, seeds=_seeds(streams.test, budget.test_episodes), pool=pool)
-                wall = wall_before + time.perf_counter() - t0
-                metrics = {
-                    "test_success": float(test.mean()),
-                    "train_success": float(np.mean(train_success)),
-                    "env_steps": int(env_steps),
-                    "grad_steps": int(grad_steps),
-                    "samples": int(grad_steps * agent.batch_size),
-                    "wall_time": float(wall),
-                    "epoch_time": float(time.perf_counter() - t_epoch),
-                    **{k: float(np.mean([d[k] for d in losses])) for k in losses[0]},
-                }
-                # logged before the checkpoint is written: _load_checkpoint relies on it
-                store.log_epoch(spec.key, epoch, metrics)
-                if writer is not None:
-                    for k, v in metrics.items():
-                        writer.add_scalar(k, v, env_steps)
-                    writer.add_scalar("epoch", epoch, env_steps)
-                    writer.flush()
-                atomic_save(
-                    {
-                        "epoch": epoch,
-                        "agent": agent.state_dict(),
-                        "env_steps": env_steps,
-                        "grad_steps": grad_steps,
-                        "wall_time": wall,
-                        "streams": {
-                            "train": streams.train.bit_generator.state,
-                            "test": streams.test.bit_generator.state,
-                        },
-                        "spec": spec.to_dict(),
-                    },
-                    ckpt_path,
+            # the store first (a checkpoint is trusted only with its epochs logged), then
+            # TensorBoard, the checkpoint, and the user's callbacks
+            eval_successes = loop.learn(
+                CallbackList(
+                    [LogToStore(store), *([tb] if tb else []), SaveCheckpoint(ckpt_path, loop), *cb.callbacks]
                 )
-                log.info("run %s epoch %d: test_success %.3f", spec.key, epoch, metrics["test_success"])
-                cb.on_epoch_end(spec.key, epoch, metrics)
-
-            # Section IV-D: success rates of 50 evaluation epochs after convergence
-            eval_successes = [
-                float(
-                    evaluate_policy(
-                        greedy, seeds=_seeds(streams.eval, budget.eval_episodes), pool=pool
-                    ).mean()
-                )
-                for _ in range(budget.eval_epochs)
-            ]
+            )
         finally:
-            if writer is not None:
-                writer.close()
-        cb.on_eval_end(spec.key, eval_successes)
-        wall = wall_before + time.perf_counter() - t0
+            if tb is not None:
+                tb.close()
+        wall = loop.wall_time()
+        env_steps, grad_steps = loop.env_steps, loop.grad_steps
         last = store.epochs(spec.key)
         result = {
             "final_success": float(np.mean(eval_successes)),
