@@ -43,48 +43,13 @@ from pathlib import Path
 
 import numpy as np
 
-from tactopt.errors import InputError, TactoptError, read_text
+from tactopt.errors import InputError, TactoptError, clip, read_text
 from tactopt.hands import Hand, HandError, get_hand, hands
 from tactopt.sensors import Face, Finger, Segment, SensorSet, shadow_hand_sensors
 
 
 class ConfigError(InputError):
     """A configuration, channel, mask or config file is invalid; the message says why."""
-
-
-#: The most characters of a user's value an error message quotes (:func:`clip`): enough to
-#: recognize any real name (an ``A21[...]`` with all 21 channels is about 200 characters, and
-#: its start says which it is), short enough that a 7 MB field gives a one-line message.
-QUOTE_CHARS = 80
-
-
-def clip(value, limit: int = QUOTE_CHARS) -> str:
-    """``repr(value)`` for an error message, at most about ``limit`` characters of it.
-
-    A longer string is quoted as ``'its first 80 characters'... (N characters)``; a list or
-    tuple as ``[item, item, ... (N items)]``, its items clipped so, as many as fit in
-    ``limit``; anything else as the start of its repr and ``... (N characters)``. A short
-    value is its plain repr, so messages about ordinary values read as they always did.
-    """
-    if isinstance(value, str):
-        if len(value) <= limit:
-            return repr(value)
-        return f"{value[:limit]!r}... ({len(value)} characters)"
-    if isinstance(value, (list, tuple)):
-        parts: list[str] = []
-        used = 0
-        for x in value:
-            part = clip(x, limit)
-            if parts and used + len(part) > limit:
-                break
-            parts.append(part)
-            used += len(part) + 2
-        more = f", ... ({len(value)} items)" if len(parts) < len(value) else ""
-        return "[" + ", ".join(parts) + more + "]"
-    text = repr(value)
-    if len(text) <= limit:
-        return text
-    return f"{text[:limit]}... ({len(text)} characters)"
 
 
 def parse_table_file(text: str, suffix: str, where: str, error: type[TactoptError]):

@@ -75,6 +75,41 @@ def read_text(path: str | Path, what: str, error: type[TactoptError] = InputErro
         ) from None
 
 
+#: The most characters of a user's value an error message quotes (:func:`clip`): enough to
+#: recognize any real name (an ``A21[...]`` with all 21 channels is about 200 characters, and
+#: its start says which it is), short enough that a 7 MB field gives a one-line message.
+QUOTE_CHARS = 80
+
+
+def clip(value, limit: int = QUOTE_CHARS) -> str:
+    """``repr(value)`` for an error message, at most about ``limit`` characters of it.
+
+    A longer string is quoted as ``'its first 80 characters'... (N characters)``; a list or
+    tuple as ``[item, item, ... (N items)]``, its items clipped so, as many as fit in
+    ``limit``; anything else as the start of its repr and ``... (N characters)``. A short
+    value is its plain repr, so messages about ordinary values read as they always did.
+    """
+    if isinstance(value, str):
+        if len(value) <= limit:
+            return repr(value)
+        return f"{value[:limit]!r}... ({len(value)} characters)"
+    if isinstance(value, (list, tuple)):
+        parts: list[str] = []
+        used = 0
+        for x in value:
+            part = clip(x, limit)
+            if parts and used + len(part) > limit:
+                break
+            parts.append(part)
+            used += len(part) + 2
+        more = f", ... ({len(value)} items)" if len(parts) < len(value) else ""
+        return "[" + ", ".join(parts) + more + "]"
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text)} characters)"
+
+
 #: Exit status of the command line for a :class:`StorageError` (2 is bad input, 1 a bug or a
 #: failed run): the machine's disk, not the input or the code, stopped the command.
 STORAGE_EXIT = 3

@@ -47,14 +47,13 @@ from tactopt.analysis.surrogate import masks_to_ints
 from tactopt.configs import (
     A21_CHANNELS,
     N_A21,
-    clip,
     mask_to_config,
     mask_to_string,
     parse_mask,
     parse_table_file,
     read_user_file,
 )
-from tactopt.errors import InputError
+from tactopt.errors import InputError, clip
 from tactopt.hands import get_hand
 
 NORMALIZATIONS = ("minmax", "max")

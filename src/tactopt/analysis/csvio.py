@@ -29,17 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tactopt.configs import (
-    A21_CHANNELS,
-    QUOTE_CHARS,
-    ConfigError,
-    clip,
-    config_to_mask,
-    mask_to_int,
-    read_user_file,
-    resolve,
-)
-from tactopt.errors import InputError
+from tactopt.configs import A21_CHANNELS, ConfigError, config_to_mask, mask_to_int, read_user_file, resolve
+from tactopt.errors import QUOTE_CHARS, InputError, clip
 from tactopt.hands import Hand, get_hand
 
 

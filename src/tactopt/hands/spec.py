@@ -42,7 +42,7 @@ import sys
 import tomllib
 from pathlib import Path
 
-from tactopt.errors import read_text
+from tactopt.errors import clip, read_text
 from tactopt.hands import register_hand
 from tactopt.hands.base import (
     CONVENTION_PALM_PATTERN,
@@ -84,30 +84,13 @@ _KEYS = {
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_-]*$")
 #: The optional keys whose value is a string.
 _STRING_KEYS = ("description", "palm_body", "pattern", "palm_pattern")
-#: The most characters of a value a message quotes (as :data:`tactopt.configs.QUOTE_CHARS`;
-#: this layer sits below configs and cannot import it).
-_QUOTE_CHARS = 80
-
-
-def _clip(value, limit: int = _QUOTE_CHARS) -> str:
-    """``repr(value)``, a long one cut to about ``limit`` characters and its length said (as
-    :func:`tactopt.configs.clip`, which this layer cannot import)."""
-    if isinstance(value, str):
-        return repr(value) if len(value) <= limit else f"{value[:limit]!r}... ({len(value)} characters)"
-    if isinstance(value, list) and value:
-        shown = [_clip(x, limit) for x in value[:3]]
-        return "[" + ", ".join(shown) + (f", ... ({len(value)} items)]" if len(value) > 3 else "]")
-    text = repr(value)
-    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
 def _enum(kind: type[enum.Enum], value, what: str, err) -> enum.Enum:
     try:
         return kind(value)
     except ValueError:
-        raise err(
-            f"{what} {_clip(value)} is not supported; choose one of {[k.value for k in kind]}"
-        ) from None
+        raise err(f"{what} {clip(value)} is not supported; choose one of {[k.value for k in kind]}") from None
 
 
 def load_hand_spec(path: str | Path, register: bool = True) -> Hand:
@@ -157,16 +140,16 @@ def load_hand_spec(path: str | Path, register: bool = True) -> Hand:
         raise err(f"malformed TOML: {e}") from None
     unknown = set(raw) - _KEYS
     if unknown:
-        raise err(f"unknown key(s) {_clip(sorted(unknown))}; allowed: {', '.join(sorted(_KEYS))}")
+        raise err(f"unknown key(s) {clip(sorted(unknown))}; allowed: {', '.join(sorted(_KEYS))}")
     for key in ("name", "model", "object", "goal"):
         if not isinstance(raw.get(key), str) or not raw[key].strip():
             raise err(f"'{key}' is required (a string)")
     for key in _STRING_KEYS:
         if key in raw and not isinstance(raw[key], str):
-            raise err(f"'{key}' must be a string, got {_clip(raw[key])}")
+            raise err(f"'{key}' must be a string, got {clip(raw[key])}")
     name = raw["name"].strip()
     if not _NAME_RE.match(name):
-        raise err(f"name {_clip(name)}: use lower-case letters, digits, '-' and '_', starting with a letter")
+        raise err(f"name {clip(name)}: use lower-case letters, digits, '-' and '_', starting with a letter")
     if name == "shadow":
         raise err("name 'shadow' is the built-in Shadow Hand's; choose another")
     obj = _enum(ObjectKind, raw["object"], "object", err)
@@ -179,9 +162,9 @@ def load_hand_spec(path: str | Path, register: bool = True) -> Hand:
     try:
         found = model_path.is_file()
     except OSError as e:  # a name the OS refuses (too long)
-        raise err(f"model: model file {_clip(str(model_path))} cannot be read: {e.strerror or e}") from None
+        raise err(f"model: model file {clip(str(model_path))} cannot be read: {e.strerror or e}") from None
     if not found:  # as load_model says it, with the name clipped
-        raise err(f"model: model file {_clip(str(model_path))} does not exist")
+        raise err(f"model: model file {clip(str(model_path))} does not exist")
     try:
         model = probe.load_model()
     except HandError as e:
@@ -209,7 +192,7 @@ def load_hand_spec(path: str | Path, register: bool = True) -> Hand:
         fingers = []
         for f in fl:
             if f not in FINGER_NAMES:
-                raise err(f"fingers: unknown finger {_clip(f)}; choose from {list(FINGER_NAMES)}")
+                raise err(f"fingers: unknown finger {clip(f)}; choose from {list(FINGER_NAMES)}")
             if Finger(f) not in has_sensors:
                 raise err(f"fingers: finger {f!r} has no touch sensors in the model")
             fingers.append(Finger(f))
@@ -274,7 +257,7 @@ def _classifier(raw: dict, in_model: list[str], err):
         if s not in model_set:
             close = [n for n in in_model if s.lower() in n.lower() or n.lower() in s.lower()][:3]
             hint = f"; did you mean {close}?" if close else ""
-            raise err(f"[sensors] {_clip(s)}: the model has no touch sensor of that name{hint}")
+            raise err(f"[sensors] {clip(s)}: the model has no touch sensor of that name{hint}")
         if v == "palm":
             explicit[s] = PALM_ANATOMY
             continue
@@ -297,7 +280,7 @@ def _classifier(raw: dict, in_model: list[str], err):
         palm_rx = _compile(palm_pattern, "palm_pattern", err)
         missing = {"finger", "segment"} - set(rx.groupindex)
         if missing:
-            raise err(f"pattern {_clip(rx.pattern)} lacks the named group(s) {sorted(missing)}")
+            raise err(f"pattern {clip(rx.pattern)} lacks the named group(s) {sorted(missing)}")
 
     def classify(name: str):
         if name in explicit:

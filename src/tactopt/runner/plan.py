@@ -28,11 +28,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tactopt.configs import Config, ConfigError, clip, parse_table_file, read_user_file, resolve
+from tactopt.configs import Config, ConfigError, parse_table_file, read_user_file, resolve
 from tactopt.envs import resolve_task
 from tactopt.envs.spec_tasks import register_cube_task
 from tactopt.envs.tasks import task_hand
-from tactopt.errors import InputError
+from tactopt.errors import InputError, clip
 from tactopt.hands.spec import load_hand_spec
 from tactopt.runner.executors import run_specs
 from tactopt.runner.options import RunOptions, options_from
