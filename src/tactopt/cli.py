@@ -31,7 +31,7 @@ from rich.padding import Padding
 from rich.table import Table
 from rich.text import Text
 
-from tactopt.errors import STORAGE_EXIT, InputError, StorageError, TactoptError, faulted_file, storage_fault
+from tactopt.errors import STORAGE_EXIT, InputError, StorageError, TactoptError, storage_error
 from tactopt.method import Method
 from tactopt.store.base import RunState
 from tactopt.store.workers import worker_is_dead
@@ -400,9 +400,8 @@ def _make_dir(path: Path, what: str) -> None:
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        fault = storage_fault(e)
-        if fault is not None:  # a full disk is not bad input
-            raise StorageError.of(fault, path, what) from None
+        if (fault := storage_error(e, path, what)) is not None:  # a full disk is not bad input
+            raise fault from None
         raise UsageError(f"cannot create {what} {str(path)!r}: {e.strerror or e}") from None
 
 
@@ -446,8 +445,8 @@ def export(
             out_path.parent.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(dir=out_path.parent, suffix=out_path.suffix)
         except OSError as e:  # e.g. a read-only file system, where os.access cannot tell
-            if storage_fault(e) is not None:  # a full disk is not bad input
-                raise StorageError.of(storage_fault(e), out_path, "export file") from None
+            if (fault := storage_error(e, out_path, "export file")) is not None:  # not bad input
+                raise fault from None
             raise UsageError(f"cannot write export path {str(out_path)!r}: {e.strerror or e}") from None
         os.close(fd)
         return tmp
@@ -1744,15 +1743,8 @@ def main(argv: list[str] | None = None) -> int:
         _error((e.format_message() if hasattr(e, "format_message") else str(e)) + hint)
         return 2
     except Exception as e:
-        fault = storage_fault(e)
-        if fault is not None:  # a write no layer below translated (a report's plot ...)
-            where = faulted_file(e)
-            _error(
-                StorageError.of(fault, where, "file")
-                if where
-                else f"{'no space left' if fault == 'no space' else fault} on a device this command"
-                " writes to: free space (or fix the disk) and rerun the same command"
-            )
+        if (fault := storage_error(e)) is not None:  # a write no layer below translated (a plot ...)
+            _error(str(fault))
             return STORAGE_EXIT
         # not the user's fault: a bug, shown as one
         traceback.print_exc()

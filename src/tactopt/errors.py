@@ -128,13 +128,16 @@ class StorageError(TactoptError):
     """
 
     @classmethod
-    def of(cls, fault: str, path: str | Path, what: str = "") -> StorageError:
-        """``no space left on the device holding PATH: free space and rerun ...``."""
-        where = f"{what} {str(path)!r}" if what else repr(str(path))
-        if fault == "no space":
-            msg = f"no space left on the device holding {where}"
+    def of(cls, fault: str, path: str | Path | None, what: str = "") -> StorageError:
+        """``no space left on the device holding PATH: free space and rerun ...``.
+
+        ``fault``: what :func:`storage_fault` says; ``path`` None where no file is known.
+        """
+        problem = "no space left" if fault == "no space" else fault
+        if path is None:
+            msg = f"{problem} on a device this command writes to"
         else:
-            msg = f"{fault} on the device holding {where}"
+            msg = f"{problem} on the device holding {f'{what} ' if what else ''}{str(path)!r}"
         return cls(
             f"{msg}: free space (or fix the disk) and rerun the same command; finished runs are"
             " kept and the rerun resumes where this one stopped"
@@ -146,34 +149,47 @@ def storage_fault(exc: BaseException | None) -> str | None:
     while handling) is a full disk or an I/O error, from the OS, SQLite or a library that
     wraps them (torch's checkpoint writer raises a ``RuntimeError`` from the ``OSError``).
     Else None."""
-    seen = 0
-    while exc is not None and seen < 8:
-        if isinstance(exc, StorageError):
-            return "no space" if str(exc).startswith("no space") else "an I/O error"
-        if isinstance(exc, OSError):
-            if exc.errno in _NO_SPACE:
+    for e in _chain(exc):
+        if isinstance(e, StorageError):
+            return "no space" if str(e).startswith("no space") else "an I/O error"
+        if isinstance(e, OSError):
+            if e.errno in _NO_SPACE:
                 return "no space"
-            if exc.errno in _IO_ERROR:
+            if e.errno in _IO_ERROR:
                 return "an I/O error"
-            if exc.errno is None and "No space left on device" in str(exc):  # pyarrow's writer
+            if e.errno is None and "No space left on device" in str(e):  # pyarrow's writer
                 return "no space"
-        code = getattr(exc, "sqlite_errorcode", None)  # sqlite3.Error, Python >= 3.11
+        code = getattr(e, "sqlite_errorcode", None)  # sqlite3.Error, Python >= 3.11
         if isinstance(code, int):
             if code & 0xFF == _SQLITE_FULL:
                 return "no space"
             if code & 0xFF == _SQLITE_IOERR:
                 return "an I/O error"
-        exc = exc.__cause__ or exc.__context__
-        seen += 1
     return None
 
 
-def faulted_file(exc: BaseException | None) -> str | None:
-    """The file named by the first :class:`OSError` in ``exc``'s chain (its ``filename``)."""
-    seen = 0
-    while exc is not None and seen < 8:
-        if isinstance(exc, OSError) and exc.filename:
-            return str(exc.filename)
+def storage_error(exc: BaseException, path: str | Path | None = None, what: str = "") -> StorageError | None:
+    """``exc`` as the :class:`StorageError` to raise, naming ``path``, if it is a full disk or an
+    I/O error (:func:`storage_fault`); else None. Without ``path``, the file the OS named in
+    ``exc``'s chain, if any. Every layer that writes turns its faults into one this way::
+
+        except OSError as e:
+            if (err := storage_error(e, path, "export file")) is not None:
+                raise err from None
+            raise
+    """
+    fault = storage_fault(exc)
+    if fault is None:
+        return None
+    if path is None:
+        path = next((e.filename for e in _chain(exc) if isinstance(e, OSError) and e.filename), None)
+        what = "file" if path is not None else what
+    return StorageError.of(fault, path, what)
+
+
+def _chain(exc: BaseException | None, limit: int = 8):
+    """``exc``, then what it was raised from or while handling, and so on (at most ``limit``)."""
+    while exc is not None and limit > 0:
+        yield exc
         exc = exc.__cause__ or exc.__context__
-        seen += 1
-    return None
+        limit -= 1

@@ -27,7 +27,7 @@ from tactopt.analysis.importance import POSTERIOR_BAND
 from tactopt.analysis.result import BIAS_CORRECTED, combine_fidelity
 from tactopt.analysis.signal import next_steps
 from tactopt.configs import ConfigError
-from tactopt.errors import StorageError, storage_fault
+from tactopt.errors import storage_error
 from tactopt.report import builders as B
 from tactopt.report import data as D
 from tactopt.report import plots as P
@@ -239,11 +239,10 @@ def build_report(store, out_dir: str | Path, pipeline_id: str | None = None) -> 
         tmp.write_text(page, encoding="utf-8")
         tmp.replace(index)  # readers never see a half-written page
     except OSError as e:  # a full disk or an I/O error: StorageError naming the folder
-        fault = storage_fault(e)
-        if fault is None:
+        if (fault := storage_error(e, out, "report folder")) is None:
             raise
         tmp.unlink(missing_ok=True)
-        raise StorageError.of(fault, out, "report folder") from None
+        raise fault from None
     log.info("wrote %s (%d figure files)", index, len(figs.files))
     return index
 

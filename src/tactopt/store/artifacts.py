@@ -24,7 +24,7 @@ import logging
 import os
 from pathlib import Path
 
-from tactopt.errors import StorageError, storage_fault
+from tactopt.errors import StorageError, storage_error
 from tactopt.store.base import Store, StoreError
 
 log = logging.getLogger(__name__)
@@ -91,8 +91,8 @@ def claim_artifacts_root(store: Store, root: str | Path) -> Path:
     try:
         root.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        if storage_fault(e):
-            raise StorageError.of(storage_fault(e), root, "artifact folder") from None
+        if (fault := storage_error(e, root, "artifact folder")) is not None:
+            raise fault from None
         raise StoreError(f"cannot create artifact folder {str(root)!r}: {e.strerror or e}") from None
     marker = root / MARKER
     mine = {"store_id": sid, "store": str(Path(getattr(store, "path", "")).resolve())}
@@ -107,16 +107,17 @@ def claim_artifacts_root(store: Store, root: str | Path) -> Path:
             ) from None
         return root
     except OSError as e:
-        if storage_fault(e):
-            raise StorageError.of(storage_fault(e), root, "artifact folder") from None
+        if (fault := storage_error(e, root, "artifact folder")) is not None:
+            raise fault from None
         raise StoreError(f"cannot claim artifact folder {str(root)!r}: {e.strerror or e}") from None
     try:
         with os.fdopen(fd, "w") as f:
             json.dump(mine, f)
     except OSError as e:  # a full disk: no half-written marker left to refuse the next run
         marker.unlink(missing_ok=True)
-        fault = storage_fault(e) or "an I/O error"
-        raise StorageError.of(fault, root, "artifact folder") from None
+        raise storage_error(e, root, "artifact folder") or StorageError.of(
+            "an I/O error", root, "artifact folder"
+        ) from None
     return root
 
 

@@ -27,7 +27,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from tactopt.errors import InputError, StorageError, storage_fault
+from tactopt.errors import InputError, storage_error
 from tactopt.store.canonical import canonical_json
 
 #: Bumped when a column is removed or changes meaning (adding one is compatible).
@@ -315,10 +315,9 @@ def write_table(df, path: str | Path, columns: Sequence[tuple[str, str]]) -> Non
         _write(df, tmp, p.suffix, columns)
         os.replace(tmp, p)
     except OSError as e:  # a full disk or an I/O error: StorageError naming the export file
-        fault = storage_fault(e)
-        if fault is None:
+        if (fault := storage_error(e, p, "export file")) is None:
             raise
-        raise StorageError.of(fault, p, "export file") from None
+        raise fault from None
     finally:
         tmp.unlink(missing_ok=True)
 

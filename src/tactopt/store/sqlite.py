@@ -12,7 +12,7 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
-from tactopt.errors import StorageError, storage_fault
+from tactopt.errors import storage_error
 from tactopt.store.base import RunRecord, RunSpec, RunState, Store, StoreError, canonical_json
 from tactopt.store.workers import default_worker, worker_is_dead
 
@@ -155,9 +155,8 @@ class SQLiteStore(Store):
                 )
         except sqlite3.DatabaseError as e:
             self.close()
-            fault = storage_fault(e)
-            if fault is not None:
-                raise StorageError.of(fault, self.path, "store") from None
+            if (fault := storage_error(e, self.path, "store")) is not None:
+                raise fault from None
             raise StoreError(f"cannot open store {self.path!r}: {e}") from None
 
     def __getstate__(self):
@@ -208,10 +207,9 @@ class SQLiteStore(Store):
         try:
             yield
         except sqlite3.Error as e:
-            fault = storage_fault(e)
-            if fault is None:
+            if (fault := storage_error(e, self.path, "store")) is None:
                 raise
-            raise StorageError.of(fault, self.path, "store") from None
+            raise fault from None
 
     @contextmanager
     def _tx(self) -> Iterator[sqlite3.Connection]:

@@ -13,7 +13,7 @@ from typing import Any
 
 import torch
 
-from tactopt.errors import StorageError, storage_fault
+from tactopt.errors import storage_error
 
 
 def temp_name(path: Path) -> Path:
@@ -44,8 +44,7 @@ def atomic_save(obj: Any, path: str | Path, what: str = "checkpoint") -> Path:
     except BaseException as e:
         with suppress(OSError):
             tmp.unlink()
-        fault = storage_fault(e)
-        if fault is not None:
-            raise StorageError.of(fault, path, what) from None
+        if (fault := storage_error(e, path, what)) is not None:
+            raise fault from None
         raise
     return path

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from tactopt.errors import StorageError, storage_fault
+from tactopt.errors import StorageError, storage_error
 from tactopt.store import RunRecord, RunSpec, Store, StoreError
 from tactopt.training.budget import Budget
 from tactopt.training.callbacks import CallbackList, TrainingCallback
@@ -206,9 +206,8 @@ def train_spec(
         )
     except BaseException as e:
         record_failure(store, spec.key)
-        fault = storage_fault(e)
-        if fault is not None and not isinstance(e, StorageError):  # e.g. TensorBoard's writer
-            raise StorageError.of(fault, artifacts_dir, "artifact folder") from None
+        if not isinstance(e, StorageError) and (fault := storage_error(e, artifacts_dir, "artifact folder")):
+            raise fault from None  # e.g. TensorBoard's writer
         raise
     store.complete(spec.key, result, artifacts)
     rec = store.get(spec.key)
