@@ -112,9 +112,10 @@ class SQLiteStore(Store):
 
     Notes
     -----
-    Free space: the file grows with its runs (~0.5 MB for a synthetic pipeline, a few kB per
-    trained epoch), plus the WAL beside it: at most :data:`WAL_PAGES` pages (1 MB) between
-    checkpoints, truncated to :data:`WAL_LIMIT` after each (docs/pipeline.md, "Disk space").
+    Free space: the file grows with its runs (a synthetic pipeline's store fits the 3 MiB
+    file system of ``tests/faults``), plus the WAL beside it: about :data:`WAL_PAGES` pages
+    (1 MiB) between checkpoints, truncated to :data:`WAL_LIMIT` after each (docs/training.md,
+    "Disk space, a full disk and other I/O faults").
     """
 
     def __init__(self, path: str | Path, readonly: bool | None = None):
