@@ -33,63 +33,20 @@ error that names the hand it belongs to.
 from __future__ import annotations
 
 import functools
-import json
 import re
-import sys
-import tomllib
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tactopt.errors import InputError, TactoptError, clip, read_text
+from tactopt.errors import InputError, clip, parse_table_file, read_user_file
 from tactopt.hands import Hand, HandError, get_hand, hands
 from tactopt.sensors import Face, Finger, Segment, SensorSet, shadow_hand_sensors
 
 
 class ConfigError(InputError):
     """A configuration, channel, mask or config file is invalid; the message says why."""
-
-
-def parse_table_file(text: str, suffix: str, where: str, error: type[TactoptError]):
-    """The value of a TOML (``suffix`` ``.toml``) or JSON file's ``text``; any failure is ``error``.
-
-    Besides a syntax error (``WHERE is malformed: ...``), the parsers raise two errors of
-    their own that are the file's fault too, each an ``error`` here: a value nested too deeply
-    for Python's recursion limit (``[[[[...]]]]`` a thousand deep), and an integer of more
-    than 4300 digits (Python's limit on converting a decimal string to an int).
-    """
-    try:
-        return tomllib.loads(text) if suffix.lower() == ".toml" else json.loads(text)
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
-        raise error(f"{where} is malformed: {e}") from None
-    except RecursionError:
-        raise error(f"{where} is malformed: its values are nested too deeply") from None
-    except ValueError as e:  # int("9" * 5000): Python's limit on digits
-        if "digits" in str(e):
-            raise error(f"{where} is malformed: {_too_many_digits(text)}") from None
-        raise error(f"{where} is malformed: {e}") from None
-
-
-def _too_many_digits(text: str) -> str:
-    """``a number on line N has more than 4300 digits`` (the first such run of digits)."""
-    limit = sys.get_int_max_str_digits()
-    m = re.search(rf"\d{{{limit + 1}}}", text)
-    line = f" on line {text.count(chr(10), 0, m.start()) + 1}" if m else ""
-    return f"a number{line} has more than {limit} digits"
-
-
-def read_user_file(path: Path, what: str, error: type[TactoptError]) -> str:
-    """:func:`tactopt.errors.read_text`, also when the OS refuses the name itself.
-
-    A name longer than the file system allows (``File name too long``) makes the checks in
-    ``read_text`` raise :class:`OSError`; here it is ``error`` naming the file (clipped).
-    """
-    try:
-        return read_text(path, what, error)
-    except OSError as e:
-        raise error(f"{what} {clip(str(path))} cannot be read: {e.strerror or e}") from None
 
 
 FINGER_LABELS = {
@@ -458,7 +415,7 @@ def load_config_file(path: str | Path, hand: str | Hand | None = None) -> Config
     if p.suffix.lower() not in (".toml", ".json"):
         raise ConfigError(f"config file {clip(str(p))}: use a .toml or .json extension")
     text = read_user_file(p, "config file", ConfigError)
-    raw = parse_table_file(text, p.suffix, f"config file {str(p)!r}", ConfigError)
+    raw = parse_table_file(text, p.suffix, f"config file {str(p)!r} is malformed", ConfigError)
     return config_from_dict(raw, source=str(p), hand=hand)
 
 

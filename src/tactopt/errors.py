@@ -11,6 +11,10 @@ This module imports nothing from the package, so every layer can use it.
 
 from __future__ import annotations
 
+import json
+import re
+import sys
+import tomllib
 from pathlib import Path
 
 
@@ -73,6 +77,47 @@ def read_text(path: str | Path, what: str, error: type[TactoptError] = InputErro
         raise error(
             f"{name} is not UTF-8 text (invalid byte at offset {e.start}); save it as UTF-8"
         ) from None
+
+
+def parse_table_file(text: str, suffix: str, malformed: str, error: type[TactoptError]):
+    """The value of a TOML (``suffix`` ``.toml``) or JSON file's ``text``; any failure is ``error``.
+
+    Each message is ``MALFORMED: what is wrong`` (``malformed``: e.g. ``config file 'c.toml'
+    is malformed``). Besides a syntax error, the parsers raise two errors of
+    their own that are the file's fault too, each an ``error`` here: a value nested too deeply
+    for Python's recursion limit (``[[[[...]]]]`` a thousand deep), and an integer of more
+    than 4300 digits (Python's limit on converting a decimal string to an int).
+    """
+    try:
+        return tomllib.loads(text) if suffix.lower() == ".toml" else json.loads(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
+        raise error(f"{malformed}: {e}") from None
+    except RecursionError:
+        raise error(f"{malformed}: its values are nested too deeply") from None
+    except ValueError as e:  # int("9" * 5000): Python's limit on digits
+        if "digits" in str(e):
+            raise error(f"{malformed}: {_too_many_digits(text)}") from None
+        raise error(f"{malformed}: {e}") from None
+
+
+def _too_many_digits(text: str) -> str:
+    """``a number on line N has more than 4300 digits`` (the first such run of digits)."""
+    limit = sys.get_int_max_str_digits()
+    m = re.search(rf"\d{{{limit + 1}}}", text)
+    line = f" on line {text.count(chr(10), 0, m.start()) + 1}" if m else ""
+    return f"a number{line} has more than {limit} digits"
+
+
+def read_user_file(path: Path, what: str, error: type[TactoptError]) -> str:
+    """:func:`tactopt.errors.read_text`, also when the OS refuses the name itself.
+
+    A name longer than the file system allows (``File name too long``) makes the checks in
+    ``read_text`` raise :class:`OSError`; here it is ``error`` naming the file (clipped).
+    """
+    try:
+        return read_text(path, what, error)
+    except OSError as e:
+        raise error(f"{what} {clip(str(path))} cannot be read: {e.strerror or e}") from None
 
 
 #: The most characters of a user's value an error message quotes (:func:`clip`): enough to

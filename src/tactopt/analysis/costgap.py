@@ -50,10 +50,8 @@ from tactopt.configs import (
     mask_to_config,
     mask_to_string,
     parse_mask,
-    parse_table_file,
-    read_user_file,
 )
-from tactopt.errors import InputError, clip
+from tactopt.errors import InputError, clip, parse_table_file, read_user_file
 from tactopt.hands import get_hand
 
 NORMALIZATIONS = ("minmax", "max")
@@ -179,7 +177,7 @@ class CostModel:
         if p.suffix.lower() not in (".toml", ".json"):
             raise CostModelError(f"{where}: use a .toml or .json extension")
         text = read_user_file(p, "cost model file", CostModelError)
-        raw = parse_table_file(text, p.suffix, where, CostModelError)
+        raw = parse_table_file(text, p.suffix, f"{where} is malformed", CostModelError)
         if not isinstance(raw, dict):
             raise CostModelError(f"{where}: expected a table/object at top level")
         unknown = set(raw) - {"costs", "exponent"}

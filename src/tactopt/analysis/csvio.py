@@ -29,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tactopt.configs import A21_CHANNELS, ConfigError, config_to_mask, mask_to_int, read_user_file, resolve
-from tactopt.errors import QUOTE_CHARS, InputError, clip
+from tactopt.configs import A21_CHANNELS, ConfigError, config_to_mask, mask_to_int, resolve
+from tactopt.errors import QUOTE_CHARS, InputError, clip, read_user_file
 from tactopt.hands import Hand, get_hand
 
 

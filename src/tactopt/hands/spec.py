@@ -38,11 +38,9 @@ from __future__ import annotations
 import enum
 import hashlib
 import re
-import sys
-import tomllib
 from pathlib import Path
 
-from tactopt.errors import clip, read_text
+from tactopt.errors import clip, parse_table_file, read_user_file
 from tactopt.hands import register_hand
 from tactopt.hands.base import (
     CONVENTION_PALM_PATTERN,
@@ -121,23 +119,8 @@ def load_hand_spec(path: str | Path, register: bool = True) -> Hand:
 
     if p.suffix.lower() != ".toml":
         raise HandSpecError(f"{where}: use a .toml file")
-    try:
-        text = read_text(p, "hand spec", HandSpecError)
-    except OSError as e:  # a name the OS refuses (too long): read_text's checks raise it
-        raise err(f"cannot be read: {e.strerror or e}") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise err(f"malformed TOML: {e}") from None
-    except RecursionError:
-        raise err("malformed TOML: its values are nested too deeply") from None
-    except ValueError as e:  # an integer of more than 4300 digits
-        if "digits" in str(e):
-            limit = sys.get_int_max_str_digits()
-            m = re.search(rf"\d{{{limit + 1}}}", text)
-            line = f" on line {text.count(chr(10), 0, m.start()) + 1}" if m else ""
-            raise err(f"malformed TOML: a number{line} has more than {limit} digits") from None
-        raise err(f"malformed TOML: {e}") from None
+    text = read_user_file(p, "hand spec", HandSpecError)
+    raw = parse_table_file(text, ".toml", f"{where}: malformed TOML", HandSpecError)
     unknown = set(raw) - _KEYS
     if unknown:
         raise err(f"unknown key(s) {clip(sorted(unknown))}; allowed: {', '.join(sorted(_KEYS))}")

@@ -28,11 +28,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tactopt.configs import Config, ConfigError, parse_table_file, read_user_file, resolve
+from tactopt.configs import Config, ConfigError, resolve
 from tactopt.envs import resolve_task
 from tactopt.envs.spec_tasks import register_cube_task
 from tactopt.envs.tasks import task_hand
-from tactopt.errors import InputError, clip
+from tactopt.errors import InputError, clip, parse_table_file, read_user_file
 from tactopt.hands.spec import load_hand_spec
 from tactopt.runner.executors import run_specs
 from tactopt.runner.options import RunOptions, options_from
@@ -214,7 +214,7 @@ def load_plan(path: str | Path, max_runs: int | None = MAX_RUNS) -> Plan:
     # missing, a directory, unreadable, not UTF-8, a name too long for the OS
     text = read_user_file(p, "plan file", PlanError)
     # not TOML, nested too deeply for the parser, or a number of more than 4300 digits
-    raw = parse_table_file(text, ".toml", f"plan file {clip(str(p))}", PlanError)
+    raw = parse_table_file(text, ".toml", f"plan file {clip(str(p))} is malformed", PlanError)
     return Plan.from_dict(raw, source=str(p), max_runs=max_runs)
 
 
