@@ -44,13 +44,7 @@ import numpy as np
 
 from tactopt.analysis.signal import SignalVerdict
 from tactopt.analysis.surrogate import masks_to_ints
-from tactopt.configs import (
-    A21_CHANNELS,
-    N_A21,
-    mask_to_config,
-    mask_to_string,
-    parse_mask,
-)
+from tactopt.configs import A21_CHANNELS, N_A21, mask_to_config, mask_to_string, parse_mask
 from tactopt.errors import InputError, clip, parse_table_file, read_user_file
 from tactopt.hands import get_hand
 
