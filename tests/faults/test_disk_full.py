@@ -59,6 +59,15 @@ def _no_temp_files(root):
     assert not [p for p in root.rglob("*.tmp")], list(root.rglob("*.tmp"))
 
 
+def _free_and_rerun(filler, argv, store, ref, capsys):
+    """Delete the filler, rerun ``argv`` on ``store``: it finishes with the results of ``ref``."""
+    filler.unlink()
+    rc, _, err = _cli([*argv, "--store", str(store)], capsys)
+    assert rc == 0, err
+    _same_results(_runs(store), _runs(ref))
+    _no_temp_files(store.parent)
+
+
 def test_train_on_a_disk_that_fills_stops_with_one_line_and_resumes(tmpfs, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     rc, _, err = _cli([*TRAIN, "--store", str(tmp_path / "ref.db")], capsys)
@@ -77,11 +86,7 @@ def test_train_on_a_disk_that_fills_stops_with_one_line_and_resumes(tmpfs, tmp_p
     assert len(list((tmpfs.path / "t.db.artifacts").glob("*/checkpoint.pt"))) == 1
     _no_temp_files(tmpfs.path)
 
-    filler.unlink()
-    rc, _, err = _cli([*TRAIN, "--store", str(store)], capsys)
-    assert rc == 0, err
-    _same_results(_runs(store), _runs(tmp_path / "ref.db"))
-    _no_temp_files(tmpfs.path)
+    _free_and_rerun(filler, TRAIN, store, tmp_path / "ref.db", capsys)
 
 
 PLAN = 'tasks = ["block-rotate-z"]\nconfigs = ["A21", "A0"]\nseeds = [0]\nbudget = "smoke"\n'
@@ -106,11 +111,7 @@ def test_a_plan_on_a_disk_that_fills_stops_the_batch_and_resumes(
     assert [r.state for r, _ in runs.values()].count(RunState.COMPLETE) == 0
     _no_temp_files(tmpfs.path)
 
-    filler.unlink()
-    rc, _, err = _cli([*run, "--store", str(store)], capsys)
-    assert rc == 0, err
-    _same_results(_runs(store), _runs(tmp_path / "ref.db"))
-    _no_temp_files(tmpfs.path)
+    _free_and_rerun(filler, run, store, tmp_path / "ref.db", capsys)
 
 
 PIPELINE = ["pipeline", "--evaluator", "synthetic", "--budget", "smoke", "--seeds", "0"]
