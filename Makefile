@@ -31,9 +31,11 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 
-# docs/export.md's column tables, from the schema in src/tactopt/store/export.py
+# docs/export.md's column tables, from the schema in src/tactopt/store/export.py;
+# docs/results.md, from benchmarks/results/*.json
 docs: $(STAMP)
 	$(BIN)/python -c "from tactopt.store.export import update_docs; update_docs('docs/export.md')"
+	$(BIN)/python benchmarks/render_results.py
 
 clean-venv:
 	rm -rf $(VENV)
