@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint docs clean-venv browser
+.PHONY: demo test lint docs clean-venv browser render
 
 $(STAMP): requirements.lock pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -14,7 +14,7 @@ $(STAMP): requirements.lock pyproject.toml
 	$(BIN)/pip install -q --no-deps -e .
 	@touch $(STAMP)
 
-demo: $(STAMP)
+demo: $(STAMP) render
 	$(BIN)/tactopt demo
 
 # The report test renders the HTML page in a real headless browser: Debian's Chromium.
@@ -24,7 +24,16 @@ browser:
 	  if [ "$$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi; \
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium >/dev/null; }
 
-test: $(STAMP) browser
+# The report's hand images and rollouts are rendered offscreen by MuJoCo through Mesa's EGL
+# (a machine without it gets a report that says so; `make test` then skips those checks).
+render:
+	@ldconfig -p 2>/dev/null | grep -q libEGL_mesa || { \
+	  echo "installing Mesa's EGL for the report's rendered hand and rollouts"; \
+	  if [ "$$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri >/dev/null \
+	  || echo "warning: Mesa's EGL not installed; the report will say it cannot render the hand"; }
+
+test: $(STAMP) browser render
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)

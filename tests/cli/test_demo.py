@@ -32,3 +32,29 @@ def test_demo_runs_on_amortized_estimates(tmp_path, monkeypatch, capsys):
     assert d["evaluator"] == "amortized" and "A92" not in d["verification"]["block-rotate-z"]
     assert cli.main(["runs", "--store", "d.db"]) == 0
     assert "amortized" in capsys.readouterr().out
+    _check_report_shows_the_policy(tmp_path / "rep", sources[0].key)
+
+
+def _check_report_shows_the_policy(rep, source_key):
+    """Fig. 6a is the conditioned run's curve; the hand section plays two rollouts of it."""
+    import re
+    import shutil
+
+    page = (rep / "index.html").read_text()
+    assert "Fig. 6a. Test success per epoch of the configuration-conditioned run" in page
+    assert 'id="fig6a-skipped"' not in page and "no per-epoch metrics" not in page
+    sec = re.search(r'<section id="hand">(.*?)</section>', page, re.S).group(1)
+    if "cannot render offscreen" in sec:
+        return  # the rendering tests (tests/report/test_media.py) skip with the reason
+    assert 'id="rollout-highest"' in sec and 'id="rollout-lowest"' in sec, sec[:400]
+    assert source_key[:8] in sec
+    assert len(list((rep / "figures").glob("rollout_*.webp"))) == 2
+    from tactopt.report.browser import check_images, find_chromium
+
+    if find_chromium() is None and not shutil.which("apt-get"):
+        return  # the browser tests of tests/report say how to install Chromium
+    if find_chromium() is not None:
+        res = check_images(rep / "index.html")
+        assert res.ok, res.failed
+        assert res.rollouts == ("playing", "playing"), res.rollouts
+        assert res.render_std and min(res.render_std) > 10

@@ -141,9 +141,13 @@ def test_report_contents(report_dir):
     assert 'id="synthetic-banner"' in page and "SYNTHETIC EVALUATOR" in page
     # every figure: a PNG that exists, relative, with its SVG next to it
     assert len(p.imgs) >= 7
-    for src in p.imgs + p.links:
+    # the rendered hand (and any rollout) is embedded in the page itself, its file a link
+    embedded = [s for s in p.imgs if s.startswith("data:image/")]
+    assert len(embedded) == page.count('<img class="render"') + page.count('<img class="rollout"')
+    figures = [s for s in p.imgs if s not in embedded]
+    for src in figures + p.links:
         assert not src.startswith(("/", "http")) and (report_dir / src).is_file(), src
-    for src in p.imgs:
+    for src in figures:
         assert (report_dir / src).with_suffix(".svg").is_file()
         assert "SYNTHETIC" in (report_dir / src).with_suffix(".svg").read_text()
     assert not p.external and "<link" not in page and "@import" not in page and "url(" not in page
@@ -278,3 +282,34 @@ def test_latest_finished_pipeline_result_is_reported(tmp_path):
     assert pipeline_ids(st) == sorted([PIPELINE_ID, "zz-newer", "aa-future"])
     assert load_report_data(st).pipeline_id == "zz-newer"
     assert load_report_data(st, PIPELINE_ID).pipeline_id == PIPELINE_ID
+
+
+# -- the hand section (tactopt.report.media) ---------------------------------------------------
+
+
+def test_hand_section_renders_the_hand_and_says_why_no_rollout(report_dir):
+    page = (report_dir / "index.html").read_text()
+    sec = re.search(r'<section id="hand">(.*?)</section>', page, re.S).group(1)
+    if "hand-render-skipped" in sec:
+        pytest.skip("no offscreen rendering here: " + re.sub("<[^>]+>", "", sec)[:200])
+    # the rendered model is embedded in the page (and its PNG kept beside the figures)
+    assert re.search(r'<img class="render" src="data:image/png;base64,', sec)
+    assert (report_dir / "figures" / "hand_shadow.png").exists()
+    # a synthetic result has no trained policy: one line says so, no empty video
+    assert 'id="rollout-skipped"' in sec and "synthetic evaluator trains no policy" in sec
+    assert 'img class="rollout"' not in sec
+
+
+def test_rendered_hand_is_not_blank_in_the_browser(report_dir, chromium):
+    from tactopt.report.browser import check_images
+
+    if "hand-render-skipped" in (report_dir / "index.html").read_text():
+        pytest.skip("no offscreen rendering here")
+    res = check_images(report_dir / "index.html", chromium=chromium)
+    assert len(res.render_std) == 1 and res.render_std[0] > 10, res.render_std
+    assert res.rollouts == ()
+
+
+def test_report_without_media_says_so(fixture_store, tmp_path):
+    page = build_report(fixture_store, tmp_path / "r", media=False).read_text()
+    assert 'id="hand-skipped"' in page and "data:image/png" not in page

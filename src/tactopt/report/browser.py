@@ -55,6 +55,11 @@ class ImageCheck:
     loaded: int
     failed: tuple[str, ...]
     title: str
+    #: each rollout's state as the page's script decoded it: ``playing`` (an animation whose
+    #: first and last frames differ), ``still``, ``frozen``, or why it could not tell
+    rollouts: tuple[str, ...] = ()
+    #: the pixel standard deviation (0..255) of each rendered hand image (0: blank)
+    render_std: tuple[float, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -96,11 +101,14 @@ def check_images(index: str | Path, chromium: str | None = None, timeout: float 
         )
     failed = re.search(r'data-images-failed="([^"]*)"', dom)
     title = re.search(r"<title>(.*?)</title>", dom, re.S)
+    rollouts = re.search(r'data-rollouts="([^"]*)"', dom)
     return ImageCheck(
         total=int(m.group(2)),
         loaded=int(m.group(1)),
         failed=tuple((failed.group(1) if failed else "").split()),
         title=title.group(1) if title else "",
+        rollouts=tuple(x for x in (rollouts.group(1) if rollouts else "").split(",") if x and x != "none"),
+        render_std=tuple(float(x) for x in re.findall(r'data-pixel-std="([0-9.]+)"', dom)),
     )
 
 

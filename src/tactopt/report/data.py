@@ -11,7 +11,7 @@ recommendation, wall times, the fidelity of each figure) are here, not in the HT
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import timedelta
 from typing import Any
 
@@ -56,6 +56,8 @@ class ReportData:
     ``cross_robot``   robot, config, successes (list), fidelity
     ``runs``          the complete runs of the store (``started_at``/``finished_at`` datetimes)
     ``epochs``        per-epoch metrics of the stage-1 runs of the result's task/budget/evaluator
+    ``source_epochs`` per-epoch metrics of the conditioned runs an amortized result was
+                      evaluated from (empty otherwise); ``config`` is :data:`SOURCE_LABEL`
     """
 
     pipeline_id: str
@@ -69,6 +71,9 @@ class ReportData:
     cross_robot: pd.DataFrame
     runs: pd.DataFrame
     epochs: pd.DataFrame
+    source_epochs: pd.DataFrame = field(
+        default_factory=lambda: pd.DataFrame(columns=["config", "seed", "epoch"])
+    )
 
     task = property(lambda self: self.result.task)
     budget = property(lambda self: self.result.budget)
@@ -317,7 +322,27 @@ def load_report_data(store, pipeline_id: str | None = None) -> ReportData:
         cross_robot=cross_robot_table(store, res, labels),
         runs=runs,
         epochs=_epochs_frame(store, want),
+        source_epochs=_source_epochs(store, res.task) if res.evaluator == "amortized" else _no_epochs(),
     )
+
+
+#: The learning-curve label of the conditioned run(s) behind amortized estimates.
+SOURCE_LABEL = "conditioned run"
+
+
+def _no_epochs() -> pd.DataFrame:
+    return pd.DataFrame(columns=["key", "task", "config", "seed", "epoch"])
+
+
+def _source_epochs(store, task: str) -> pd.DataFrame:
+    recs = source_runs(store, task)
+    if not recs:
+        return _no_epochs()
+    runs = pd.DataFrame(
+        [(r.key, r.spec.task, SOURCE_LABEL, r.spec.seed) for r in recs],
+        columns=["key", "task", "config", "seed"],
+    )
+    return _epochs_frame(store, runs)
 
 
 # ---------------------------------------------------------------------------------------
@@ -481,3 +506,82 @@ __all__ = [
     "PIPELINE_NAMESPACE",
     "A21_CHANNELS",
 ]
+
+
+# ---------------------------------------------------------------------------------------
+# The hand section: which policy and configurations a rollout shows
+# ---------------------------------------------------------------------------------------
+
+#: The reset seed of the rollouts: the evaluation protocol's first episode (common random
+#: numbers: every configuration meets the same goal and start on it).
+ROLLOUT_SEED = 0
+
+
+@dataclass(frozen=True)
+class RolloutPick:
+    """One configuration to show in a rollout: its measured success and the policy that acts."""
+
+    which: str  # "highest" or "lowest" measured success of the study's design
+    config: str
+    mean: float
+    policy: str  # the policy file
+    run_key: str
+
+
+def source_runs(store, task: str) -> list:
+    """The conditioned runs that amortized estimates on ``task`` were evaluated from, seed order."""
+    keys = {
+        (r.result or {}).get("source_key")
+        for r in store.runs(state="complete")
+        if r.spec.evaluator == "amortized" and r.spec.task == task
+    } - {None}
+    recs = [rec for k in keys if (rec := store.get(k)) is not None]
+    return sorted(recs, key=lambda r: (r.spec.seed, r.key))
+
+
+def rollout_picks(store, data: ReportData) -> tuple[list[RolloutPick], str | None]:
+    """The design's highest- and lowest-success configurations with a policy on this machine.
+
+    Amortized results show the conditioned policy (lowest seed) under each configuration;
+    retrained ones each configuration's own run (lowest seed). Returns the picks and, when
+    there are none, why (one line for the report).
+    """
+    from tactopt.training.policy import policy_path
+
+    if data.synthetic:
+        return [], "the synthetic evaluator trains no policy, so there is no rollout to show"
+    table = data.designs if not data.designs.empty else data.stage1.assign(label=data.stage1["config"])
+    table = table.dropna(subset=["mean"])
+    if table.empty:
+        return [], "the result has no evaluated configuration"
+    ranked = table.sort_values(["mean", "config"], ascending=[False, True], kind="stable")
+    chosen = [("highest", ranked.iloc[0])]
+    if ranked.iloc[-1]["config"] != ranked.iloc[0]["config"]:
+        chosen.append(("lowest", ranked.iloc[-1]))
+    picks: list[RolloutPick] = []
+    if data.evaluator == "amortized":
+        sources = [r for r in source_runs(store, data.task) if policy_path(r, store)]
+        if not sources:
+            return [], "the conditioned run's policy file is not on this machine"
+        src = sources[0]
+        path = policy_path(src, store)
+        picks = [RolloutPick(w, str(r["config"]), float(r["mean"]), path, src.key) for w, r in chosen]
+    else:
+        for w, r in chosen:
+            recs = sorted(
+                (
+                    x
+                    for x in store.runs(state="complete")
+                    if x.spec.evaluator == data.evaluator
+                    and x.spec.task == data.task
+                    and x.spec.budget == data.budget
+                    and x.spec.config == r["config"]
+                ),
+                key=lambda x: (x.spec.seed, x.key),
+            )
+            found = next(((x, p) for x in recs if (p := policy_path(x, store))), None)
+            if found is not None:
+                picks.append(RolloutPick(w, str(r["config"]), float(r["mean"]), found[1], found[0].key))
+        if not picks:
+            return [], "no policy file of the shown configurations' runs is on this machine"
+    return picks, None

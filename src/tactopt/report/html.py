@@ -30,6 +30,7 @@ from tactopt.configs import ConfigError
 from tactopt.errors import storage_error
 from tactopt.report import builders as B
 from tactopt.report import data as D
+from tactopt.report import media as M
 from tactopt.report import plots as P
 from tactopt.report.data import STAGE1_ORDER, ReportData, load_report_data
 from tactopt.version import __version__
@@ -45,6 +46,7 @@ SECTIONS = (
     "stage1",
     "designs",
     "importance",
+    "hand",
     "verification",
     "significance",
     "cross-robot",
@@ -66,6 +68,7 @@ h1{font-size:1.55em;margin:.4em 0 .1em}h2{font-size:1.2em;margin:1.6em 0 .4em;bo
 .kv{display:grid;grid-template-columns:max-content 1fr;gap:2px 18px}.kv dt{color:#666}.kv dd{margin:0}
 figure{margin:12px 0;background:#fff;border:1px solid #e3e3e3;border-radius:8px;padding:10px}
 figure img{max-width:100%;height:auto;display:block;margin:0 auto}
+.rollouts{display:flex;gap:12px;flex-wrap:wrap}.rollouts figure{flex:1 1 300px}
 figcaption{font-size:.88em;color:#444;margin-top:6px}figcaption a{color:#555}
 table{border-collapse:collapse;font-size:.88em;background:#fff;margin:6px 0}
 th,td{border:1px solid #d8d8d8;padding:3px 8px;text-align:right}th{background:#efefef}
@@ -83,6 +86,50 @@ window.addEventListener('load', function () {
   root.setAttribute('data-images-loaded', ok.length + '/' + imgs.length);
   root.setAttribute('data-images-failed', imgs.filter(function (i) { return ok.indexOf(i) < 0; })
     .map(function (i) { return i.getAttribute('src'); }).join(' '));
+  // the rendered hand is not blank, and each rollout's frames change (it plays)
+  function pixels(img) {
+    var c = document.createElement('canvas'); c.width = img.naturalWidth; c.height = img.naturalHeight;
+    var x = c.getContext('2d'); x.drawImage(img, 0, 0);
+    return x.getImageData(0, 0, c.width, c.height).data;
+  }
+  function spread(p) {
+    var n = p.length / 4, s = 0, s2 = 0;
+    for (var i = 0; i < p.length; i += 4) { var g = (p[i] + p[i + 1] + p[i + 2]) / 3; s += g; s2 += g * g; }
+    return Math.sqrt(Math.max(0, s2 / n - (s / n) * (s / n)));
+  }
+  document.querySelectorAll('img.render').forEach(function (img) {
+    if (img.naturalWidth > 0) { img.setAttribute('data-pixel-std', spread(pixels(img)).toFixed(1)); }
+  });
+  // a rollout plays: the browser decodes it as an animation whose frames differ
+  var rolls = Array.prototype.slice.call(document.querySelectorAll('img.rollout'));
+  function frameBytes(dec, k) {
+    return dec.decode({frameIndex: k}).then(function (r) {
+      var f = r.image, c = document.createElement('canvas');
+      c.width = f.displayWidth; c.height = f.displayHeight;
+      var x = c.getContext('2d'); x.drawImage(f, 0, 0); f.close();
+      return x.getImageData(0, 0, c.width, c.height).data;
+    });
+  }
+  function playing(img) {
+    if (typeof ImageDecoder === 'undefined') { return Promise.resolve('no ImageDecoder'); }
+    return fetch(img.src).then(function (r) { return r.arrayBuffer(); }).then(function (buf) {
+      var dec = new ImageDecoder({data: buf, type: 'image/webp'});
+      return dec.tracks.ready.then(function () {
+        var n = dec.tracks.selectedTrack.frameCount;
+        img.setAttribute('data-frames', String(n));
+        if (n < 2) { return 'still'; }
+        return Promise.all([frameBytes(dec, 0), frameBytes(dec, n - 1)]).then(function (fr) {
+          var d = 0;
+          for (var i = 0; i < fr[0].length; i++) { if (fr[0][i] !== fr[1][i]) { d++; } }
+          img.setAttribute('data-changed-bytes', String(d));
+          return d > 0 ? 'playing' : 'frozen';
+        });
+      });
+    }).catch(function (e) { return 'error ' + e; });
+  }
+  Promise.all(rolls.map(playing)).then(function (states) {
+    root.setAttribute('data-rollouts', states.join(',') || 'none');
+  });
   if (ok.length < imgs.length) {
     var d = document.createElement('div'); d.className = 'banner';
     d.textContent = (imgs.length - ok.length) + ' figure(s) failed to load';
@@ -196,7 +243,7 @@ def _utc(t: _dt.datetime | None) -> str:
     return t.astimezone(_dt.UTC).strftime("%Y-%m-%d %H:%M:%S UTC") if t is not None else "–"
 
 
-def build_report(store, out_dir: str | Path, pipeline_id: str | None = None) -> Path:
+def build_report(store, out_dir: str | Path, pipeline_id: str | None = None, *, media: bool = True) -> Path:
     """Write the HTML report of a pipeline result.
 
     Parameters
@@ -207,6 +254,9 @@ def build_report(store, out_dir: str | Path, pipeline_id: str | None = None) -> 
         Folder for ``index.html`` and ``figures/`` (created; existing files are replaced).
     pipeline_id : str, optional
         Which pipeline result (meta namespace ``"pipeline"``); default the latest finished.
+    media : bool
+        Render the hand and the rollouts (:mod:`tactopt.report.media`, a few seconds); with
+        False the hand section says they were not rendered.
 
     Returns
     -------
@@ -228,13 +278,15 @@ def build_report(store, out_dir: str | Path, pipeline_id: str | None = None) -> 
     try:
         out.mkdir(parents=True, exist_ok=True)
         figs = _Figures(out)
+        view = _View.of(data)
+        rendered = _render_media(store, view, figs) if media else None
         with matplotlib.rc_context({"font.size": 9}):
-            parts = _sections(_View.of(data), figs)
+            parts = _sections(view, figs, rendered)
         page = _page(data, parts)
         # figures of an earlier build that this one did not draw (e.g. Fig. 7 now skipped)
         written = set(figs.files)
-        for old in figs.dir.glob("fig*"):
-            if old.suffix in (".png", ".svg") and old not in written:
+        for old in figs.dir.glob("*"):
+            if old.suffix in (".png", ".svg", ".webp") and old not in written:
                 old.unlink()
         tmp.write_text(page, encoding="utf-8")
         tmp.replace(index)  # readers never see a half-written page
@@ -287,13 +339,14 @@ class _View:
         )
 
 
-def _sections(v: _View, figs: _Figures) -> dict[str, str]:
+def _sections(v: _View, figs: _Figures, media: _Media | None = None) -> dict[str, str]:
     return {
         "summary": _summary(v),
         "guide": _guide(v),
         "stage1": _stage1(v, figs),
         "designs": _designs(v, figs),
         "importance": _importance(v, figs),
+        "hand": _hand(v, media),
         "verification": _verification(v, figs),
         "significance": significance_table_html(
             B.significance_table_data(v.data.stats, synthetic=v.syn), fidelity=v.fidelity["table1"]
@@ -402,12 +455,30 @@ def _stage1(v: _View, figs: _Figures) -> str:
         ]
         for r in v.data.stage1.itertuples(index=False)
     ]
-    return _table(["config", "channels", "mean success", "P (%)", "per seed"], rows) + figs.add(
-        P.plot_learning_curves(_learning_curves(v)),
-        "fig6a_learning_curves",
-        f"Fig. 6a. Test success per epoch for each coarse configuration on <b>{_e(v.data.task)}</b>; "
-        f"line = mean over seeds, band = ±1 std.{v.cap('fig6a')}",
-        "learning curves",
+    table = _table(["config", "channels", "mean success", "P (%)", "per seed"], rows)
+    lc = _learning_curves(v)
+    if lc.curves:
+        return table + figs.add(
+            P.plot_learning_curves(lc),
+            "fig6a_learning_curves",
+            f"Fig. 6a. Test success per epoch for each coarse configuration on <b>{_e(v.data.task)}</b>; "
+            f"line = mean over seeds, band = ±1 std.{v.cap('fig6a')}",
+            "learning curves",
+        )
+    src = B.learning_curve_data(v.data.source_epochs, task=v.data.task, synthetic=v.syn)
+    if src.curves:  # amortized configurations have no curves: the run they all come from has one
+        return table + figs.add(
+            P.plot_learning_curves(src),
+            "fig6a_learning_curves",
+            f"Fig. 6a. Test success per epoch of the configuration-conditioned run on "
+            f"<b>{_e(v.data.task)}</b> (each test episode under a subset drawn from its mask "
+            "distribution); the configurations above are amortized estimates from its final "
+            "policy, so they have no curves of their own.",
+            "learning curve of the conditioned run",
+        )
+    return table + (
+        '<p class="note" id="fig6a-skipped">Fig. 6a left out: the store holds no per-epoch metrics '
+        "of these runs (amortized estimates have none, and no conditioned run's are here).</p>"
     )
 
 
@@ -545,6 +616,119 @@ def _recommended_hand(v: _View, figs: _Figures, imp: B.ImportanceData) -> str:
         "fig6c_hand_recommended",
         f"The recommended configuration (<code>{_e(v.rec_config)}</code>) on the hand.{v.cap('fig6b')}",
         "hand, recommended configuration",
+    )
+
+
+@dataclass(frozen=True)
+class _Media:
+    """What the hand section shows: the rendered hand, the rollouts, and how it was coloured."""
+
+    hand: M.Rendered
+    colouring: str  # one sentence: what the site colours mean
+    rollouts: tuple[tuple[D.RolloutPick, M.Rendered], ...]
+    no_rollout: str | None  # why there is no rollout (None when there are)
+
+
+def _site_colors(v: _View) -> tuple[dict[str, tuple[float, ...]], str]:
+    """Sensor name -> RGBA for the rendered hand, and the sentence that says what they mean.
+
+    By importance (Fig. 6c's colours) when the data separate configurations; else every
+    base channel's sites one colour, since importance colours would read as a finding.
+    """
+    from matplotlib.colors import to_rgba
+
+    from tactopt.configs import resolve
+
+    h = D.study_hand(v.data)
+    base = resolve(h.base_config, h.name)
+    if v.signal.separable:
+        imp = B.importance_data(v.data.importance, synthetic=v.syn).as_mapping()
+        finite = [abs(x) for x in imp.values() if x is not None and np.isfinite(x)]
+        vmax = max(finite) if finite else 0.0
+        colors = {
+            s: to_rgba(B.hand_value_color(imp.get(ch.name), vmax)) for ch in base.channels for s in ch.sensors
+        }
+        how = (
+            f"Each touch sensor site coloured by its {base.name} channel's importance (red beneficial, "
+            "blue detrimental, the colours of Fig. 6c); sites outside those channels light grey."
+        )
+    else:
+        colors = {s: to_rgba("#3b6fb6") for ch in base.channels for s in ch.sensors}
+        how = (
+            f"The sites of the {base.n_channels} {base.name} channels in blue, the others light grey: "
+            "the data cannot separate configurations, so no site is coloured by importance."
+        )
+    return colors, how
+
+
+def _render_media(store, v: _View, figs: _Figures) -> _Media:
+    """Render the hand and the rollouts into ``figures/`` (one child process, a few seconds)."""
+    h = D.study_hand(v.data)
+    colors, how = _site_colors(v)
+    picks, why = D.rollout_picks(store, v.data)
+    reqs = [M.hand_request(h.name, colors, figs.dir / f"hand_{h.name}.png", spec=h.source)]
+    reqs += [
+        M.rollout_request(
+            p.policy,
+            p.config,
+            D.ROLLOUT_SEED,
+            figs.dir / f"rollout_{p.which}.webp",
+            task=v.data.task,
+            spec=h.source,
+        )
+        for p in picks
+    ]
+    done = M.render(reqs)
+    figs.files += [r.path for r in done if r.path is not None]
+    return _Media(done[0], how, tuple(zip(picks, done[1:])), why)
+
+
+def _inline(path: Path, mime: str) -> str:
+    import base64
+
+    return f"data:{mime};base64," + base64.b64encode(path.read_bytes()).decode("ascii")
+
+
+def _hand(v: _View, media: _Media | None) -> str:
+    if media is None:
+        return (
+            '<p class="note" id="hand-skipped">The hand and the rollouts were not rendered (media off).</p>'
+        )
+    h = D.study_hand(v.data)
+    if media.hand.ok:
+        p = media.hand.path
+        body = (
+            f'<figure id="fig-hand-render"><img class="render" src="{_inline(p, "image/png")}" '
+            f'alt="hand {_e(h.name)} rendered, sensor sites coloured">'
+            f"<figcaption>The MuJoCo model of hand <code>{_e(h.name)}</code> at its home pose, seen from the palm "
+            f"(object hidden). {_e(media.colouring)}{v.cap('fig6b')} "
+            f'<a href="{FIGURES_DIR}/{_e(p.name)}">[PNG]</a></figcaption></figure>'
+        )
+    else:
+        body = f'<p class="note" id="hand-render-skipped">No rendered hand: {_e(media.hand.reason)}.</p>'
+    if not media.rollouts:
+        why = media.no_rollout or "nothing to show"
+        return body + f'<p class="note" id="rollout-skipped">No rollout: {_e(why)}.</p>'
+    noise = "" if v.signal.separable else _NOISE_CAP
+    cells = []
+    for pick, r in media.rollouts:
+        if not r.ok:
+            cells.append(f'<p class="note">No rollout of <code>{_e(pick.config)}</code>: {_e(r.reason)}.</p>')
+            continue
+        outcome = "success" if r.info.get("success") else "no success"
+        cells.append(
+            f'<figure class="rollout" id="rollout-{_e(pick.which)}"><img class="rollout" '
+            f'src="{_inline(r.path, "image/webp")}" alt="rollout of {_e(pick.config)}">'
+            f"<figcaption><b>{_e(pick.which)}</b> measured success: <code>{_e(pick.config)}</code> "
+            f"({_fmt(pick.mean)}). This episode: {_e(outcome)} after {r.info.get('steps')} steps "
+            f'<a href="{FIGURES_DIR}/{_e(r.path.name)}">[WebP]</a></figcaption></figure>'
+        )
+    src = "the conditioned policy" if v.data.evaluator == "amortized" else "each configuration's own run"
+    return body + (
+        f'<div class="rollouts">{"".join(cells)}</div>'
+        f'<p class="note">One deterministic episode (reset seed {D.ROLLOUT_SEED}, the evaluation\'s '
+        f"first: the same goal and start for both) of {src} <code>{_e(media.rollouts[0][0].run_key[:8])}</code>"
+        f" under the design's highest- and lowest-success configurations.{v.cap('fig5a')}{noise}</p>"
     )
 
 
@@ -700,6 +884,7 @@ _TITLES = {
     "stage1": "Stage 1: coarse pruning (A92 → A0)",
     "designs": "Stage 2: evaluated configurations",
     "importance": "Per-channel importance",
+    "hand": "The hand: its sensors and a trained policy",
     "verification": "Verification and transfer: normalized performance",
     "significance": "Statistical significance (Table I)",
     "cross-robot": "Cross-robot verification",
