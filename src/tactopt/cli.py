@@ -40,17 +40,27 @@ from tactopt.version import __version__
 if TYPE_CHECKING:  # numpy-backed: not imported for `--help`
     from tactopt.analysis.result import ChannelImportance, CostGapResult, PipelineResult
 
+#: Help is click's plain layout (rich_markup_mode=None): at 80 columns rich's option table
+#: leaves a help column of about 23 characters, the plain one 44 or more. Each command's help is
+#: a one-line summary, a short paragraph and a last line pointing to its section of docs/cli.md,
+#: where the longer explanations are; each option's help fits two lines at 80 columns
+#: (tests/cli/test_help_concise.py).
+HELP = dict(rich_markup_mode=None)
 app = typer.Typer(
     help="tactopt: which touch sensors does a tactile robot hand need, and how many?\n\n"
     "Trains RL policies under sensor configurations, learns which sensors help, and writes a "
     "deployment guide. Start with `tactopt demo`, or `tactopt configs show A21`.",
+    epilog="details: docs/cli.md",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
-    rich_markup_mode="markdown",
+    **HELP,
 )
 configs_app = typer.Typer(
-    help="List and inspect sensor configurations.", no_args_is_help=True, rich_markup_mode="markdown"
+    help="List and inspect sensor configurations.",
+    epilog="details: docs/cli.md#configs",
+    no_args_is_help=True,
+    **HELP,
 )
 app.add_typer(configs_app, name="configs")
 
@@ -62,10 +72,7 @@ class UsageError(InputError):
     """Bad user input found by the CLI itself; printed as `error: ...`, exit status 2."""
 
 
-METHOD_HELP = (
-    "default (ours: Plackett-Burman design, interval partition) or paper (exactly Sec. IV: "
-    "B1-B10, GP max-variance to std < 0.05 or C10, Lasso 0.001 with the sign rule; docs/method.md)."
-)
+METHOD_HELP = "default (ours) or paper (exactly Sec. IV; docs/method.md)."
 
 
 class Format(str, enum.Enum):
@@ -81,30 +88,18 @@ class EvaluatorKind(str, enum.Enum):
     amortized = "amortized"
 
 
-# Help texts name every valid value. The lists live in modules too heavy to import for
-# `--help` (torch, sklearn), so they are spelled out here and a test checks them against
-# the library (tests/cli/test_bad_input.py::test_help_names_every_value).
-TASK_HELP = (
-    "block, block-rotate-z, block-rotate-z-pose-only, block-rotate-z-orientation-only (the "
-    "block's velocity / position and velocity hidden from the policy), block-rotate-parallel, "
-    "block-rotate-xyz, egg, egg-rotate, pen, pen-rotate, pentagonal-prism, capsule, allegro-cube, "
-    "leap-cube (see `tactopt tasks`)"
-)
-BUDGET_HELP = "smoke (seconds, tests), demo (`tactopt demo`), quick (laptop), paper (Section III-C)"
-STRATEGY_HELP = (
-    "plackett_burman (the default: the benchmark's winner), uncertainty (the paper's), "
-    "random, d_optimal, a_optimal, budget (a budget in runs: --runs-budget)"
-)
+# Help texts name every valid value, or (the 14 tasks, too many for two lines) the listing
+# that does: `tactopt tasks`. The lists live in modules too heavy to import for `--help`
+# (torch, sklearn), so they are spelled out here and a test checks them against the library
+# (tests/cli/test_bad_input.py::test_help_names_every_value). What each value means:
+# docs/cli.md.
+TASK_HELP = "see `tactopt tasks`"
+BUDGET_HELP = "smoke, demo, quick or paper"
+STRATEGY_HELP = "plackett_burman (the default), uncertainty, random, d_optimal, a_optimal, budget"
 EXECUTOR_HELP = "inline, pool or ray"
-#: `--retrains` of `pipeline` and `demo` (issue 13 items 4 and 6; tactopt.analysis.retrain).
-RETRAINS_HELP = (
-    "amortized only: after stage 2, K configurations chosen by the multi-fidelity strategy "
-    "(A21 and A0 first, then the subsets that most reduce the uncertainty of the amortized "
-    "estimates' bias) are trained for real at the budget and seeds, and the bias-corrected "
-    "channel effects join the result (from K = 2 they give the ranking, the D-groups and the "
-    "cost gap). Each retrain costs one "
-    "full training run per seed. 0: none."
-)
+#: `--retrains` of `pipeline` (issue 13 items 4 and 6; tactopt.analysis.retrain; what it does:
+#: docs/cli.md#pipeline); `demo`'s says the same in the demo's terms.
+RETRAINS_HELP = "bias-correcting retrains (amortized), each one full training run per seed"
 #: Caps on counts that otherwise make a command run for hours: 2^21 configurations exist,
 #: but a study evaluates tens to hundreds (the paper: 24), and each suggestion costs a
 #: surrogate fit (uncertainty: ~1.6 s a proposal on a loaded 2-core machine, so a batch of
@@ -117,8 +112,10 @@ MAX_BOOTSTRAP = 10_000
 
 
 DEFAULT_STORE = "results/tactopt.db"
-StoreOpt = typer.Option(DEFAULT_STORE, "--store", help="SQLite results store (created if missing).")
-ReadStoreOpt = typer.Option(DEFAULT_STORE, "--store", help="SQLite results store to read.")
+StoreOpt = typer.Option(
+    DEFAULT_STORE, "--store", metavar="PATH", help="SQLite results store (created if missing)."
+)
+ReadStoreOpt = typer.Option(DEFAULT_STORE, "--store", metavar="PATH", help="SQLite results store to read.")
 
 
 def _version(value: bool) -> None:
@@ -142,7 +139,10 @@ def _root(
 
 
 HandOpt = typer.Option(
-    None, "--hand", help="A hand (see `tactopt hands`: shadow, allegro, leap) or a hand spec NAME.toml."
+    None,
+    "--hand",
+    metavar="HAND",
+    help="A hand (see `tactopt hands`: shadow, allegro, leap) or a hand spec NAME.toml.",
 )
 
 
@@ -158,7 +158,10 @@ def _hand(text: str | None):
 
 
 CsvHandOpt = typer.Option(
-    None, "--hand", help="Whose configurations (see `tactopt hands`; default shadow: A21 subsets)."
+    None,
+    "--hand",
+    metavar="HAND",
+    help="Whose configurations (see `tactopt hands`; default shadow: A21 subsets).",
 )
 
 
@@ -184,13 +187,15 @@ def _study_hand(text: str | None, task: str | None = None) -> str:
     return name
 
 
-@app.command()
+@app.command(epilog="details: docs/cli.md#sensors")
 def sensors(
-    fmt: Format = typer.Option(Format.table, "--format", help="table or json"),
+    fmt: Format = typer.Option(Format.table, "--format", help="A table or JSON."),
     hand: str | None = HandOpt,
 ):
-    """The Shadow Hand's 92 touch sensors (or --hand's) with finger, segment, face, category, observation
-    index and site position (palm frame; metres in JSON, mm in the table), discovered from the MuJoCo model."""
+    """The touch sensors of a hand, discovered from its MuJoCo model.
+
+    The Shadow Hand's 92 (or --hand's), each with finger, segment, face, category,
+    observation index and site position (palm frame; metres in JSON, mm in the table)."""
     h = _hand(hand)
     s = h.sensors
     if fmt is Format.json:
@@ -217,12 +222,14 @@ def sensors(
     out.print(t)
 
 
-@app.command("hands")
+@app.command("hands", epilog="details: docs/cli.md#hands")
 def hands_cmd(
-    spec: list[Path] = typer.Option([], "--spec", help="Also a hand spec file (TOML); repeatable."),
-    fmt: Format = typer.Option(Format.table, "--format", help="table or json"),
+    spec: list[Path] = typer.Option(
+        [], "--spec", metavar="FILE", help="Also a hand spec file (TOML); repeatable."
+    ),
+    fmt: Format = typer.Option(Format.table, "--format", help="A table or JSON."),
 ):
-    """The robot hands: their touch sensors, channels, configurations and tasks."""
+    """The robot hands: sensors, channels, configurations, tasks."""
     from tactopt.envs.tasks import TASKS
     from tactopt.hands import HandError, hands
     from tactopt.hands.spec import load_hand_spec
@@ -288,9 +295,11 @@ def _entries(title: str, entries) -> Group:
     return Group(*parts)
 
 
-@configs_app.command("list")
+@configs_app.command("list", epilog="details: docs/cli.md#configs-list")
 def configs_list(hand: str | None = HandOpt):
-    """The built-in configurations (paper, Section IV-A) and how to name subsets."""
+    """The built-in configurations and how to name subsets.
+
+    The Shadow Hand's are the paper's (Section IV-A); with --hand, that hand's."""
     from tactopt import configs as C
 
     h = _hand(hand) if hand is not None else None  # a hand spec is read once
@@ -333,15 +342,17 @@ def configs_list(hand: str | None = HandOpt):
     )
 
 
-@configs_app.command("show")
+@configs_app.command("show", epilog="details: docs/cli.md#configs-show")
 def configs_show(
     name: str = typer.Argument(
         ..., help="A built-in (A21), a subset ('A21[Thumb2,Ring2]'), a 21-char mask, or a .toml/.json file."
     ),
-    fmt: Format = typer.Option(Format.table, "--format", help="table or json"),
+    fmt: Format = typer.Option(Format.table, "--format", help="A table or JSON."),
     hand: str | None = HandOpt,
 ):
-    """One configuration's channels and the raw sensors each channel ORs together."""
+    """One configuration's channels and their raw sensors.
+
+    Each channel is the OR of its raw sensors."""
     from tactopt import configs as C
 
     c = C.resolve(name, hand=_hand(hand) if hand is not None else None)
@@ -423,7 +434,7 @@ def _check_output(path: Path, what: str, *, folder: bool) -> None:
         raise UsageError(f"{what} {str(path)!r}: folder {str(here)!r} is not writable")
 
 
-@app.command()
+@app.command(epilog="details: docs/cli.md#export")
 def export(
     out_path: Path = typer.Argument(..., help="Output file: .csv or .parquet."),
     store: str = ReadStoreOpt,
@@ -431,7 +442,9 @@ def export(
         False, "--epochs", help="Export per-epoch metrics instead of one row per run."
     ),
 ):
-    """Export the store's runs (or per-epoch metrics) to CSV or Parquet (columns: docs/export.md)."""
+    """Export the store's runs to CSV or Parquet.
+
+    One row per run, or per epoch with --epochs; the columns: docs/export.md."""
     import tempfile
 
     from tactopt.store.export import EPOCH_COLUMNS, RUN_COLUMNS, write_table
@@ -492,37 +505,39 @@ def _seeds(text: str) -> list[int]:
     return seeds
 
 
-@app.command()
+@app.command(epilog="details: docs/cli.md#train")
 def train(
-    task: str = typer.Option("block", help=f"Task: {TASK_HELP}; or a hand spec NAME.toml (its cube task)."),
+    task: str = typer.Option(
+        "block", metavar="TASK", help=f"Task ({TASK_HELP}) or a hand spec NAME.toml (its cube task)."
+    ),
     config: str = typer.Option(
         "A21",
-        help="Configuration: A92, A62, A39, A29, A21, A0, a subset 'A21[Thumb2,Ring2]', "
-        "a 21-char 0/1 mask, or a .toml/.json file.",
+        metavar="CONFIG",
+        help="A92, A62, A39, A29, A21, A0, a subset, a mask or a .toml/.json file.",
     ),
-    seed: int = typer.Option(0, min=0, help="Random seed."),
-    budget: str = typer.Option("quick", help=f"Budget preset: {BUDGET_HELP}."),
+    seed: int = typer.Option(0, min=0, metavar="N", help="Random seed."),
+    budget: str = typer.Option("quick", metavar="BUDGET", help=f"Budget preset: {BUDGET_HELP}."),
     store: str = StoreOpt,
     env_procs: int | None = typer.Option(
-        None, min=1, help="Env processes for parallel collection (default: cores)."
+        None, min=1, metavar="N", help="Env processes for parallel collection (default: cores)."
     ),
-    tensorboard: bool = typer.Option(True, help="Write TensorBoard logs next to the checkpoints."),
+    tensorboard: bool = typer.Option(True, help="TensorBoard logs next to the checkpoints."),
     conditioned: bool = typer.Option(
         False,
         "--conditioned",
-        help="Train one configuration-conditioned policy for every subset of --config "
-        "(each episode draws a subset from --mask-dist; the policy sees the presence mask).",
+        help="One policy for every subset of --config: it sees which channels are present.",
     ),
     mask_dist: str = typer.Option(
         "keep-p",
         "--mask-dist",
-        help="With --conditioned: keep-p (p ~ U(0,1) per episode, each channel kept with p), "
-        "keep-p:LOW:HIGH, uniform (over all subsets), or list:CFG;CFG;... (explicit subsets).",
+        metavar="DIST",
+        help="With --conditioned: keep-p, keep-p:LOW:HIGH, uniform or list:CFG;...",
     ),
 ):
-    """Train one DDPG+HER policy for (task, configuration, seed, budget) into the store.
+    """Train one DDPG+HER policy into the store.
 
-    Resumes from the last checkpoint if the run was interrupted; a complete run is not redone."""
+    One (task, configuration, seed, budget). Resumes from the last checkpoint if the run
+    was interrupted; a complete run is not redone."""
     from tactopt.conditioning import MaskDistribution
     from tactopt.configs import resolve
     from tactopt.envs.tasks import task_hand
@@ -561,33 +576,26 @@ def _print_record(rec) -> None:
         out.print(f"artifacts: {rec.artifacts}", highlight=False)
 
 
-@app.command("run")
+@app.command("run", epilog="details (a plan file): docs/cli.md#run")
 def run_cmd(
     plan: Path = typer.Argument(..., help="Plan file (TOML): tasks, configs, seeds, budget."),
     store: str = StoreOpt,
-    executor: str = typer.Option("pool", help=f"Where runs execute: {EXECUTOR_HELP}."),
-    jobs: int | None = typer.Option(None, "--jobs", "-j", min=1, help="Runs at once (default: cores)."),
+    executor: str = typer.Option("pool", metavar="NAME", help=f"Where runs execute: {EXECUTOR_HELP}."),
+    jobs: int | None = typer.Option(
+        None, "--jobs", "-j", min=1, metavar="N", help="Runs at once (default: cores)."
+    ),
     address: str | None = typer.Option(
-        None, help="Ray: 'auto' or HOST:PORT of a running cluster (default: start a local one)."
+        None, metavar="ADDR", help="Ray: 'auto' or HOST:PORT of a running cluster (default: start one)."
     ),
     max_runs: int | None = typer.Option(
-        None,
-        min=1,
-        help="Refuse a plan of more runs than this (default 1,000; a guard against seeds = 100000).",
+        None, min=1, metavar="N", help="Refuse a plan of more runs than this (default 1,000)."
     ),
 ):
-    """Run a plan (tasks x configurations x seeds at one budget) into the store.
+    """Run a plan of training runs into the store.
 
-    Complete runs are skipped, interrupted ones resumed; a failing run is recorded with its
-    traceback while the others go on. A plan file looks like:
-
-    ```
-    tasks = ["block"]
-    configs = ["A92", "A21", "A0"]
-    seeds = [0, 1]
-    budget = "smoke"
-    ```
-    """
+    A plan is tasks x configurations x seeds at one budget. Complete runs are skipped,
+    interrupted ones resumed; a failing run is recorded with its traceback while the
+    others go on."""
     from tactopt.runner import RunOptions, load_plan, run_plan
 
     # plan (its configurations and budget resolved once) and options validated before the
@@ -606,18 +614,18 @@ def run_cmd(
         raise typer.Exit(1)
 
 
-@app.command()
+@app.command(epilog="details: docs/cli.md#runs")
 def runs(
     store: str = ReadStoreOpt,
     state: RunState | None = typer.Option(None, help="Only runs in this state."),
-    task: str | None = typer.Option(None, help=f"Only runs of this task: {TASK_HELP}."),
+    task: str | None = typer.Option(None, metavar="TASK", help=f"Only runs of this task ({TASK_HELP})."),
     evaluator: EvaluatorKind | None = typer.Option(None, help="Only runs of this evaluator."),
-    fmt: Format = typer.Option(Format.table, "--format", help="table or json"),
+    fmt: Format = typer.Option(Format.table, "--format", help="A table or JSON."),
 ):
-    """List the store's runs with their states, epochs and success (fits 80 columns).
+    """List the store's runs with their states, epochs and success.
 
-    `success` is the final success of a complete run, else the last test success; the
-    JSON output has every column."""
+    The table fits 80 columns; `success` is the final success of a complete run, else the
+    last test success; the JSON output has every column."""
     from tactopt.envs import resolve_task
     from tactopt.runner import list_runs
 
@@ -700,7 +708,7 @@ def _duration(s) -> str:
     return f"{s:.0f}s" if s < 600 else f"{s / 60:.0f}m" if s < 36_000 else f"{s / 3600:.0f}h"
 
 
-@app.command()
+@app.command(epilog="details: docs/cli.md#tasks")
 def tasks():
     """The task names and the Gymnasium env ids they map to."""
     from tactopt.envs import TASKS
@@ -729,98 +737,113 @@ def _cost_model(cost_file: Path | None, cost_exponent: float, hand=None):
     return CostModel(exponent=cost_exponent)
 
 
-@app.command()
+@app.command(epilog="details (each option): docs/cli.md#pipeline")
 def pipeline(
-    task: str = typer.Option("block", help=f"Task of stages 1-2, importance and cost gap: {TASK_HELP}."),
-    budget: str = typer.Option("quick", help=f"Training budget preset of each evaluation: {BUDGET_HELP}."),
+    task: str = typer.Option(
+        "block", metavar="TASK", help=f"Task of stages 1-2, importance and cost gap ({TASK_HELP})."
+    ),
+    budget: str = typer.Option(
+        "quick", metavar="BUDGET", help=f"Training budget of each evaluation: {BUDGET_HELP}."
+    ),
     evaluator: str = typer.Option(
         "rl",
-        help="rl (real training), synthetic (known-answer landscape, labelled SYNTHETIC) or "
-        "amortized (one configuration-conditioned run per task and seed; every subset of --base "
-        "evaluated on it over the same episodes; other configurations retrained).",
+        metavar="NAME",
+        help="rl (real training), synthetic (known answer, labelled SYNTHETIC) or amortized.",
     ),
-    seeds: str = typer.Option("0,1,2", help="Comma-separated seeds, each once."),
-    strategy: str | None = typer.Option(None, help=f"Stage-2 strategy: {STRATEGY_HELP}."),
+    seeds: str = typer.Option("0,1,2", metavar="LIST", help="Comma-separated seeds, each once."),
+    strategy: str | None = typer.Option(None, metavar="NAME", help=f"{STRATEGY_HELP}."),
     max_evals: int = typer.Option(
-        24, min=1, max=MAX_EVALS, help="Stage-2 evaluations at most (initial design included)."
+        24, min=1, max=MAX_EVALS, metavar="N", help="Stage-2 evaluations at most (initial design included)."
     ),
     batch_size: int = typer.Option(
-        1, min=1, max=MAX_BATCH, help="Configurations per stage-2 round (q), to keep parallel workers busy."
+        1,
+        min=1,
+        max=MAX_BATCH,
+        metavar="N",
+        help="Configurations per stage-2 round (q), for parallel workers.",
     ),
     verify_tasks: str | None = typer.Option(
         None,
-        help="Comma-separated tasks of the D-group verification and t-tests "
-        "(default block,egg,pen; on another --hand, --task).",
+        metavar="TASKS",
+        help="Tasks of the D-group checks and t-tests (default block,egg,pen; other hands: --task).",
     ),
     transfer: str = typer.Option(
-        "", help="Zero-shot transfer pairs SOURCE:TARGET, e.g. block:pentagonal-prism,egg:capsule (Sec. V-B)."
+        "", metavar="PAIRS", help="Zero-shot transfer pairs SOURCE:TARGET, e.g. block:pentagonal-prism."
     ),
     transfer_episodes: int = typer.Option(
-        1000, min=50, help="rl only: trials per transferred policy (a multiple of 50)."
+        1000, min=50, metavar="N", help="rl only: trials per transferred policy, a multiple of 50."
     ),
-    landscape: int = typer.Option(0, min=0, help="Synthetic evaluator only: the landscape's seed."),
+    landscape: int = typer.Option(
+        0, min=0, metavar="N", help="Synthetic evaluator only: the landscape's seed."
+    ),
     cost_file: Path | None = typer.Option(
-        None, help="Per-channel costs (TOML/JSON: costs = {Thumb1 = 2.0, ...}, exponent = 1.5)."
+        None,
+        metavar="FILE",
+        help="Per-channel costs (TOML/JSON: costs = {Thumb1 = 2.0, ...}, exponent = 1.5).",
     ),
-    cost_exponent: float = typer.Option(1.0, help="Super-linear cost exponent (1 = linear)."),
-    executor: str = typer.Option("pool", help=f"rl only: {EXECUTOR_HELP}."),
-    address: str | None = typer.Option(None, help="rl + ray only: 'auto' or HOST:PORT of a running cluster."),
+    cost_exponent: float = typer.Option(1.0, metavar="X", help="Super-linear cost exponent (1 = linear)."),
+    executor: str = typer.Option("pool", metavar="NAME", help=f"rl only: {EXECUTOR_HELP}."),
+    address: str | None = typer.Option(
+        None, metavar="ADDR", help="rl + ray only: 'auto' or HOST:PORT of a running cluster."
+    ),
     jobs: int | None = typer.Option(
-        None, "--jobs", "-j", min=1, help="rl only: runs at once (default: cores)."
+        None, "--jobs", "-j", min=1, metavar="N", help="rl only: runs at once (default: cores)."
     ),
     store: str = StoreOpt,
-    report: Path | None = typer.Option(None, help="Also write the HTML report to this folder."),
-    base: str = typer.Option("A21", help="amortized only: the conditioned runs' base configuration."),
+    report: Path | None = typer.Option(
+        None, metavar="DIR", help="Also write the HTML report to this folder."
+    ),
+    base: str = typer.Option(
+        "A21", metavar="CONFIG", help="amortized only: the conditioned runs' base configuration."
+    ),
     mask_dist: str = typer.Option(
         "keep-p",
         "--mask-dist",
-        help="amortized only: subsets the conditioned runs train on: keep-p, keep-p:LOW:HIGH, "
-        "uniform, or list:CFG;CFG;...",
+        metavar="DIST",
+        help="amortized only: keep-p, keep-p:LOW:HIGH, uniform or list:CFG;... (as train's).",
     ),
     amortized_episodes: int = typer.Option(
         100,
         min=50,
-        help="amortized only: episodes per configuration, a multiple of 50 (the same seeds for all).",
+        metavar="N",
+        help="amortized only: episodes per configuration, a multiple of 50.",
     ),
     source: str | None = typer.Option(
-        None,
-        help="amortized only: key of a complete conditioned run to evaluate on (its task and seed) "
-        "instead of training one.",
+        None, metavar="KEY", help="amortized only: a complete conditioned run to use instead of training one."
     ),
     method: Method = typer.Option(Method.default, "--method", help=METHOD_HELP),
     stage1: str | None = typer.Option(
         None,
-        help="Stage 1's configurations, comma-separated (default the paper's six, "
-        "A92,A62,A39,A29,A21,A0; on another --hand, its base and A0, e.g. A17,A0). The "
-        "verification baselines are those of A92, A21, A0 listed here. With --evaluator "
-        "amortized, 'A21,A0' keeps every evaluation amortized (A92..A29 would be retrained).",
+        metavar="CONFIGS",
+        help="Stage-1 configurations, comma-separated; default A92,A62,A39,A29,A21,A0.",
     ),
     runs_budget: int | None = typer.Option(
         None,
         "--runs-budget",
         min=1,
         max=MAX_RUNS_BUDGET,
-        help="Stage 2's budget in training runs instead of --max-evals: the strategy (default budget) "
-        "picks configurations and seeds per configuration; stage 1's A21 and A0 are not re-spent.",
+        metavar="N",
+        help="Stage 2's budget in training runs, instead of --max-evals.",
     ),
     cross_robot: str = typer.Option(
         "",
         "--cross-robot",
-        help="Comma-separated hands, e.g. allegro,leap: after importance, train their A17, A0, D1 "
-        "and D6 (the Shadow ranking mapped, Sec. V-C) on each hand's cube task; Fig. 7. rl/amortized only.",
+        metavar="HANDS",
+        help="Also train the ranking on these hands, e.g. allegro,leap (Sec. V-C; rl/amortized).",
     ),
-    retrains: int = typer.Option(0, "--retrains", min=0, help=RETRAINS_HELP),
+    retrains: int = typer.Option(0, "--retrains", min=0, metavar="K", help=f"K {RETRAINS_HELP}."),
     hand: str | None = typer.Option(
         None,
         "--hand",
-        help="The robot (see `tactopt hands`; default shadow). Another hand's stage 1 is its "
-        "all-channel base and A0 (e.g. A17, A0), its configurations subsets of that base.",
+        metavar="HAND",
+        help="The robot (see `tactopt hands`; default shadow); stage 1 is its base and A0.",
     ),
 ):
-    """Run the whole selection pipeline, resumably (rerun to continue where it stopped).
+    """Run the whole selection pipeline, resumably.
 
     Stage 1 (A92..A0), stage 2 (designs + active learning), Lasso importance, D-groups,
-    t-tests and the cost-gap guide; every evaluation goes to the store."""
+    t-tests and the cost-gap guide; every evaluation goes to the store. Rerun to continue
+    where it stopped."""
     _pipeline(
         task=task,
         budget=budget,
@@ -1135,39 +1158,39 @@ DEMO = dict(
 )
 
 
-@app.command()
+@app.command(epilog="details (and the paper's protocol): docs/cli.md#demo")
 def demo(
-    store: str = typer.Option("results/demo.db", help="Results store of the demo."),
-    out_dir: Path = typer.Option(Path("results/demo-report"), "--out", help="Folder of the HTML report."),
-    jobs: int | None = typer.Option(None, "--jobs", "-j", min=1, help="Runs at once (default: cores)."),
+    store: str = typer.Option("results/demo.db", metavar="PATH", help="Results store of the demo."),
+    out_dir: Path = typer.Option(
+        Path("results/demo-report"), "--out", metavar="DIR", help="Folder of the HTML report."
+    ),
+    jobs: int | None = typer.Option(
+        None, "--jobs", "-j", min=1, metavar="N", help="Runs at once (default: cores)."
+    ),
     seed: int = typer.Option(
-        0, min=0, help="Seed of the conditioned run (a second seed measures reproducibility)."
+        0, min=0, metavar="N", help="Seed of the conditioned run (a second seed measures reproducibility)."
     ),
     task: str = typer.Option(
         DEMO["task"],
-        help="Shadow Hand task of the conditioned run and the verification (`tactopt tasks` lists "
-        "them). block-rotate-z-pose-only and block-rotate-z-orientation-only hide parts of the "
-        "block's state from the policy, so touch has more to add (README: what the demo measures).",
+        metavar="TASK",
+        help="Shadow Hand task of the conditioned run and the verification (see `tactopt tasks`).",
     ),
     retrains: int = typer.Option(
         0,
         "--retrains",
         min=0,
-        help=RETRAINS_HELP + " Each adds one quick-budget training run (about as long as the "
-        "conditioned run) to the demo's hour.",
+        metavar="K",
+        help="K bias-correcting retrains, each one full training run per seed: about the "
+        "conditioned run's time.",
     ),
 ):
-    """The main job: one configuration-conditioned run, then the pipeline on amortized estimates.
+    """The main job: one conditioned run, then the pipeline on it.
 
     block-rotate-z, quick budget (400k env steps; `make demo` in a fresh clone measured 52
-    min on 2 cores, 44 of them this run): a policy trained
-    for every subset of A21, then stage 1 (A21, A0), a 24-configuration design, Lasso
-    importance with intervals, D-groups, t-tests and the cost gap, each configuration the
-    conditioned policy's success over the same 100 episodes (fidelity "amortized": what
-    having those channels gains a policy trained for any subset, not what retraining with
-    them would reach). Resumable (rerun to continue). For the paper's protocol: `tactopt
-    pipeline --task block --budget paper --seeds 0,1,2 --method paper --executor ray
-    --address auto`."""
+    min on 2 cores): a policy trained for every subset of A21, then stage 1 (A21, A0), a
+    24-configuration design, Lasso importance with intervals, D-groups, t-tests and the
+    cost gap, each configuration the conditioned policy's success over the same 100
+    episodes (fidelity "amortized"). Resumable (rerun to continue)."""
     _pipeline(
         **{**DEMO, "seeds": str(seed), "retrains": retrains, "task": task, "verify_tasks": task},
         jobs=jobs,
@@ -1347,36 +1370,38 @@ def _print_signal(sig: dict | None, steps: Sequence[str] = ()) -> None:
     out.print(Panel(body, title="NO SIGNAL", border_style="bold red", title_align="left"))
 
 
-@app.command()
+@app.command(epilog="details: docs/cli.md#suggest")
 def suggest(
     runs_csv: Path = typer.Option(
         Path("runs.csv"),
         "--runs",
-        help="CSV of evaluated runs: config, success[, task, seed]. Missing/empty: start.",
+        metavar="CSV",
+        help="Evaluated runs: config, success[, task, seed]. Missing/empty: start.",
     ),
     n: int = typer.Option(
-        1, "--n", min=1, max=MAX_BATCH, help="How many configurations to suggest (a batch)."
+        1, "--n", min=1, max=MAX_BATCH, metavar="N", help="How many configurations to suggest (a batch)."
     ),
-    strategy: str | None = typer.Option(None, help=f"Strategy: {STRATEGY_HELP}."),
+    strategy: str | None = typer.Option(None, metavar="NAME", help=f"Strategy: {STRATEGY_HELP}."),
     max_evals: int | None = typer.Option(
-        None, min=1, max=MAX_EVALS, help="Evaluation cap for the stopping rule (default: the strategy's)."
+        None, min=1, max=MAX_EVALS, metavar="N", help="Evaluations at most (default: the strategy's cap)."
     ),
-    task: str | None = typer.Option(None, help=f"Only use rows of this task: {TASK_HELP}."),
+    task: str | None = typer.Option(None, metavar="TASK", help=f"Only use rows of this task ({TASK_HELP})."),
     method: Method = typer.Option(Method.default, "--method", help=METHOD_HELP),
     runs_budget: int | None = typer.Option(
         None,
         "--runs-budget",
         min=1,
         max=MAX_RUNS_BUDGET,
-        help="Budget in training runs (rows of the CSV): the strategy (default budget) picks "
-        "configurations and seeds; each suggestion lists its seeds.",
+        metavar="N",
+        help="Budget in training runs (rows of the CSV); each suggestion lists its seeds.",
     ),
     hand: str | None = CsvHandOpt,
 ):
-    """Ask: the next configuration(s) to train, as JSON, for users who train elsewhere.
+    """Ask: the next configuration(s) to train, as JSON.
 
-    Output: {"suggestions": [{"config": "A21[...]", "mask": "0101..."}], "stop": false, ...}
-    (with --runs-budget each suggestion also has "seeds": [0, ...])."""
+    For users who train elsewhere. Output: {"suggestions": [{"config": "A21[...]", "mask":
+    "0101..."}], "stop": false, ...} (with --runs-budget each suggestion also has "seeds":
+    [0, ...])."""
     from tactopt.analysis.pipeline import suggest_from_csv
     from tactopt.analysis.strategies import DEFAULT_STRATEGY
 
@@ -1402,16 +1427,16 @@ class MultiTask(str, enum.Enum):
     per_task = "per-task"
 
 
-@app.command()
+@app.command(epilog="details: docs/cli.md#importance")
 def importance(
     runs_csv: Path = typer.Option(
-        Path("runs.csv"), "--runs", help="CSV of evaluated runs: config, success[, task, seed]."
+        Path("runs.csv"), "--runs", metavar="CSV", help="Evaluated runs: config, success[, task, seed]."
     ),
-    fmt: Format = typer.Option(Format.json, "--format", help="json or table"),
+    fmt: Format = typer.Option(Format.json, "--format", help="JSON or a table."),
     n_bootstrap: int = typer.Option(
-        200, min=0, max=MAX_BOOTSTRAP, help="Bootstrap replicates for the confidence intervals."
+        200, min=0, max=MAX_BOOTSTRAP, metavar="N", help="Bootstrap replicates for the confidence intervals."
     ),
-    task: str | None = typer.Option(None, help=f"Only use rows of this task: {TASK_HELP}."),
+    task: str | None = typer.Option(None, metavar="TASK", help=f"Only use rows of this task ({TASK_HELP})."),
     four_finger: bool = typer.Option(
         False,
         "--four-finger",
@@ -1421,12 +1446,13 @@ def importance(
     multi_task: MultiTask | None = typer.Option(
         None,
         "--multi-task",
-        help="One model over every task's rows: shared channel effects plus per-task offsets "
-        "(shared), or per-task effects with a pooled ranking (per-task). Default: one task.",
+        help="One model over every task's rows (default: one task).",
     ),
     hand: str | None = CsvHandOpt,
 ):
-    """Tell: per-sensor Lasso importance (Eq. 4), the three-way partition and D1..D6 from a CSV."""
+    """Tell: per-sensor Lasso importance and D-groups from a CSV.
+
+    Lasso importance (Eq. 4), the three-way partition and D1..D6."""
     from tactopt.analysis.pipeline import importance_from_csv
 
     if not runs_csv.exists():  # a directory, binary file ... are named by read_runs_csv
@@ -1467,24 +1493,25 @@ class PredictModelOpt(str, enum.Enum):
     gp = "gp"
 
 
-@app.command()
+@app.command(epilog="details: docs/cli.md#predict")
 def predict(
     configs: list[str] = typer.Argument(
         ..., help="A21 subsets to predict: A21[Thumb2,Ring2], A21, A0, 21-character 0/1 masks."
     ),
     runs_csv: Path = typer.Option(
-        Path("runs.csv"), "--runs", help="CSV of evaluated runs: config, success[, task, seed]."
+        Path("runs.csv"), "--runs", metavar="CSV", help="Evaluated runs: config, success[, task, seed]."
     ),
-    fmt: Format = typer.Option(Format.table, "--format", help="table or json"),
+    fmt: Format = typer.Option(Format.table, "--format", help="A table or JSON."),
     model: PredictModelOpt = typer.Option(
-        PredictModelOpt.lasso, "--model", help="lasso (Eq. 4, bootstrap interval; default) or gp (Eq. 2)."
+        PredictModelOpt.lasso, "--model", help="lasso (Eq. 4, bootstrap interval) or gp (Eq. 2)."
     ),
-    task: str | None = typer.Option(None, help=f"Only use rows of this task: {TASK_HELP}."),
+    task: str | None = typer.Option(None, metavar="TASK", help=f"Only use rows of this task ({TASK_HELP})."),
     hand: str | None = CsvHandOpt,
 ):
-    """Predicted success of any layout, with a 95% interval, from the runs already trained.
+    """Predicted success of any layout, with a 95% interval.
 
-    JSON: [{"config", "mask", "mean", "lo", "hi", "level", "model", "trained"}]."""
+    From the runs already trained (--runs). JSON: [{"config", "mask", "mean", "lo", "hi",
+    "level", "model", "trained"}]."""
     from tactopt.analysis.predict import predict_configs
 
     if not runs_csv.exists():  # a directory, binary file ... are named by read_runs_csv
@@ -1502,26 +1529,31 @@ def predict(
     out.print(t)
 
 
-@app.command()
+@app.command(epilog="details: docs/cli.md#guide")
 def guide(
     sensors: int | None = typer.Option(
-        None, "--sensors", "-k", help="Your sensor budget (0-21): the best configuration within it."
+        None,
+        "--sensors",
+        "-k",
+        metavar="K",
+        help="Your sensor budget (0-21): the best configuration within it.",
     ),
     store: str = ReadStoreOpt,
     pipeline_id: str | None = typer.Option(
-        None, "--pipeline", help="Which pipeline result (default: the latest)."
+        None, "--pipeline", metavar="ID", help="Which pipeline result (default: the latest)."
     ),
-    cost_file: Path | None = typer.Option(None, help="Per-channel costs (TOML/JSON) to re-rank under."),
-    cost_exponent: float = typer.Option(1.0, help="Super-linear cost exponent (1 = linear)."),
-    fmt: Format = typer.Option(Format.table, "--format", help="table or json"),
+    cost_file: Path | None = typer.Option(
+        None, metavar="FILE", help="Per-channel costs (TOML/JSON) to re-rank under."
+    ),
+    cost_exponent: float = typer.Option(1.0, metavar="X", help="Super-linear cost exponent (1 = linear)."),
+    fmt: Format = typer.Option(Format.table, "--format", help="A table or JSON."),
 ):
-    """Deployment guide (Sec. VI-G): performance, cost and gap for every sensor budget 0-21.
+    """Deployment guide: performance, cost and gap per sensor budget.
 
-    Marks the cost-effective optimum (largest gap) and, with --sensors K, the best
-    configuration within K sensors. A cost model given here re-ranks the stored result
-    without retraining. When the data cannot separate configurations (all success about 0,
-    A92/A21 indistinguishable from A0, ...) it says so, shows the evidence and recommends
-    nothing."""
+    For every sensor budget 0-21 (Sec. VI-G); marks the cost-effective optimum (largest
+    gap) and, with --sensors K, the best configuration within K sensors. A cost model given
+    here re-ranks the stored result without retraining. When the data cannot separate
+    configurations it says so, shows the evidence and recommends nothing."""
     from tactopt.analysis.costgap import check_budget, cost_gap_from_dict
     from tactopt.analysis.signal import signal_from_result
     from tactopt.report.data import find_pipeline_result
@@ -1582,15 +1614,19 @@ def guide(
         )
 
 
-@app.command()
+@app.command(epilog="details: docs/cli.md#report")
 def report(
-    out_dir: Path = typer.Option(Path("report"), "--out", help="Folder for index.html and its figures."),
+    out_dir: Path = typer.Option(
+        Path("report"), "--out", metavar="DIR", help="Folder for index.html and its figures."
+    ),
     store: str = ReadStoreOpt,
     pipeline_id: str | None = typer.Option(
-        None, "--pipeline", help="Which pipeline result (default: the latest)."
+        None, "--pipeline", metavar="ID", help="Which pipeline result (default: the latest)."
     ),
 ):
-    """Write the HTML report (every figure of the paper, the deployment guide, provenance)."""
+    """Write the HTML report of a pipeline result.
+
+    Every figure of the paper, the deployment guide, provenance."""
     from tactopt.report import build_report
 
     _check_output(out_dir, "--out folder", folder=True)
@@ -1614,31 +1650,37 @@ def report(
 MAX_EVAL_EPISODES = 100_000
 
 
-@app.command()
+@app.command(epilog="details: docs/cli.md#evaluate")
 def evaluate(
     run: str = typer.Argument(
         ...,
-        help="Run key or a unique prefix of at least 4 characters (see `tactopt runs`), or a policy.pt / checkpoint.pt file.",
+        help="Run key or a unique prefix of at least 4 characters (see `tactopt runs`), or a "
+        "policy.pt / checkpoint.pt file.",
     ),
     task: str | None = typer.Option(
         None,
-        help=f"Task to evaluate on (default: the run's own; another one is zero-shot transfer): {TASK_HELP}.",
+        metavar="TASK",
+        help=f"Task to evaluate on (default: the run's own; {TASK_HELP}).",
     ),
-    episodes: int = typer.Option(100, min=1, max=MAX_EVAL_EPISODES, help="Deterministic episodes."),
-    seed: int = typer.Option(0, min=0, help="Episode i starts from reset seed SEED + i."),
+    episodes: int = typer.Option(
+        100, min=1, max=MAX_EVAL_EPISODES, metavar="N", help="Deterministic episodes."
+    ),
+    seed: int = typer.Option(0, min=0, metavar="SEED", help="Episode i starts from reset seed SEED + i."),
     store: str = ReadStoreOpt,
-    fmt: Format = typer.Option(Format.table, "--format", help="table or json"),
+    fmt: Format = typer.Option(Format.table, "--format", help="A table or JSON."),
     hand_spec: Path | None = typer.Option(
         None,
         "--hand-spec",
-        help="The hand spec (TOML) a spec hand's run was trained on; checked against the run's hash.",
+        metavar="FILE",
+        help="The hand spec (TOML) a spec hand's run was trained on; checked against its hash.",
     ),
 ):
-    """Success rate (with its standard error) of a trained policy over deterministic episodes.
+    """Success rate and standard error of a trained policy.
 
-    Reads the run's policy.pt (or its checkpoint); writes nothing. With --task another object,
-    e.g. a block policy on pentagonal-prism, it is the zero-shot transfer of Section V-B. A run
-    of a hand spec's hand needs that spec: --hand-spec FILE."""
+    Over deterministic episodes; reads the run's policy.pt (or its checkpoint) and writes
+    nothing. With --task another object, e.g. a block policy on pentagonal-prism, it is the
+    zero-shot transfer of Section V-B. A run of a hand spec's hand needs that spec:
+    --hand-spec FILE."""
     from tactopt.envs import resolve_task
     from tactopt.training.policy import evaluate as evaluate_policy
     from tactopt.training.policy import load_policy
@@ -1740,7 +1782,11 @@ def main(argv: list[str] | None = None) -> int:
         # (typer vendors click; its exception classes are private, so read them by attribute)
         ctx = getattr(e, "ctx", None)
         hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
-        _error((e.format_message() if hasattr(e, "format_message") else str(e)) + hint)
+        message = e.format_message() if hasattr(e, "format_message") else str(e)
+        if type(e).__name__ == "NoArgsIsHelpError":  # a bare group (`tactopt`): the message is its
+            print(message)  # help (in click's plain layout), shown as such on stdout
+            message = ""
+        _error(message + hint)
         return 2
     except Exception as e:
         if (fault := storage_error(e)) is not None:  # a write no layer below translated (a plot ...)

@@ -464,16 +464,29 @@ def _help(command: str, option: str) -> str:
     return param.help
 
 
-def test_help_names_every_value():
+def test_help_names_every_value(capsys):
     from tactopt.analysis.evaluators import EVALUATORS, SYNTHETIC_EPOCHS
     from tactopt.analysis.strategies import DEFAULT_STRATEGY, STRATEGIES
     from tactopt.envs import TASKS
     from tactopt.runner import Executor
     from tactopt.training.budget import BUDGETS
 
+    # The tasks are too many for an option's two lines (tests/cli/test_help_concise.py): a
+    # --task help names them all, or points to `tactopt tasks`, whose listing must then name
+    # every one, each on a line of its own.
+    assert main(["tasks"]) == 0
+    listed = {ln.strip() for ln in capsys.readouterr().out.splitlines()}
+    task_options = 0
+    for command, cmd in typer.main.get_command(app).commands.items():
+        for param in cmd.params:
+            if "--task" in param.opts:
+                task_options += 1
+                text = param.help
+                named = all(t in text for t in TASKS)
+                assert named or ("`tactopt tasks`" in text and set(TASKS) <= listed), (command, text)
+    assert task_options >= 8  # train, runs, pipeline, demo, suggest, importance, predict, evaluate
     for command in ("train", "pipeline"):
         assert all(b in _help(command, "--budget") for b in BUDGETS), command
-        assert all(t in _help(command, "--task") for t in TASKS), command
     for command in ("pipeline", "suggest"):
         text = _help(command, "--strategy")
         assert all(s in text for s in STRATEGIES) and f"{DEFAULT_STRATEGY} (the default" in text
