@@ -31,7 +31,14 @@ from rich.padding import Padding
 from rich.table import Table
 from rich.text import Text
 
-from tactopt.errors import STORAGE_EXIT, InputError, StorageError, TactoptError, storage_error
+from tactopt.errors import (
+    STORAGE_EXIT,
+    EvaluationError,
+    InputError,
+    StorageError,
+    TactoptError,
+    storage_error,
+)
 from tactopt.method import Method
 from tactopt.store.base import RunState
 from tactopt.store.workers import worker_is_dead
@@ -1773,6 +1780,9 @@ def main(argv: list[str] | None = None) -> int:
     except TactoptError as e:
         _error(str(e))
         return 2
+    except EvaluationError as e:  # a run failed, or another process holds it: not a bug
+        _error(str(e))
+        return 1
     except typer.Exit as e:
         return e.exit_code
     except typer.Abort:

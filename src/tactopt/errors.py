@@ -22,6 +22,12 @@ class TactoptError(Exception):
     """Base of every user-facing error: the input, not the code, is at fault."""
 
 
+class EvaluationError(RuntimeError):
+    """An evaluation failed, or a run it needs is held by another process (the store holds the
+    run and its error). Not the user's input and not a bug: the command line prints it as one
+    ``error:`` line and exits 1."""
+
+
 class InputError(TactoptError, ValueError):
     """An invalid value or file given by the user (unknown name, out of range, malformed)."""
 

@@ -169,6 +169,8 @@ class AmortizedEvaluator:
         self.executor, self.jobs, self.progress, self.address = executor, jobs, progress, address
         self.procs = procs
         self.n_computed = 0
+        self.poll_s = 10.0  # how often a rerun looks whether another process finished a source run
+        self.stall_s = 1800.0  # ... and how long it waits for one that records no epoch
         self._policies: dict[str, object] = {}
         self._pools: dict[tuple, object] = {}
 
@@ -235,11 +237,15 @@ class AmortizedEvaluator:
                     executor=self.executor, jobs=self.jobs, address=self.address, progress=self.progress
                 ),
             )
+        self._wait_for_others([s for s in specs.values()])
         out, failed = {}, []
         for w, s in specs.items():
             rec = self.store.get(s.key)
             if rec is None or rec.state is not RunState.COMPLETE:
-                failed.append(f"{s.task}/{s.config}/seed {s.seed}: {getattr(rec, 'error', None)}")
+                why = getattr(rec, "error", None) or (
+                    f"{rec.state.value} (worker {rec.worker})" if rec is not None else "not in the store"
+                )
+                failed.append(f"{s.task}/{s.config}/seed {s.seed}: {why}")
             else:
                 out[w] = rec
         if failed:
@@ -247,6 +253,58 @@ class AmortizedEvaluator:
                 f"{len(failed)} conditioned run(s) did not complete: {'; '.join(failed[:5])}"
             )
         return out
+
+    def _wait_for_others(self, specs: Sequence[RunSpec]) -> None:
+        """Wait while another live process trains one of ``specs`` (e.g. the worker of an
+        earlier, interrupted call that outlived it); take the run over if that process ends.
+
+        A conditioned run takes most of a study's time, so waiting is what a rerun should do
+        (the other process's result is read back, nothing is trained twice).
+        """
+        import time
+
+        from tactopt.runner import run_specs
+        from tactopt.store.workers import worker_is_dead
+
+        told: set[str] = set()
+        seen: dict[str, tuple[int, float]] = {}  # key -> (epochs recorded, when that changed)
+        while True:
+            busy = [
+                s for s in specs if (r := self.store.get(s.key)) is not None and r.state is RunState.RUNNING
+            ]
+            if not busy:
+                return
+            dead = [s for s in busy if worker_is_dead(self.store.get(s.key).worker)]
+            if dead:  # its holder ended meanwhile: train it here, from its checkpoint
+                run_specs(
+                    dead,
+                    self.store,
+                    RunOptions(executor=self.executor, jobs=self.jobs, progress=self.progress),
+                )
+                continue
+            now = time.monotonic()
+            for s in busy:
+                n = len(self.store.epochs(s.key))
+                if seen.get(s.key, (None,))[0] != n:
+                    seen[s.key] = (n, now)
+                elif now - seen[s.key][1] > self.stall_s:  # e.g. a worker of another host that died
+                    raise EvaluationError(
+                        f"conditioned run {s.key} ({s.task}/{s.config}/seed {s.seed}) is held by worker "
+                        f"{self.store.get(s.key).worker}, which recorded no epoch for {self.stall_s:g} s; "
+                        "if that process is gone, rerun on its host (a run held by an ended process of "
+                        "the same host is taken over and resumes from its checkpoint)"
+                    )
+                if s.key not in told:
+                    told.add(s.key)
+                    log.warning(
+                        "conditioned run %s (%s/%s/seed %d) is being trained by worker %s; waiting for it",
+                        s.key,
+                        s.task,
+                        s.config,
+                        s.seed,
+                        self.store.get(s.key).worker,
+                    )
+            time.sleep(self.poll_s)
 
     def _policy(self, source: RunRecord):
         if source.key not in self._policies:

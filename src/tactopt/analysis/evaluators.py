@@ -53,9 +53,6 @@ log = logging.getLogger(__name__)
 SYNTHETIC_EPOCHS = {"smoke": 60, "demo": 60, "quick": 100, "paper": 250}
 
 
-class EvaluationError(RuntimeError):
-    """An evaluation failed (the store holds the failed run and its error)."""
-
 
 @dataclass(frozen=True)
 class EvalRequest:
