@@ -36,7 +36,7 @@ import numpy as np
 from tactopt.analysis.landscape import COARSE_CHANNELS, SyntheticLandscape
 from tactopt.configs import N_A21, config_to_mask, mask_to_config, resolve
 from tactopt.envs.tasks import TASKS, task_hand
-from tactopt.errors import InputError, StorageError
+from tactopt.errors import EvaluationError, InputError, StorageError
 from tactopt.hands import Hand, get_hand
 from tactopt.store import RunSpec, RunState, Store, StoreError
 from tactopt.store.workers import default_worker
@@ -51,7 +51,6 @@ log = logging.getLogger(__name__)
 #: Every training budget preset has an entry (a test checks), so ``--budget demo`` is valid
 #: with the synthetic evaluator too.
 SYNTHETIC_EPOCHS = {"smoke": 60, "demo": 60, "quick": 100, "paper": 250}
-
 
 
 @dataclass(frozen=True)

@@ -91,9 +91,14 @@ def check_images(index: str | Path, chromium: str | None = None, timeout: float 
             "no Chromium found; install it: apt-get update && apt-get install -y chromium"
         )
     url = Path(index).resolve().as_uri()
-    # virtual time lets the load event (and its script) run before the DOM is dumped
-    proc = _run(chromium, ["--virtual-time-budget=10000", "--dump-dom", url], timeout)
-    dom = proc.stdout
+    # virtual time lets the load event (and its script) run before the DOM is dumped; the
+    # rollouts' frames are decoded asynchronously, and on a loaded machine virtual time can
+    # run out first: then again, with more of it
+    for budget in (10_000, 30_000, 90_000):
+        proc = _run(chromium, [f"--virtual-time-budget={budget}", "--dump-dom", url], timeout)
+        dom = proc.stdout
+        if 'class="rollout"' not in dom or "data-rollouts=" in dom:
+            break
     m = re.search(r'data-images-loaded="(\d+)/(\d+)"', dom)
     if m is None:
         raise RuntimeError(
