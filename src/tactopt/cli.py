@@ -14,6 +14,7 @@ with status 1.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import enum
 import json
 import logging
@@ -922,6 +923,7 @@ def _pipeline(
         executor=executor, jobs=jobs, progress=True, transfer_episodes=transfer_episodes, address=address
     )
     st, ev, config = _pipeline_evaluator(kind, config, store, rl, amortized)
+    _print_estimate_line(config, executor, jobs, amortized["episodes"], transfer_episodes)
     t0 = time.time()
     with _pipeline_progress(kind) as progress:
         run = run_study(st, config, ev, progress)
@@ -933,6 +935,26 @@ def _pipeline(
         _make_dir(report, "--report folder")
         out.print(f"report: {build_report(st, report, pipeline_id=run.id)}")
     return run
+
+
+def _print_estimate_line(config, executor, jobs, amortized_episodes: int, transfer_episodes: int) -> None:
+    """`tactopt estimate` in one line on stderr; hours only with this machine's calibration cached."""
+    from tactopt.analysis.estimate import estimate_study, load_calibration, summary_line
+
+    try:
+        est = estimate_study(
+            config,
+            calibration=load_calibration(),  # never calibrates: the study does not wait for it
+            calibration_cached=True,
+            executor=executor,
+            jobs=jobs,
+            amortized_episodes=amortized_episodes,
+            transfer_episodes=transfer_episodes,
+        )
+    except Exception:  # advice only: it never stops the study it describes
+        logging.getLogger(__name__).warning("no estimate", exc_info=True)
+        return
+    err.print(summary_line(est), highlight=False, soft_wrap=True)
 
 
 def _check_retrains_base(retrains: int, base: str) -> None:
@@ -1204,6 +1226,240 @@ def demo(
         store=store,
         report=out_dir,
     )
+
+
+@app.command(epilog="details: docs/cli.md#estimate")
+def estimate(
+    task: str = typer.Option("block", metavar="TASK", help=f"The study's main task ({TASK_HELP})."),
+    budget: str = typer.Option(
+        "quick", metavar="BUDGET", help=f"Training budget of each run: {BUDGET_HELP}."
+    ),
+    evaluator: str = typer.Option("rl", metavar="NAME", help="rl, synthetic or amortized (as pipeline's)."),
+    seeds: str = typer.Option("0,1,2", metavar="LIST", help="Comma-separated seeds, each once."),
+    strategy: str | None = typer.Option(None, metavar="NAME", help=f"{STRATEGY_HELP}."),
+    max_evals: int = typer.Option(24, min=1, max=MAX_EVALS, metavar="N", help="Stage-2 evaluations at most."),
+    batch_size: int = typer.Option(
+        1, min=1, max=MAX_BATCH, metavar="N", help="Configurations per stage-2 round (q)."
+    ),
+    verify_tasks: str | None = typer.Option(
+        None, metavar="TASKS", help="Tasks of the D-group checks (default block,egg,pen)."
+    ),
+    transfer: str = typer.Option("", metavar="PAIRS", help="Zero-shot transfer pairs SOURCE:TARGET."),
+    transfer_episodes: int = typer.Option(1000, min=50, metavar="N", help="Trials per transferred policy."),
+    amortized_episodes: int = typer.Option(
+        100, min=50, metavar="N", help="amortized only: episodes per configuration."
+    ),
+    method: Method = typer.Option(Method.default, "--method", help=METHOD_HELP),
+    stage1: str | None = typer.Option(
+        None, metavar="CONFIGS", help="Stage-1 configurations, comma-separated."
+    ),
+    runs_budget: int | None = typer.Option(
+        None, "--runs-budget", min=1, max=MAX_RUNS_BUDGET, metavar="N", help="Stage 2's budget in runs."
+    ),
+    cross_robot: str = typer.Option(
+        "", "--cross-robot", metavar="HANDS", help="Cross-robot hands, e.g. allegro."
+    ),
+    retrains: int = typer.Option(0, "--retrains", min=0, metavar="K", help=f"K {RETRAINS_HELP}."),
+    hand: str | None = typer.Option(None, "--hand", metavar="HAND", help="The robot (default shadow)."),
+    executor: str = typer.Option("pool", metavar="NAME", help=f"How runs would run here: {EXECUTOR_HELP}."),
+    jobs: int | None = typer.Option(
+        None, "--jobs", "-j", min=1, metavar="N", help="Runs at once here (default: cores)."
+    ),
+    workers: int | None = typer.Option(
+        None, "--workers", min=0, metavar="N", help="Also project onto N machines like this one (Ray)."
+    ),
+    store: str | None = typer.Option(
+        None, "--store", metavar="PATH", help="A store whose runs measure the seed noise (read only)."
+    ),
+    recalibrate: bool = typer.Option(False, "--recalibrate", help="Measure this machine again."),
+    format: Format = typer.Option(Format.table, "--format", help="table or json."),
+):
+    """A study's runs, hours and detectable effect.
+
+    Before anything is trained: the training runs and env steps of `pipeline` with these
+    options, stage by stage; hours on this machine from a few seconds' calibration
+    (cached); and the smallest A92-A0 difference and per-channel effect its seeds and
+    episodes can separate (95%, 80% power)."""
+    from tactopt.analysis.estimate import cached_calibration, check_store, estimate_study
+
+    kind = _evaluator_kind(evaluator)
+    amortized = {**AMORTIZED_DEFAULTS, "episodes": amortized_episodes}
+    h = _hand(hand)
+    config = _pipeline_config(
+        kind,
+        task=task,
+        budget=budget,
+        seeds=seeds,
+        strategy=strategy,
+        max_evals=max_evals,
+        batch_size=batch_size,
+        verify_tasks=verify_tasks,
+        landscape=0,
+        cost_model=None,
+        transfer=transfer,
+        method=method,
+        stage1=stage1,
+        runs_budget=runs_budget,
+        cross_robot=cross_robot,
+        retrains=retrains,
+        hand=h,
+    )
+    _check_retrains_base(config.retrains, amortized["base"])
+    _check_evaluator_options(kind, executor, transfer_episodes, amortized)
+    st = None
+    if store is not None:
+        st = _open_existing_store(store)
+        check_store(st, config.task, f"--store {store!r}")
+    cal, cached = cached_calibration(recalibrate)  # after every check: bad input writes nothing
+    est = estimate_study(
+        config,
+        store=st,
+        store_name=f"--store {store!r}",
+        calibration=cal,
+        calibration_cached=cached,
+        executor=executor,
+        jobs=jobs,
+        workers=workers,
+        amortized_episodes=amortized_episodes,
+        transfer_episodes=transfer_episodes,
+    )
+    if format is Format.json:
+        _print_json(est.to_dict())
+    else:
+        _print_estimate(est)
+
+
+def _big(n: int) -> str:
+    """A count in 6 characters or so: 961.2M, 8.01G."""
+    for div, unit in ((1e9, "G"), (1e6, "M"), (1e3, "k")):
+        if n >= div:
+            return f"{n / div:.3g}{unit}"
+    return str(n)
+
+
+def _print_estimate(est) -> None:
+    """`estimate`'s text: the plan's table, the time, the detectable effect (labelled by source)."""
+    from tactopt.analysis.estimate import format_hours as _h
+
+    c, plan, t, d = est.config, est.plan, est.time, est.detectable
+    r = plan.run
+    sim = (
+        " [bold yellow](SYNTHETIC: simulated; counts as the rl evaluator would train)[/]"
+        if plan.simulated
+        else ""
+    )
+    out.print(
+        f"study: {c.task} ({c.hand}), budget {c.budget}, method {c.method.value}, strategy {c.strategy}, "
+        f"evaluator {c.evaluator}, seeds {','.join(map(str, c.seeds))}{sim}",
+        highlight=False,
+    )
+    out.print(
+        f"one training run at {c.budget}: {r.env_steps:,} env steps ({r.train_env_steps:,} training, "
+        f"{r.test_env_steps:,} test, {r.eval_env_steps:,} evaluation) and {r.grad_steps:,} learner "
+        f"batches of {r.batch}",
+        highlight=False,
+    )
+    table = Table(title="the plan (counted from the stages the pipeline runs)", box=box.SIMPLE)
+    for col in ("stage", "evaluations", "training runs", "episodes", "env steps", "wall here"):
+        table.add_column(col, justify="left" if col == "stage" else "right")
+
+    def row(name, submitted, runs, episodes, steps, wall, exact, **kw):
+        le = "" if exact else "≤"
+        n = [f"{le}{v:,}" if v else "0" for v in (submitted, runs, episodes)]
+        table.add_row(name, *n, f"{le}{_big(steps)}", "-" if wall is None else _h(wall), **kw)
+
+    for i, s in enumerate(plan.stages):
+        row(s.stage, s.submitted, s.training_runs, s.episodes, plan.env_steps(s),
+            None if t is None else t.stage_wall_hours[i], s.exact)  # fmt: skip
+    row("total", sum(s.submitted for s in plan.stages), plan.training_runs, plan.episodes, plan.env_steps(),
+        None if t is None else t.wall_hours, plan.exact, style="bold")  # fmt: skip
+    out.print(table)
+    if not plan.exact:
+        out.print("≤: at most; the stage chooses configurations as it runs", highlight=False)
+    for s in plan.stages:
+        if s.note:
+            out.print(f"  {s.stage}: {s.note}", highlight=False)
+    if t is not None:
+        cal = est.calibration
+        how = "cached" if est.calibration_cached else "measured now"
+        load = f", load {cal.loadavg[0]:.1f}" if cal.loadavg else ""
+        out.print(
+            f"[bold]time on this machine[/] ({cal.cpu}, {cal.cores} cores): extrapolated from its calibration "
+            f"({how}, {cal.measured_at}{load}): {cal.env_steps_per_s:,.0f} env steps/s ({cal.task}, "
+            f"{cal.n_envs} envs, 1 thread); learner batch {cal.batch_seconds[0] * 1e3:.0f} ms at "
+            f"{cal.batch_sizes[0]}, {cal.batch_seconds[1] * 1e3:.0f} ms at {cal.batch_sizes[1]} samples",
+            highlight=False,
+        )
+        out.print(
+            f"  one run {_h(t.run_s / 3600)} at one core; the study {t.core_hours:,.1f} core-hours, "
+            f"{_h(t.wall_hours)} wall with {t.jobs} run(s) at once",
+            highlight=False,
+        )
+        if t.check:
+            k = t.check
+            out.print(
+                f"  check: a measured {k['budget']} run ({k['config']}, {k['task']}; {k['file']}) took "
+                f"{k['measured_s']:,.0f} s; this calibration predicts {k['predicted_s']:,.0f} s (it leaves "
+                "out replay storage, checkpoints and other work's load)",
+                highlight=False,
+            )
+        if t.workers:
+            out.print(
+                f"  {t.workers} workers: {_h(t.workers_wall_hours)} wall (projection: {t.workers} x this "
+                "machine's measured throughput, assumes no scheduling overhead)",
+                highlight=False,
+            )
+    gpu = est.gpu
+    out.print(
+        f"  GPU: measured in {gpu['file']} ({gpu['device']})" if gpu else "  GPU: no GPU measurement",
+        highlight=False,
+    )
+    out.print("[bold]detectable effect[/] (two-sided 95%, 80% power)", highlight=False)
+    sd = "unknown" if d.seed_sd is None else f"{d.seed_sd:.3f}"
+    up = "" if d.seed_sd_upper is None else f" (95% upper bound {d.seed_sd_upper:.3f})"
+    out.print(
+        f"  seed sd {sd}{up} from {d.noise_source}; episode noise p(1-p)/{d.episodes} at p = {d.success:.3f}",
+        highlight=False,
+    )
+    tt = "" if d.mde_t is None else f", {d.mde_t:.3f} with the seed-level t-test ({2 * d.seeds[0] - 2} df)"
+    at_up = "" if d.mde_upper is None else f"; {d.mde_upper:.3f} with the seed sd at its upper bound"
+    a, z = d.pair
+    out.print(
+        f"  {a}-{z}, {d.seeds[0]} seeds a side: SE {d.se_diff:.4f}, smallest detectable difference "
+        f"{d.mde:.3f}{tt}{at_up}",
+        highlight=False,
+    )
+    if est.measured_gap is not None:
+        g = est.measured_gap
+        se = "" if g.se is None else f" ± {g.se:.3f}"
+        out.print(
+            f"  measured in the store: {g.pair[0]}-{g.pair[1]} = {g.diff:+.3f}{se} ({g.seeds[0]} vs {g.seeds[1]} seeds)",
+            highlight=False,
+        )
+    out.print(
+        f"  per channel: SE {d.channel_se:.4f}, smallest detectable effect {d.channel_mde:.3f} ({d.channel_design})",
+        highlight=False,
+    )
+    if d.paper:
+        pt = Table(title="power for the paper's block gaps (Fig. 5b, at its 48M env steps)", box=box.SIMPLE)
+        for col in ("difference", "size", "power (z)", "t-test", "t, seed sd at bound"):
+            pt.add_column(col, justify="left" if col == "difference" else "right")
+        for e in d.paper:
+            pt.add_row(e.label, f"{e.delta:.3f}", f"{e.power:.2f}", _num(e.power_t, "{:.2f}"),
+                       _num(e.power_t_upper, "{:.2f}"))  # fmt: skip
+        out.print(pt)
+        up = "" if d.seed_sd_upper is None else f", {d.seeds_for_paper_upper or 'over 100'} at the bound"
+        out.print(
+            f"  seeds a side for 80% power (t-test) on the middle one: {d.seeds_for_paper or 'over 100'}{up}",
+            highlight=False,
+        )
+    changes = "; ".join(
+        f"{w.change}: {w.mde:.3f}" + ("" if w.mde_t is None else f" (t {w.mde_t:.3f})") for w in d.what_if
+    )
+    out.print(f"  what would change it: {changes}; a larger budget: see the curve below", highlight=False)
+    for n in d.notes:
+        out.print(f"  note: {n}", highlight=False)
+    out.print(f"budget curve: {est.curve}", highlight=False)
 
 
 def _line_progress(event: str, info: dict) -> None:
@@ -1718,6 +1974,131 @@ def evaluate(
     out.print(
         f"{policy.key} {policy.config} on {r.task}{how}: success {r.success_rate:.3f} "
         f"\u00b1 {r.standard_error:.3f} (standard error, {r.episodes} episodes)",
+        highlight=False,
+        soft_wrap=True,
+    )
+
+
+@app.command(epilog="details: docs/cli.md#robustness")
+def robustness(
+    run: str = typer.Argument(
+        ..., help="Run key or a unique prefix (see `tactopt runs`), or a policy.pt / checkpoint.pt file."
+    ),
+    modes: str = typer.Option(
+        "absent,stuck,flicker", metavar="MODES", help="Failure modes, comma-separated: absent, stuck, flicker."
+    ),
+    config: str | None = typer.Option(
+        None,
+        metavar="CONFIG",
+        help="Configuration under test: a subset of a conditioned run's base (default: the base).",
+    ),
+    failure_p: float = typer.Option(
+        0.05, "--failure-p", metavar="P", help="Each channel's failure probability in [0, 1)."
+    ),
+    flicker_q: float = typer.Option(
+        0.1, "--flicker-q", metavar="Q", help="A flickering channel's per-step flip probability in [0, 1)."
+    ),
+    episodes: int = typer.Option(
+        100, min=2, max=MAX_EVAL_EPISODES, metavar="N", help="Episodes per evaluation, the same for all."
+    ),
+    patterns: int = typer.Option(20, min=2, metavar="K", help="Failure patterns drawn for the expected success."),
+    seed: int = typer.Option(0, min=0, metavar="SEED", help="Episode i starts from reset seed SEED + i."),
+    store: str = ReadStoreOpt,
+    fmt: Format = typer.Option(Format.table, "--format", help="A table or JSON."),
+):
+    """What a failing touch sensor costs a trained policy.
+
+    Each channel of the configuration under test absent, stuck on or flickering, on the
+    same episodes as the intact policy (paired standard errors); then the expected success
+    when every channel fails with probability P. A plain run's policy never saw a missing
+    channel: its numbers are marked out of distribution. Reads the store, writes nothing."""
+    from tactopt.analysis import robustness as R
+    from tactopt.conditioning import presence
+    from tactopt.configs import resolve
+    from tactopt.envs.tasks import task_hand
+    from tactopt.training.policy import load_policy
+    from tactopt.training.spec import spec_config
+
+    # every value checked before anything is evaluated
+    mode_list = R.parse_modes(modes)
+    R.check_probability(failure_p, "--failure-p")
+    R.check_probability(flicker_q, "--flicker-q")
+    is_file = Path(run).exists() or run.endswith((".pt", ".pth"))
+    policy = load_policy(run, store=None if is_file else _open_existing_store(store))
+    layout = R.policy_layout(policy)
+    base = spec_config(policy.spec)
+    if config is None:
+        chosen = base
+    else:
+        chosen = resolve(config, hand=task_hand(policy.task))
+        if layout.conditioned:
+            presence(base, chosen)  # a channel outside the base: an error naming it
+        elif chosen.channel_names != base.channel_names:
+            raise R.RobustnessError(
+                f"run {policy.key} is not conditioned: it is tested on its own configuration "
+                f"{base.name}, not {chosen.name}"
+            )
+    channels = chosen.channel_names
+    if not channels:
+        raise R.RobustnessError(f"configuration {chosen.name!r} has no channel that could fail")
+    runner = R.env_runner(policy)
+    with err.status(f"evaluating {len(channels) * len(mode_list) + 1} failure cases x {episodes} episodes"):
+        costs = R.failure_costs(
+            runner, policy, layout, channels, mode_list, episodes=episodes, seed=seed, q=flicker_q, present=channels
+        )
+        exp = R.expected_success(
+            runner, policy, layout, channels, failure_p, patterns=patterns, episodes=episodes, seed=seed
+        )
+    if fmt is Format.json:
+        print(
+            json.dumps(
+                {
+                    "run": policy.key,
+                    "task": policy.task,
+                    "config": chosen.name,
+                    "conditioned": layout.conditioned,
+                    "out_of_distribution": costs.out_of_distribution,
+                    "episodes": episodes,
+                    "seed": seed,
+                    "flicker_q": flicker_q,
+                    "intact": {"success": costs.intact, "se": costs.intact_se},
+                    "costs": [dataclasses.asdict(c) for c in costs.costs],
+                    "expected": dataclasses.asdict(exp),
+                }
+            )
+        )
+        return
+    _print_robustness(policy, chosen.name, costs, exp, mode_list)
+
+
+def _print_robustness(policy, config: str, costs, exp, modes) -> None:
+    ood = " [bold yellow](plain run: out of distribution)[/]" if costs.out_of_distribution else ""
+    out.print(
+        f"{policy.key} on {policy.task}, {config}{ood}: intact success {costs.intact:.3f} "
+        f"\u00b1 {costs.intact_se:.3f} ({costs.episodes} episodes, reset seeds {costs.seed}+i)",
+        highlight=False,
+        soft_wrap=True,
+    )
+    t = Table(title="success lost when one channel fails (paired, \u00b1 standard error)", box=None)
+    t.add_column("channel")
+    for m in modes:
+        t.add_column(m.value + (f" q={costs.q:g}" if m.value == "flicker" else ""), justify="right")
+    by = {(c.channel, c.mode): c for c in costs.costs}
+    order = sorted({c.channel for c in costs.costs}, key=lambda ch: -by[(ch, modes[0].value)].cost)
+    for ch in order:
+        cells = []
+        for m in modes:
+            c = by[(ch, m.value)]
+            # within 1.96 standard errors of no cost: shown, and marked as not separable from 0
+            ns = "" if abs(c.cost) > 1.96 * c.cost_se else " n.s."
+            cells.append(f"{c.cost:+.3f} \u00b1 {c.cost_se:.3f}{ns}")
+        t.add_row(ch, *cells)
+    out.print(t)
+    lo, hi = exp.interval
+    out.print(
+        f"each channel failing (absent) with probability {exp.p:g}: expected success {exp.mean:.3f} "
+        f"[{lo:.3f}, {hi:.3f}] (95%, {exp.patterns} patterns x {exp.episodes} episodes; intact "
+        f"{exp.intact:.3f}); n.s. = within 1.96 standard errors of no cost",
         highlight=False,
         soft_wrap=True,
     )

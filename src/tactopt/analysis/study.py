@@ -439,6 +439,25 @@ def make_pipeline_evaluator(cfg: PipelineConfig, store: Store, landscape=None) -
     return make_evaluator(cfg.evaluator, store, **params)
 
 
+def study_strategy(c: PipelineConfig) -> Strategy:
+    """Stage 2's strategy of ``c``, fresh: what the study asks with (and the estimate plans).
+
+    ``method="paper"``: :class:`~tactopt.analysis.paper.PaperStrategy` (Sec. IV-B); else the
+    registered strategy, with ``runs_budget`` (its plan decides configurations and seeds each)
+    or ``max_evals``.
+    """
+    if c.paper:
+        return paper_method.PaperStrategy(random_state=c.random_state, **c.strategy_params)
+    return make_strategy(
+        c.strategy,
+        # a budget in runs: the strategy's plan decides configurations and seeds each
+        **({"runs_budget": c.runs_budget} if c.runs_budget is not None else {"max_evals": c.max_evals}),
+        random_state=c.random_state,
+        hand=c.hand,
+        **c.strategy_params,
+    )
+
+
 @dataclass(frozen=True)
 class StudyRun:
     """A finished study: the stored :class:`PipelineResult` and the fitted objects behind it."""
@@ -495,22 +514,7 @@ class PipelineStudy:
         )
         self.ctx.checkpoint = self.save
         c = config
-        strat = (
-            paper_method.PaperStrategy(random_state=c.random_state, **c.strategy_params)
-            if c.paper
-            else make_strategy(
-                c.strategy,
-                # a budget in runs: the strategy's plan decides configurations and seeds each
-                **(
-                    {"runs_budget": c.runs_budget}
-                    if c.runs_budget is not None
-                    else {"max_evals": c.max_evals}
-                ),
-                random_state=c.random_state,
-                hand=c.hand,
-                **c.strategy_params,
-            )
-        )
+        strat = study_strategy(c)
         self.stages = {
             "stage1": CoarsePruning(c.task, c.stage1_configs),
             "design": Sampling(c.task, strat, c.batch_size, c.max_evals, c.paper, c.runs_budget),
@@ -656,4 +660,5 @@ __all__ = [
     "make_pipeline_evaluator",
     "pipeline_id",
     "run_study",
+    "study_strategy",
 ]
