@@ -2079,12 +2079,12 @@ def _print_robustness(policy, config: str, costs, exp, modes) -> None:
         highlight=False,
         soft_wrap=True,
     )
-    t = Table(title="success lost when one channel fails (paired, \u00b1 standard error)", box=None)
+    t = Table(title="success lost when a channel fails (paired, \u00b1 se)", box=None)
     t.add_column("channel")
     for m in modes:
         t.add_column(m.value + (f" q={costs.q:g}" if m.value == "flicker" else ""), justify="right")
     by = {(c.channel, c.mode): c for c in costs.costs}
-    order = sorted({c.channel for c in costs.costs}, key=lambda ch: -by[(ch, modes[0].value)].cost)
+    order = sorted({c.channel for c in costs.costs}, key=lambda ch: (-by[(ch, modes[0].value)].cost, ch))
     for ch in order:
         cells = []
         for m in modes:

@@ -48,6 +48,7 @@ from tactopt.runner.jobs import (  # noqa: F401
 )
 from tactopt.runner.options import RunOptions
 from tactopt.store import RunRecord, RunSpec, RunState, Store
+from tactopt.store.workers import worker_is_dead
 
 log = logging.getLogger(__name__)
 
@@ -264,7 +265,6 @@ class AmortizedEvaluator:
         import time
 
         from tactopt.runner import run_specs
-        from tactopt.store.workers import worker_is_dead
 
         told: set[str] = set()
         seen: dict[str, tuple[int, float]] = {}  # key -> (epochs recorded, when that changed)

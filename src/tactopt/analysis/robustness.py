@@ -41,7 +41,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tactopt.conditioning import ConditionedConfig
+from tactopt.envs.tasks import task_hand
 from tactopt.errors import InputError
+from tactopt.training.evaluate import episode_seeds, evaluate_policy
+from tactopt.training.spec import spec_config
 
 #: ``run(policy, seeds) -> successes``: final-step success of one episode per reset seed.
 Runner = Callable[[Callable[[np.ndarray, np.ndarray], np.ndarray], np.ndarray], np.ndarray]
@@ -197,8 +201,6 @@ def failure_costs(
     subset of its base; default all of ``layout``); the others are absent throughout, in
     the intact and in every failed evaluation.
     """
-    from tactopt.training.evaluate import episode_seeds
-
     check_probability(q, "flicker probability")
     for c in channels:
         layout.index(c)
@@ -265,8 +267,6 @@ def expected_success(
     by which channels failed; the patterns are drawn from ``seed``'s own stream. The
     intact configuration is measured on the same episodes.
     """
-    from tactopt.training.evaluate import episode_seeds
-
     p = check_probability(p, "failure probability")
     if patterns < 2:
         raise RobustnessError(f"patterns must be at least 2 for an interval, got {patterns}")
@@ -322,9 +322,6 @@ def most_robust(
 
 def policy_layout(policy) -> Layout:
     """The observation layout of a :class:`tactopt.training.policy.Policy`."""
-    from tactopt.envs.tasks import task_hand
-    from tactopt.training.spec import spec_config
-
     spec = policy.spec
     base = spec_config(spec)
     hand = task_hand(spec.task)
@@ -341,10 +338,6 @@ def env_runner(policy, task: str | None = None, n_envs: int = 10, procs: int | N
     The failures are applied by :func:`faulty` to what the policy sees; the env itself
     presents the full base (a conditioned policy's whole base, a plain one's configuration).
     """
-    from tactopt.conditioning import ConditionedConfig
-    from tactopt.training.evaluate import evaluate_policy
-    from tactopt.training.spec import spec_config
-
     spec = policy.spec
     base = spec_config(spec)
     cond = spec.params.get("conditioning") is not None

@@ -24,6 +24,7 @@ from tactopt.analysis.stages import cross_robot_runs, hand_runs
 from tactopt.configs import A21_CHANNELS
 from tactopt.errors import InputError
 from tactopt.hands import Hand, get_hand
+from tactopt.training.policy import policy_path
 
 log = logging.getLogger(__name__)
 
@@ -546,8 +547,6 @@ def rollout_picks(store, data: ReportData) -> tuple[list[RolloutPick], str | Non
     retrained ones each configuration's own run (lowest seed). Returns the picks and, when
     there are none, why (one line for the report).
     """
-    from tactopt.training.policy import policy_path
-
     if data.synthetic:
         return [], "the synthetic evaluator trains no policy, so there is no rollout to show"
     table = data.designs if not data.designs.empty else data.stage1.assign(label=data.stage1["config"])

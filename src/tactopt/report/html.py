@@ -26,7 +26,7 @@ import pandas as pd
 from tactopt.analysis.importance import POSTERIOR_BAND
 from tactopt.analysis.result import BIAS_CORRECTED, combine_fidelity
 from tactopt.analysis.signal import next_steps
-from tactopt.configs import ConfigError
+from tactopt.configs import ConfigError, resolve
 from tactopt.errors import storage_error
 from tactopt.report import builders as B
 from tactopt.report import data as D
@@ -636,8 +636,6 @@ def _site_colors(v: _View) -> tuple[dict[str, tuple[float, ...]], str]:
     base channel's sites one colour, since importance colours would read as a finding.
     """
     from matplotlib.colors import to_rgba
-
-    from tactopt.configs import resolve
 
     h = D.study_hand(v.data)
     base = resolve(h.base_config, h.name)

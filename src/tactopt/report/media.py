@@ -32,6 +32,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from PIL import Image
+
+from tactopt.conditioning import ConditionedConfig
+from tactopt.configs import resolve
+from tactopt.envs import make_env
+from tactopt.envs.tasks import task_hand
+from tactopt.hands import get_hand
+from tactopt.hands.spec import load_hand_spec
+from tactopt.sensors import Face
+from tactopt.training.policy import Policy
+from tactopt.training.spec import env_config, spec_config
+
 #: OpenGL platforms tried in order when ``MUJOCO_GL`` is not set.
 BACKENDS = ("egl", "osmesa")
 #: Light grey for sites whose channel has no value (as Fig. 6c's "no value").
@@ -166,8 +179,6 @@ def render(requests: Sequence[Mapping[str, Any]], timeout: float = 600.0) -> lis
 
 def _camera_facing(renderer, centre, normal, up, distance) -> None:
     """Point the scene's cameras at ``centre`` from ``centre + distance * normal``, ``up`` up."""
-    import numpy as np
-
     n = normal / np.linalg.norm(normal)
     u = up - (up @ n) * n
     u = u / np.linalg.norm(u)
@@ -193,10 +204,6 @@ def _under(model, body: int, root: int) -> bool:
 
 def _hand_image(req: Mapping[str, Any]) -> dict:
     import mujoco
-    import numpy as np
-    from PIL import Image
-
-    from tactopt.hands import get_hand
 
     hand = get_hand(req["hand"])
     model = hand.load_model()
@@ -248,24 +255,12 @@ def _hand_image(req: Mapping[str, Any]) -> dict:
 
 
 def _front_side(sensors, site_of, data):
-    import numpy as np
-
-    from tactopt.sensors import Face
 
     front = [site_of[s.name] for s in sensors if s.face is not Face.BACK]
     return np.asarray(data.site_xpos[front]).mean(axis=0)
 
 
 def _rollout(req: Mapping[str, Any]) -> dict:
-    import numpy as np
-    from PIL import Image
-
-    from tactopt.conditioning import ConditionedConfig
-    from tactopt.configs import resolve
-    from tactopt.envs import make_env
-    from tactopt.envs.tasks import task_hand
-    from tactopt.training.policy import Policy
-    from tactopt.training.spec import env_config, spec_config
 
     policy = Policy.from_file(req["policy"])
     task = req.get("task") or policy.task
@@ -336,8 +331,6 @@ def _child(stdin: str) -> dict:
     for req in requests:
         try:
             if req.get("spec"):  # a spec hand: registered in this process too
-                from tactopt.hands.spec import load_hand_spec
-
                 load_hand_spec(req["spec"])
             results.append(_hand_image(req) if req["kind"] == "hand" else _rollout(req))
         except Exception as e:  # noqa: BLE001 - one picture's failure is its own line
