@@ -37,10 +37,10 @@ TACTOPT = Path(sys.executable).with_name("tactopt")
 MAX_LINES = 260  # "at most about 250" (issue 28)
 
 #: commands that train or evaluate a policy: parsed, not run (minutes to days each)
-TRAINS = {"train", "run", "demo", "evaluate"}
+TRAINS = {"train", "run", "demo", "evaluate", "robustness", "estimate"}  # estimate: calibrates
 #: links written before the file they point to exists: the report's screenshot and the
 #: command reference, each made by another job of issue 28
-PENDING = {"docs/img/report.png", "docs/cli.md"}
+PENDING = {"docs/img/report.png"}
 
 
 def readme_commands() -> list[list[str]]:
