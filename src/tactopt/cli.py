@@ -1506,7 +1506,12 @@ def _print_pipeline_summary(result: PipelineResult, store: str) -> None:
         verdict = SignalVerdict.from_dict(result.signal)
         steps = next_steps(verdict, result.evaluator, result.budget, result.seeds)
     _print_importance(
-        imp.channels, result.signal, {g: v.config for g, v in imp.groups.items()}, imp.groups_from, steps
+        imp.channels,
+        result.signal,
+        {g: v.config for g, v in imp.groups.items()},
+        imp.groups_from,
+        steps,
+        rule=imp.classify,
     )
     if result.multifidelity is not None:
         _print_multifidelity(result.multifidelity)
@@ -1524,33 +1529,52 @@ def _print_importance(
     group_configs: Mapping[str, str],
     groups_from: str | None = None,
     steps: Sequence[str] = (),
+    rule: str | None = None,
 ) -> None:
     """The NO SIGNAL panel (when it applies), the Lasso table and the D-groups' configurations."""
     _print_signal(signal, steps)
-    out.print(_importance_table(channels, noise=signal is not None and not signal["separable"]))
+    out.print(_importance_table(channels, noise=signal is not None and not signal["separable"], rule=rule))
     if group_configs and groups_from:
         out.print(f"D-groups from the {groups_from} channel effects (not this Lasso):", highlight=False)
     for g, name in group_configs.items():
         out.print(f"  {g}: {name}", highlight=False)
 
 
-def _importance_table(channels: Sequence[ChannelImportance], noise: bool) -> Table:
+#: What decided a class, under the table (one uncertainty rule per table, issue 24 item 3).
+_CLASS_RULE = {
+    "interval": "class from the 95% bootstrap interval shown (redundant when it holds 0)",
+    "posterior": "class from the least-squares posterior (one seed per configuration); the "
+    "bootstrap interval did not decide it, so none is shown",
+    "sign": "class from the sign of the coefficient (the paper's rule); no interval decided it",
+}
+
+
+def _importance_table(channels: Sequence[ChannelImportance], noise: bool, rule: str | None = None) -> Table:
+    """The Lasso table: its class column and its interval from one rule; under NO SIGNAL no class."""
+    interval = rule in (None, "interval")  # None: a CSV result of before the rule was recorded
+    caption = (
+        "classes withheld: the data cannot separate configurations"
+        if noise
+        else _CLASS_RULE.get(rule or "interval", f"class rule: {rule}")
+    )
     t = Table(
         title="sensor importance (Lasso, Eq. 4)"
-        + (" [bold red]— NOT SEPARABLE FROM NOISE[/]" if noise else "")
+        + (" [bold red]— NOT SEPARABLE FROM NOISE[/]" if noise else ""),
+        caption=caption,
     )
-    for c in ("rank", "channel", "coef", "normalized", "class", "95% CI"):
+    cols = ["rank", "channel", "coef", "normalized", "class"] + (["95% CI"] if interval else [])
+    for c in cols:
         t.add_column(c)
     for ch in sorted(channels, key=lambda c: c.rank):
         lo, hi = tuple(ch.ci or ())[:2] or (None, None)
-        t.add_row(
+        row = [
             str(ch.rank),
             ch.name,
             _f(ch.coef),
             f"{(ch.normalized or 0) * 100:+.1f}%",
-            ch.cls,
-            f"[{_f(lo)}, {_f(hi)}]",
-        )
+            "—" if noise else ch.cls,
+        ]
+        t.add_row(*row, *([f"[{_f(lo)}, {_f(hi)}]"] if interval else []))
     return t
 
 
@@ -1602,7 +1626,7 @@ def _print_csv_importance(res: dict) -> None:
         )
         for c in res["channels"]
     ]
-    _print_importance(channels, res.get("signal"), res.get("group_configs", {}))
+    _print_importance(channels, res.get("signal"), res.get("group_configs", {}), rule=res.get("classify"))
 
 
 def _print_json(res) -> None:
@@ -1985,7 +2009,9 @@ def robustness(
         ..., help="Run key or a unique prefix (see `tactopt runs`), or a policy.pt / checkpoint.pt file."
     ),
     modes: str = typer.Option(
-        "absent,stuck,flicker", metavar="MODES", help="Failure modes, comma-separated: absent, stuck, flicker."
+        "absent,stuck,flicker",
+        metavar="MODES",
+        help="Failure modes, comma-separated: absent, stuck, flicker.",
     ),
     config: str | None = typer.Option(
         None,
@@ -2001,7 +2027,9 @@ def robustness(
     episodes: int = typer.Option(
         100, min=2, max=MAX_EVAL_EPISODES, metavar="N", help="Episodes per evaluation, the same for all."
     ),
-    patterns: int = typer.Option(20, min=2, metavar="K", help="Failure patterns drawn for the expected success."),
+    patterns: int = typer.Option(
+        20, min=2, metavar="K", help="Failure patterns drawn for the expected success."
+    ),
     seed: int = typer.Option(0, min=0, metavar="SEED", help="Episode i starts from reset seed SEED + i."),
     store: str = ReadStoreOpt,
     fmt: Format = typer.Option(Format.table, "--format", help="A table or JSON."),
@@ -2044,7 +2072,15 @@ def robustness(
     runner = R.env_runner(policy)
     with err.status(f"evaluating {len(channels) * len(mode_list) + 1} failure cases x {episodes} episodes"):
         costs = R.failure_costs(
-            runner, policy, layout, channels, mode_list, episodes=episodes, seed=seed, q=flicker_q, present=channels
+            runner,
+            policy,
+            layout,
+            channels,
+            mode_list,
+            episodes=episodes,
+            seed=seed,
+            q=flicker_q,
+            present=channels,
         )
         exp = R.expected_success(
             runner, policy, layout, channels, failure_p, patterns=patterns, episodes=episodes, seed=seed

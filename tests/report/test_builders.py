@@ -266,3 +266,26 @@ def test_significance_table_stars_and_text():
     assert d.cells[("pp", "A92 vs A21")].stars == "**"
     assert ("block", "D1 vs D6") not in d.cells and d.synthetic
     assert [B.stars_for(p) for p in (0.0005, 0.005, 0.02, 0.5)] == ["***", "**", "*", ""]
+
+
+def test_importance_bars_tell_one_story():
+    """Issue 24 item 3: a bar's colour is its class, the whisker is the interval that decided
+    it (none under another rule), and NO SIGNAL withholds both class and colour."""
+    rows = [
+        # positive, but its interval holds 0: redundant by the interval rule, so grey
+        {"name": "A", "coef": 0.02, "ci_low": -0.01, "ci_high": 0.05, "class": "redundant"},
+        {"name": "B", "coef": 0.04, "ci_low": 0.01, "ci_high": 0.07, "class": "beneficial"},
+        {"name": "C", "coef": -0.03, "ci_low": -0.05, "ci_high": -0.01, "class": "detrimental"},
+    ]
+    d = B.importance_data(rows, rule="interval")
+    assert d.colors == (B.ZERO_COLOR, B.POSITIVE_COLOR, B.NEGATIVE_COLOR)
+    assert np.isfinite(d.ci_low).all() and not d.withheld
+    # classes from the posterior: the bootstrap interval did not decide them, so it is not drawn
+    p = B.importance_data(rows, rule="posterior")
+    assert np.isnan(p.ci_low).all() and np.isnan(p.ci_high).all() and p.classes[1] == "beneficial"
+    w = B.importance_data(rows, rule="interval", withheld=True)
+    assert w.withheld and set(w.classes) == {"withheld"} and set(w.colors) == {B.ZERO_COLOR}
+    from tactopt.report import plots as P
+
+    texts = " ".join(P.figure_texts(P.plot_importance(w)))
+    assert "not separable from noise" in texts and "beneficial" not in texts

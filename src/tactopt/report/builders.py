@@ -33,6 +33,8 @@ HAND_CMAP = "RdBu_r"
 
 #: Coefficients with ``|value| <= ZERO_TOL`` count as zero (Lasso gives exact zeros).
 ZERO_TOL = 1e-12
+#: a bar's colour is its class's (Fig. 6b); a withheld class is grey
+CLASS_COLORS = {"beneficial": POSITIVE_COLOR, "detrimental": NEGATIVE_COLOR, "redundant": ZERO_COLOR}
 
 
 def sign_of(value: float, tol: float = ZERO_TOL) -> int:
@@ -205,7 +207,10 @@ class ImportanceData:
     """Normalized importance per channel (percent of the largest positive coefficient).
 
     ``ci_low``/``ci_high`` are the interval bounds on the same normalized scale (NaN where
-    unknown); ``colors`` follow :func:`sign_color`.
+    unknown, and NaN throughout when the classes came from another rule than that interval);
+    ``colors`` follow the class (red beneficial, blue detrimental, grey redundant), so a bar's
+    colour, its class and its whisker tell one story (issue 24 item 3). ``withheld``: the
+    data cannot separate configurations, so every bar is grey and no class is shown.
     """
 
     channels: tuple[str, ...]
@@ -219,6 +224,9 @@ class ImportanceData:
     synthetic: bool
     #: known true importance on the same normalized scale (synthetic landscapes), else None
     truth: np.ndarray | None = None
+    withheld: bool = False
+    #: the rule the classes came from (``interval``, ``posterior``, ``sign``), if known
+    rule: str | None = None
 
     def as_mapping(self) -> dict[str, float]:
         """Channel name -> normalized importance (the input of :func:`hand_layout_data`)."""
@@ -231,6 +239,8 @@ def importance_data(
     synthetic: bool = False,
     sort: bool = False,
     truth: Mapping[str, float] | None = None,
+    rule: str | None = None,
+    withheld: bool = False,
 ) -> ImportanceData:
     """Per-channel importance bars (Fig. 6b).
 
@@ -245,6 +255,11 @@ def importance_data(
     truth : mapping, optional
         Channel name -> known true importance in coefficient units (a synthetic
         landscape's); scaled like the coefficients (NaN for channels not in it).
+    rule : str, optional
+        The rule the classes came from. Any rule but ``interval`` (or None) drops the
+        interval, which did not decide them: one uncertainty rule per figure.
+    withheld : bool
+        The data cannot separate configurations: classes ``"withheld"``, bars grey.
 
     Returns
     -------
@@ -275,6 +290,10 @@ def importance_data(
         if "class" in df.columns
         else tuple({1: "beneficial", -1: "detrimental", 0: "redundant"}[sign_of(c)] for c in coef)
     )
+    if rule is not None and rule != "interval":
+        ci_low, ci_high = np.full(len(df), np.nan), np.full(len(df), np.nan)
+    if withheld:
+        classes = ("withheld",) * len(df)
     names = tuple(str(n) for n in df["name"])
     idx = np.argsort(-normalized, kind="stable") if sort else np.arange(len(df))
     signs = np.array([sign_of(c) for c in coef], dtype=int)
@@ -289,9 +308,11 @@ def importance_data(
         ci_low=ci_low[idx],
         ci_high=ci_high[idx],
         signs=signs[idx],
-        colors=tuple(sign_color(coef[i]) for i in idx),
+        colors=tuple(CLASS_COLORS.get(classes[i], ZERO_COLOR) for i in idx),
         classes=tuple(classes[i] for i in idx),
         synthetic=synthetic,
+        withheld=withheld,
+        rule=rule,
     )
 
 

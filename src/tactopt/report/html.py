@@ -508,26 +508,44 @@ def _designs(v: _View, figs: _Figures) -> str:
 
 def _importance(v: _View, figs: _Figures) -> str:
     d = v.data
-    imp = B.importance_data(d.importance, synthetic=v.syn, truth=D.landscape_truth(d))
+    rule = d.result.importance.classify
+    imp = B.importance_data(
+        d.importance, synthetic=v.syn, truth=D.landscape_truth(d), rule=rule, withheld=not v.signal.separable
+    )
     if not imp.channels:
         return '<p class="note">The pipeline result has no importance estimate.</p>'
     noise = "" if v.signal.separable else _NOISE_CAP
+    if imp.withheld:
+        legend = (
+            "all bars grey and no class shown: the data cannot separate configurations, so the "
+            "heights order noise"
+        )
+    else:
+        whiskers = (
+            "whiskers = that interval" if rule == "interval" else "no interval: it did not decide the class"
+        )
+        legend = f"colour = class (red beneficial, blue detrimental, grey redundant); {whiskers}"
     body = figs.add(
         P.plot_importance(imp),
         "fig6b_importance",
-        "Fig. 6b. Lasso importance per channel, % of the largest positive coefficient; "
-        f"red = beneficial, blue = detrimental, grey = redundant; whiskers = interval. "
+        f"Fig. 6b. Lasso importance per channel, % of the largest positive coefficient; {legend}. "
         f"{_class_rule(d.result.importance)}{v.cap('fig6b')}{noise}",
         "importance bars",
     )
     h = D.study_hand(d)
     hand, base = h.name, h.base_config  # A21 on the Shadow Hand
     on = "" if hand == "shadow" else f" of the {_e(hand)} hand"
+    # under NO SIGNAL the hand is not painted by importance: it would read as a finding
+    values, how = (
+        (imp.as_mapping(), "coloured by importance")
+        if v.signal.separable
+        else (None, "uncoloured (no signal)")
+    )
     body += figs.add(
-        P.plot_hand(B.hand_layout_data(base, imp.as_mapping(), synthetic=v.syn, hand=hand)),
+        P.plot_hand(B.hand_layout_data(base, values, synthetic=v.syn, hand=hand)),
         f"fig6c_hand_{base}",
         f"Fig. 6c. The {base[1:]} channels of {base}{on} at their sensors' sites (palm plane), "
-        f"coloured by importance.{v.cap('fig6b')}",
+        f"{how}.{v.cap('fig6b')}{noise}",
         f"hand, {base}",
     )
     if v.rec_config and v.rec_config not in (base, "A0"):

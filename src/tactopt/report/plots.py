@@ -152,7 +152,7 @@ def plot_learning_curves(data: LearningCurveData) -> Figure:
 
 
 def plot_importance(data: ImportanceData) -> Figure:
-    """Fig. 6b: normalized importance per channel, coloured by sign, with intervals.
+    """Fig. 6b: normalized importance per channel, coloured by class, with the class rule's intervals.
 
     Parameters
     ----------
@@ -194,11 +194,15 @@ def plot_importance(data: ImportanceData) -> Figure:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    handles = [
-        Patch(color=POSITIVE_COLOR, label="beneficial (+)"),
-        Patch(color=NEGATIVE_COLOR, label="detrimental (−)"),
-        Patch(color=ZERO_COLOR, label="redundant (0)"),
-    ]
+    handles = (
+        [Patch(color=ZERO_COLOR, label="not separable from noise: no class")]
+        if data.withheld
+        else [
+            Patch(color=POSITIVE_COLOR, label="beneficial"),
+            Patch(color=NEGATIVE_COLOR, label="detrimental"),
+            Patch(color=ZERO_COLOR, label="redundant"),
+        ]
+    )
     if data.truth is not None and np.isfinite(data.truth).any():
         ax.scatter(
             x, data.truth, marker="D", s=22, facecolor="white", edgecolor="black", zorder=5, linewidths=1.0
