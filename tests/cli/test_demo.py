@@ -33,6 +33,21 @@ def test_demo_runs_on_amortized_estimates(tmp_path, monkeypatch, capsys):
     assert cli.main(["runs", "--store", "d.db"]) == 0
     assert "amortized" in capsys.readouterr().out
     _check_report_shows_the_policy(tmp_path / "rep", sources[0].key)
+    _check_the_estimate_beside_the_verdict(tmp_path / "rep", monkeypatch, tmp_path)
+
+
+def _check_the_estimate_beside_the_verdict(rep, monkeypatch, tmp_path):
+    """The measured gap and a `tactopt estimate` command that runs as printed."""
+    import html
+    import re
+    import shlex
+
+    page = (rep / "index.html").read_text()
+    note = re.search(r'<p class="note" id="measured-gap">(.*?)</p>', page, re.S).group(1)
+    assert "A21 − A0 = " in note and "smoke" in note
+    cmd = html.unescape(re.search(r"<code>(tactopt estimate [^<]*)</code>", note).group(1))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))  # its calibration, not the user's
+    assert cli.main(shlex.split(cmd)[1:]) == 0, cmd
 
 
 def _check_report_shows_the_policy(rep, source_key):

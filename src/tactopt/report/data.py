@@ -584,3 +584,39 @@ def rollout_picks(store, data: ReportData) -> tuple[list[RolloutPick], str | Non
         if not picks:
             return [], "no policy file of the shown configurations' runs is on this machine"
     return picks, None
+
+
+@dataclass(frozen=True)
+class StageGap:
+    """Stage 1's top configuration minus A0, as measured (beside the verdict, issue 24 item 2)."""
+
+    top: str
+    diff: float
+    se: float | None  # Welch over training seeds; None with one seed on a side
+    seeds: tuple[int, int]
+
+
+def stage1_gap(data: ReportData) -> StageGap | None:
+    """The largest stage-1 configuration's success minus A0's, with its seed-level standard error."""
+    st = data.stage1.dropna(subset=["mean"])
+    if "A0" not in set(st["config"]) or len(st) < 2:
+        return None
+    top = st[st["config"] != "A0"].sort_values("n_channels", ascending=False).iloc[0]
+    a0 = st[st["config"] == "A0"].iloc[0]
+    a, b = np.asarray(top["per_seed"], float), np.asarray(a0["per_seed"], float)
+    se = None
+    if len(a) >= 2 and len(b) >= 2:
+        se = float(np.sqrt(a.var(ddof=1) / len(a) + b.var(ddof=1) / len(b)))
+    return StageGap(str(top["config"]), float(top["mean"] - a0["mean"]), se, (len(a), len(b)))
+
+
+def estimate_command(data: ReportData) -> str:
+    """The `tactopt estimate` line for this study's task, budget, seeds and evaluator."""
+    r = data.result
+    parts = ["tactopt estimate", f"--task {r.task}", f"--budget {r.budget}"]
+    parts.append("--seeds " + ",".join(str(s) for s in r.seeds))
+    if r.evaluator != "rl":
+        parts.append(f"--evaluator {r.evaluator}")
+    if r.hand:
+        parts.append(f"--hand {r.hand}")
+    return " ".join(parts)

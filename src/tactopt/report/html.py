@@ -390,7 +390,35 @@ def _summary(v: _View) -> str:
             -1, ("retrained configurations", f"{mf.retrains} (fidelity retrained; the rest amortized)")
         )
     steps = next_steps(v.signal, d.evaluator, d.budget or "", d.seeds)
-    return _kv(pairs, raw=("recommended (cost-effective)",)) + _signal_evidence_html(v.signal, steps)
+    return (
+        _kv(pairs, raw=("recommended (cost-effective)",))
+        + _signal_evidence_html(v.signal, steps)
+        + _gap_html(v)
+    )
+
+
+def _gap_html(v: _View) -> str:
+    """What was measured against what a study would need (issue 24 item 2), beside the verdict."""
+    if v.syn:
+        return ""
+    g = D.stage1_gap(v.data)
+    if g is None:
+        measured = "Stage 1 has no A0 to measure the touch gap against."
+    elif g.se is None:
+        measured = (
+            f"Measured at budget <code>{_e(v.data.budget)}</code>: {_e(g.top)} − A0 = {g.diff:+.3f} "
+            f"(stage 1, {g.seeds[0]} and {g.seeds[1]} seed(s): no seed-level standard error)."
+        )
+    else:
+        measured = (
+            f"Measured at budget <code>{_e(v.data.budget)}</code>: {_e(g.top)} − A0 = {g.diff:+.3f} "
+            f"± {g.se:.3f} (stage 1, standard error over {g.seeds[0]} and {g.seeds[1]} seeds)."
+        )
+    return (
+        f'<p class="note" id="measured-gap">{measured} What a study needs to separate the paper\'s '
+        f"A92 − A0 effect (its runs, hours and smallest detectable gap): "
+        f"<code>{_e(D.estimate_command(v.data))}</code>.</p>"
+    )
 
 
 def _guide(v: _View) -> str:
