@@ -98,6 +98,17 @@ def test_known_answer_expected_success_and_most_robust():
     assert best[1].mean > 0.8 and R.expected_success(run, act, LAYOUT, ["a"], 0.1, patterns=5).mean == 0.0
 
 
+def test_known_answer_guide_column():
+    """The guide's robustness column: a budget without b succeeds never, one with b at 1 - p."""
+    run, act = _stand_in(LAYOUT), _reports_b(LAYOUT)
+    col = R.guide_robustness(
+        run, act, LAYOUT, {0: (), 1: ("a",), 2: ("a", "b")}, 0.2, patterns=400, episodes=2
+    )
+    assert col[0].mean == 0.0 and col[0].se == 0.0 and col[1].mean == 0.0
+    lo, hi = col[2].interval
+    assert lo < 0.8 < hi and col[2].intact == 1.0
+
+
 @pytest.mark.parametrize("p", [1.0, -0.1, 1.5, float("nan")])
 def test_failure_probability_outside_0_1(p):
     with pytest.raises(R.RobustnessError, match="outside \\[0, 1\\)"):

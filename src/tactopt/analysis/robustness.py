@@ -317,6 +317,21 @@ def most_robust(
     return out
 
 
+def guide_robustness(
+    run: Runner,
+    policy,
+    layout: Layout,
+    guide: Mapping[int, Sequence[str]],
+    p: float,
+    **kw,
+) -> dict[int, ExpectedSuccess]:
+    """The deployment guide's robustness column: each budget's configuration (its channels)
+    at failure probability ``p`` (:func:`expected_success`; ``**kw`` as there)."""
+    return {
+        int(b): expected_success(run, policy, layout, chans, p, **kw) for b, chans in sorted(guide.items())
+    }
+
+
 # -- a trained run on the real env -----------------------------------------------------------
 
 
