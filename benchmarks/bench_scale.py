@@ -106,7 +106,7 @@ def main() -> None:
 
     head = git("rev-parse", "HEAD")
     base = git("rev-parse", a.baseline)
-    dirty = git("status", "--porcelain", "--", "src/tactopt/analysis", "src/tactopt/cli.py")
+    dirty = git("status", "--porcelain", "--", "src/tactopt/analysis", "src/tactopt/cli")
     results = []
     t_start = time.time()
     with tempfile.TemporaryDirectory(prefix="bench_scale_") as tmp:

@@ -123,10 +123,13 @@ KNOWN: dict[tuple[str, str], str] = {
         "tactopt.analysis.csvio",
     ): "loaded by the analysis package. TODO(designs)",
     ("tactopt.analysis.strategies", "tactopt.configs"): "imported at the top already. TODO(designs)",
-    ("tactopt.cli", "tactopt.hands"): "light (no numpy, no MuJoCo). TODO(cli.py, shared)",
-    ("tactopt.cli", "tactopt.hands.spec"): "light. TODO(cli.py, shared)",
-    ("tactopt.cli", "tactopt.store"): "loaded via cli's top-level tactopt.store.base. TODO(cli.py, shared)",
-    ("tactopt.cli", "tactopt.store.export"): "loaded via tactopt.store.base. TODO(cli.py, shared)",
+    ("tactopt.cli.options", "tactopt.hands"): "light (no numpy, no MuJoCo). TODO(cli, shared)",
+    ("tactopt.cli.options", "tactopt.hands.spec"): "light. TODO(cli, shared)",
+    ("tactopt.cli.look", "tactopt.hands.spec"): "light. TODO(cli, shared)",
+    ("tactopt.cli.options", "tactopt.store"): (
+        "loaded via the cli package's top-level tactopt.store.base. TODO(cli, shared)"
+    ),
+    ("tactopt.cli.look", "tactopt.store.export"): "loaded via tactopt.store.base. TODO(cli, shared)",
     ("tactopt.envs.batched", "tactopt.envs.wrappers"): "loaded by the envs package. TODO(conditioning)",
     ("tactopt.envs.cube", "tactopt.hands._mjcf"): "light. TODO(hands)",
     ("tactopt.envs.wrappers", "tactopt.conditioning"): "light (configs only). TODO(conditioning)",

@@ -1,0 +1,192 @@
+"""Ask and tell over a runs CSV, for users who train elsewhere: `suggest`, `importance`, `predict`."""
+
+from __future__ import annotations
+
+import enum
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import typer
+from rich.table import Table
+
+from tactopt.method import Method
+
+if TYPE_CHECKING:  # numpy-backed: not imported for `--help`
+    pass
+from tactopt.cli.options import (
+    MAX_BATCH,
+    MAX_BOOTSTRAP,
+    MAX_EVALS,
+    MAX_RUNS_BUDGET,
+    METHOD_HELP,
+    STRATEGY_HELP,
+    TASK_HELP,
+    CsvHandOpt,
+    Format,
+    UsageError,
+    _csv_hand,
+    _refuse_for_paper,
+    app,
+    out,
+)
+from tactopt.cli.present import _print_csv_importance, _print_json
+
+
+@app.command(epilog="details: docs/cli.md#suggest")
+def suggest(
+    runs_csv: Path = typer.Option(
+        Path("runs.csv"),
+        "--runs",
+        metavar="CSV",
+        help="Evaluated runs: config, success[, task, seed]. Missing/empty: start.",
+    ),
+    n: int = typer.Option(
+        1, "--n", min=1, max=MAX_BATCH, metavar="N", help="How many configurations to suggest (a batch)."
+    ),
+    strategy: str | None = typer.Option(None, metavar="NAME", help=f"Strategy: {STRATEGY_HELP}."),
+    max_evals: int | None = typer.Option(
+        None, min=1, max=MAX_EVALS, metavar="N", help="Evaluations at most (default: the strategy's cap)."
+    ),
+    task: str | None = typer.Option(None, metavar="TASK", help=f"Only use rows of this task ({TASK_HELP})."),
+    method: Method = typer.Option(Method.default, "--method", help=METHOD_HELP),
+    runs_budget: int | None = typer.Option(
+        None,
+        "--runs-budget",
+        min=1,
+        max=MAX_RUNS_BUDGET,
+        metavar="N",
+        help="Budget in training runs (rows of the CSV); each suggestion lists its seeds.",
+    ),
+    hand: str | None = CsvHandOpt,
+):
+    """Ask: the next configuration(s) to train, as JSON.
+
+    For users who train elsewhere. Output: {"suggestions": [{"config": "A21[...]", "mask":
+    "0101..."}], "stop": false, ...} (with --runs-budget each suggestion also has "seeds":
+    [0, ...])."""
+    from tactopt.analysis.pipeline import suggest_from_csv
+    from tactopt.analysis.strategies import DEFAULT_STRATEGY
+
+    why = "B1..B10, then GP picks to C10"
+    _refuse_for_paper(method, why, strategy=strategy, max_evals=max_evals, runs_budget=runs_budget)
+    if runs_budget is not None and max_evals is not None:
+        raise UsageError("--max-evals and --runs-budget both set a budget; give one")
+    kw = {"task": task, "hand": _csv_hand(hand, task, method=method is Method.paper)}
+    if runs_budget is not None:
+        from tactopt.analysis.strategies import suggest_for_runs_budget
+
+        res = suggest_for_runs_budget(runs_csv, runs_budget, n=n, strategy=strategy or "budget", **kw)
+    else:
+        strategy = strategy or DEFAULT_STRATEGY
+        res = suggest_from_csv(runs_csv, n=n, strategy=strategy, max_evals=max_evals, method=method, **kw)
+    _print_json(res)
+
+
+class MultiTask(str, enum.Enum):
+    """``tactopt.analysis.importance.MULTI_TASK_MODES`` (spelled out: sklearn is heavy for `--help`)."""
+
+    shared = "shared"
+    per_task = "per-task"
+
+
+@app.command(epilog="details: docs/cli.md#importance")
+def importance(
+    runs_csv: Path = typer.Option(
+        Path("runs.csv"), "--runs", metavar="CSV", help="Evaluated runs: config, success[, task, seed]."
+    ),
+    fmt: Format = typer.Option(Format.json, "--format", help="JSON or a table."),
+    n_bootstrap: int = typer.Option(
+        200, min=0, max=MAX_BOOTSTRAP, metavar="N", help="Bootstrap replicates for the confidence intervals."
+    ),
+    task: str | None = typer.Option(None, metavar="TASK", help=f"Only use rows of this task ({TASK_HELP})."),
+    four_finger: bool = typer.Option(
+        False,
+        "--four-finger",
+        help="Also map the ranking to a four-fingered hand (Allegro/LEAP rule, Sec. V-C).",
+    ),
+    method: Method = typer.Option(Method.default, "--method", help=METHOD_HELP),
+    multi_task: MultiTask | None = typer.Option(
+        None,
+        "--multi-task",
+        help="One model over every task's rows (default: one task).",
+    ),
+    hand: str | None = CsvHandOpt,
+):
+    """Tell: per-sensor Lasso importance and D-groups from a CSV.
+
+    Lasso importance (Eq. 4), the three-way partition and D1..D6."""
+    from tactopt.analysis.pipeline import importance_from_csv
+
+    if not runs_csv.exists():  # a directory, binary file ... are named by read_runs_csv
+        raise UsageError(f"runs file {str(runs_csv)!r} does not exist")
+    hand = _csv_hand(hand, task, four_finger=four_finger)
+    if multi_task is not None:
+        if task is not None:
+            raise UsageError("--task and --multi-task exclude each other (--multi-task uses every task)")
+        res = _multitask_importance(runs_csv, multi_task, n_bootstrap, method, hand)
+    else:
+        res = importance_from_csv(runs_csv, n_bootstrap=n_bootstrap, task=task, method=method, hand=hand)
+    if four_finger:
+        from tactopt.analysis.crossrobot import four_finger_importance
+
+        res["four_finger"] = four_finger_importance([c["coef"] for c in res["channels"]])
+    if fmt is Format.json:
+        _print_json(res)
+    else:
+        _print_csv_importance(res)
+
+
+def _multitask_importance(
+    runs_csv: Path, mode: MultiTask, n_bootstrap: int, method: Method, hand: str
+) -> dict:
+    from tactopt.analysis import paper as paper_method
+    from tactopt.analysis.importance import multitask_importance_from_csv
+
+    paper = {"alpha": paper_method.ALPHA, "classify": paper_method.CLASSIFY} if method is Method.paper else {}
+    return multitask_importance_from_csv(
+        runs_csv, mode=mode.value, n_bootstrap=n_bootstrap, hand=hand, **paper
+    )
+
+
+class PredictModelOpt(str, enum.Enum):
+    """``tactopt.analysis.predict.PredictModel`` (spelled out: sklearn is heavy for `--help`)."""
+
+    lasso = "lasso"
+    gp = "gp"
+
+
+@app.command(epilog="details: docs/cli.md#predict")
+def predict(
+    configs: list[str] = typer.Argument(
+        ..., help="A21 subsets to predict: A21[Thumb2,Ring2], A21, A0, 21-character 0/1 masks."
+    ),
+    runs_csv: Path = typer.Option(
+        Path("runs.csv"), "--runs", metavar="CSV", help="Evaluated runs: config, success[, task, seed]."
+    ),
+    fmt: Format = typer.Option(Format.table, "--format", help="A table or JSON."),
+    model: PredictModelOpt = typer.Option(
+        PredictModelOpt.lasso, "--model", help="lasso (Eq. 4, bootstrap interval) or gp (Eq. 2)."
+    ),
+    task: str | None = typer.Option(None, metavar="TASK", help=f"Only use rows of this task ({TASK_HELP})."),
+    hand: str | None = CsvHandOpt,
+):
+    """Predicted success of any layout, with a 95% interval.
+
+    From the runs already trained (--runs). JSON: [{"config", "mask", "mean", "lo", "hi",
+    "level", "model", "trained"}]."""
+    from tactopt.analysis.predict import predict_configs
+
+    if not runs_csv.exists():  # a directory, binary file ... are named by read_runs_csv
+        raise UsageError(f"runs file {str(runs_csv)!r} does not exist")
+    hand = _csv_hand(hand, task)
+    preds = predict_configs(runs_csv, configs, model=model.value, task=task, hand=hand)
+    if fmt is Format.json:
+        print(json.dumps([p.to_dict() for p in preds], indent=2))
+        return
+    t = Table(title=f"predicted success ({model.value}, 95% interval) from {runs_csv}")
+    for c in ("config", "mean", "interval", "trained"):
+        t.add_column(c)
+    for p in preds:
+        t.add_row(p.config, f"{p.mean:.3f}", f"[{p.lo:.3f}, {p.hi:.3f}]", "yes" if p.trained else "no")
+    out.print(t)

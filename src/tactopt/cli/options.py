@@ -1,0 +1,434 @@
+"""The CLI's edge: the typer app, its consoles, the options and enums commands share, and the
+helpers that parse and check what the user typed (hands, seeds, stores, output paths, a study's
+options) before anything is written. Every error here is a :class:`UsageError` naming the option.
+"""
+
+from __future__ import annotations
+
+import enum
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import typer
+from rich.console import Console
+
+from tactopt.errors import (
+    InputError,
+    storage_error,
+)
+from tactopt.method import Method
+from tactopt.version import __version__
+
+if TYPE_CHECKING:  # numpy-backed: not imported for `--help`
+    pass
+
+
+#: leaves a help column of about 23 characters, the plain one 44 or more. Each command's help is
+#: a one-line summary, a short paragraph and a last line pointing to its section of docs/cli.md,
+#: where the longer explanations are; each option's help fits two lines at 80 columns
+#: (tests/cli/test_help_concise.py).
+HELP = dict(rich_markup_mode=None)
+app = typer.Typer(
+    help="tactopt: which touch sensors does a tactile robot hand need, and how many?\n\n"
+    "Trains RL policies under sensor configurations, learns which sensors help, and writes a "
+    "deployment guide. Start with `tactopt demo`, or `tactopt configs show A21`.",
+    epilog="details: docs/cli.md",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    **HELP,
+)
+configs_app = typer.Typer(
+    help="List and inspect sensor configurations.",
+    epilog="details: docs/cli.md#configs",
+    no_args_is_help=True,
+    **HELP,
+)
+app.add_typer(configs_app, name="configs")
+
+out = Console()
+err = Console(stderr=True)
+
+
+class UsageError(InputError):
+    """Bad user input found by the CLI itself; printed as `error: ...`, exit status 2."""
+
+
+METHOD_HELP = "default (ours) or paper (exactly Sec. IV; docs/method.md)."
+
+
+class Format(str, enum.Enum):
+    table = "table"
+    json = "json"
+
+
+class EvaluatorKind(str, enum.Enum):
+    """The evaluator backends (``tactopt.analysis.evaluators.EVALUATORS``)."""
+
+    rl = "rl"
+    synthetic = "synthetic"
+    amortized = "amortized"
+
+
+# Help texts name every valid value, or (the 14 tasks, too many for two lines) the listing
+# that does: `tactopt tasks`. The lists live in modules too heavy to import for `--help`
+# (torch, sklearn), so they are spelled out here and a test checks them against the library
+# (tests/cli/test_bad_input.py::test_help_names_every_value). What each value means:
+# docs/cli.md.
+TASK_HELP = "see `tactopt tasks`"
+BUDGET_HELP = "smoke, demo, quick or paper"
+STRATEGY_HELP = "plackett_burman (the default), uncertainty, random, d_optimal, a_optimal, budget"
+EXECUTOR_HELP = "inline, pool or ray"
+#: `--retrains` of `pipeline` (issue 13 items 4 and 6; tactopt.analysis.retrain; what it does:
+#: docs/cli.md#pipeline); `demo`'s says the same in the demo's terms.
+RETRAINS_HELP = "bias-correcting retrains (amortized), each one full training run per seed"
+#: Caps on counts that otherwise make a command run for hours: 2^21 configurations exist,
+#: but a study evaluates tens to hundreds (the paper: 24), and each suggestion costs a
+#: surrogate fit (uncertainty: ~1.6 s a proposal on a loaded 2-core machine, so a batch of
+#: 64 stays within minutes). Strategies may cap max_evals lower (their own error).
+MAX_EVALS = 1000
+MAX_BATCH = 64
+#: ``--runs-budget`` cap: training runs (a run is hours at the paper budget).
+MAX_RUNS_BUDGET = 10000
+MAX_BOOTSTRAP = 10_000
+
+
+DEFAULT_STORE = "results/tactopt.db"
+StoreOpt = typer.Option(
+    DEFAULT_STORE, "--store", metavar="PATH", help="SQLite results store (created if missing)."
+)
+ReadStoreOpt = typer.Option(DEFAULT_STORE, "--store", metavar="PATH", help="SQLite results store to read.")
+
+
+def _version(value: bool) -> None:
+    if value:
+        print(f"tactopt {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
+) -> None:
+    """tactopt: which touch sensors does a tactile robot hand need, and how many?"""
+
+
+HandOpt = typer.Option(
+    None,
+    "--hand",
+    metavar="HAND",
+    help="A hand (see `tactopt hands`: shadow, allegro, leap) or a hand spec NAME.toml.",
+)
+
+
+def _hand(text: str | None):
+    """The hand a ``--hand`` names: a registered one, or the hand spec file it points to."""
+    if text is not None and text.lower().endswith(".toml"):
+        from tactopt.hands.spec import load_hand_spec
+
+        return load_hand_spec(text)
+    from tactopt.hands import get_hand
+
+    return get_hand(text)
+
+
+CsvHandOpt = typer.Option(
+    None,
+    "--hand",
+    metavar="HAND",
+    help="Whose configurations (see `tactopt hands`; default shadow: A21 subsets).",
+)
+
+
+def _csv_hand(text: str | None, task: str | None, **shadow_only) -> str:
+    """``--hand`` of suggest/importance/predict (``--task`` checked); options over A21 only refused."""
+    name = _study_hand(text, task)
+    for flag, given in shadow_only.items():
+        if given and name != "shadow":
+            opt = "--method paper" if flag == "method" else "--" + flag.replace("_", "-")
+            raise UsageError(f"{opt} works on the Shadow Hand's A21; not with --hand {name}")
+    return name
+
+
+def _study_hand(text: str | None, task: str | None = None) -> str:
+    """The registered name of ``--hand`` (default shadow); a ``--task`` of another hand is refused."""
+    name = _hand(text).name
+    if task is not None:
+        from tactopt.envs.tasks import task_hand
+
+        owner = task_hand(task).name  # an unknown task: its own error
+        if owner != name:
+            raise UsageError(f"--task {task!r} is a task of hand {owner!r}, not of --hand {name!r}")
+    return name
+
+
+_OPENED: list = []
+
+
+def _store_path(path: str) -> Path:
+    return Path(path.removeprefix("sqlite:///"))
+
+
+def _open_existing_store(path: str):
+    """Open a store to read; a missing, unusable or non-store file is a user error."""
+    from tactopt.store import open_store
+
+    p = _store_path(path)
+    if not p.exists() and not p.is_symlink():
+        raise UsageError(
+            f"store {path!r} does not exist; run `tactopt train`, `tactopt run` or `tactopt pipeline` first, or pass --store"
+        )
+    st = open_store(path)  # a directory, a non-SQLite file ...: StoreError naming it
+    _OPENED.append(st)
+    return st
+
+
+def _open_store(path: str):
+    """Open (or create) a store to write; call it only after every other argument is checked."""
+    from tactopt.store import open_store
+
+    st = open_store(path)
+    _OPENED.append(st)
+    if getattr(st, "readonly", False):
+        raise UsageError(f"store {path!r} is read-only; pass a writable --store")
+    st.release_dead_runs()  # runs of a killed process (or one a full disk stopped) say so
+    return st
+
+
+def _make_dir(path: Path, what: str) -> None:
+    """Create an output folder; failing (a read-only file system ...) is a user error."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        if (fault := storage_error(e, path, what)) is not None:  # a full disk is not bad input
+            raise fault from None
+        raise UsageError(f"cannot create {what} {str(path)!r}: {e.strerror or e}") from None
+
+
+def _check_output(path: Path, what: str, *, folder: bool) -> None:
+    """Fail before anything is written when ``path`` cannot be written (as a file or folder)."""
+    if folder and path.exists() and not path.is_dir():
+        raise UsageError(f"{what} {str(path)!r} is an existing file, not a folder")
+    if not folder and path.is_dir():
+        raise UsageError(f"{what} {str(path)!r} is a directory; give a file path")
+    # the nearest existing ancestor is where the first file or folder would be created
+    here = path if folder else path.parent
+    while not here.exists() and here != here.parent:
+        here = here.parent
+    if not here.is_dir():
+        raise UsageError(f"{what} {str(path)!r}: {str(here)!r} is a file, not a folder")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise UsageError(f"{what} {str(path)!r} is not writable")
+    if not (path.exists() and folder) and not os.access(here, os.W_OK | os.X_OK):
+        raise UsageError(f"{what} {str(path)!r}: folder {str(here)!r} is not writable")
+
+
+def _split(text: str) -> list[str]:
+    return [x.strip() for x in text.split(",") if x.strip()]
+
+
+def _seeds(text: str) -> list[int]:
+    try:
+        seeds = [int(x) for x in _split(text)]
+    except ValueError:
+        raise UsageError(
+            f"--seeds {text!r}: give comma-separated non-negative integers, e.g. 0,1,2"
+        ) from None
+    if not seeds or any(s < 0 for s in seeds):
+        raise UsageError(f"--seeds {text!r}: give comma-separated non-negative integers, e.g. 0,1,2")
+    dup = sorted({s for s in seeds if seeds.count(s) > 1})
+    if dup:
+        # a seed counted twice would enter the paired t-tests as two independent samples
+        raise UsageError(f"--seeds {text!r}: seed(s) {dup} listed twice; give each seed once")
+    return seeds
+
+
+def _cost_model(cost_file: Path | None, cost_exponent: float, hand=None):
+    """``--cost-file`` / ``--cost-exponent``; with another ``hand`` (a Hand or its name) its channels are the costed ones."""
+    from tactopt.analysis.costgap import CostModel
+    from tactopt.hands import get_hand
+
+    h = get_hand(hand)
+    channels = None if h.name == "shadow" else h.channel_names
+    if cost_file is not None:
+        cm = CostModel.from_file(cost_file, channels)
+        if cost_exponent != 1.0:
+            cm = CostModel(costs=cm.costs, exponent=cost_exponent, default=cm.default, channels=channels)
+        return cm
+    return CostModel(exponent=cost_exponent)
+
+
+#: The amortized evaluator's options where a caller gives none (the `pipeline` defaults).
+AMORTIZED_DEFAULTS = {"base": "A21", "mask_dist": "keep-p", "episodes": 100, "source": None}
+#: `PipelineConfig` fields whose `pipeline` option is not ``--`` + the field's name.
+_CONFIG_OPTION = {"stage1_configs": "--stage1", "verify_baselines": "--stage1"}
+
+
+def _check_retrains_base(retrains: int, base: str) -> None:
+    """The bias-corrected model is over A21's 21 channels: its amortized data need base A21."""
+    from tactopt.configs import canonical_name
+
+    if retrains and canonical_name(base) != "A21":
+        raise UsageError(
+            f"--retrains {retrains}: needs the conditioned base A21 (got {base!r}); the bias-corrected "
+            "model estimates all 21 channels of A21"
+        )
+
+
+def _evaluator_kind(text: str) -> EvaluatorKind:
+    try:
+        return EvaluatorKind(text)
+    except ValueError:
+        raise UsageError(f"--evaluator {text!r}: choose rl, synthetic or amortized") from None
+
+
+def _pipeline_config(
+    kind: EvaluatorKind,
+    *,
+    task,
+    budget,
+    seeds,
+    strategy,
+    max_evals,
+    batch_size,
+    verify_tasks,
+    landscape,
+    cost_model,
+    transfer="",
+    method=Method.default,
+    stage1=None,
+    runs_budget=None,
+    cross_robot="",
+    retrains=0,
+    hand=None,
+):
+    """The study's frozen :class:`PipelineConfig`; its own errors name the option."""
+    from tactopt.analysis.strategies import DEFAULT_STRATEGY, make_strategy
+    from tactopt.analysis.study import PipelineConfig, PipelineConfigError
+
+    given = dict(strategy=strategy, max_evals=None if max_evals == 24 else max_evals, runs_budget=runs_budget)
+    _refuse_for_paper(method, _PAPER_STAGE2, **given)
+    try:
+        config = PipelineConfig(
+            task=task,
+            budget=budget,
+            evaluator=kind.value,
+            seeds=tuple(_seeds(seeds)),
+            strategy=strategy or ("budget" if runs_budget is not None else DEFAULT_STRATEGY),
+            max_evals=max_evals,
+            batch_size=batch_size,
+            **_study_tasks(task, verify_tasks, transfer),
+            landscape=landscape if kind is EvaluatorKind.synthetic else None,
+            cost_model=cost_model,
+            method=method,
+            **_stage1(stage1, method, hand, task),
+            runs_budget=runs_budget,
+            cross_robot=tuple(_split(cross_robot)),
+            retrains=retrains,
+        )
+    except PipelineConfigError as e:
+        raise _option_error(e) from None
+    if not config.paper:  # a strategy's own cap on max_evals (uncertainty: 200), before any write
+        make_strategy(config.strategy, max_evals=config.max_evals)
+    return config
+
+
+_PAPER_STAGE2 = "its stage 2 is Sec. IV-B: B1..B10, then GP picks to std < 0.05 or C10"
+
+
+def _option_error(e) -> UsageError:
+    """A ``PipelineConfigError`` naming its option: "budget: unknown 'huge'" -> "--budget: ..."."""
+    option = _CONFIG_OPTION.get(e.field, "--" + e.field.replace("_", "-"))
+    return UsageError(option + str(e)[len(e.field) :])
+
+
+def _refuse_for_paper(method: Method, why: str, **given) -> None:
+    """`--method paper` fixes its stage 2 (Sec. IV-B): an option that would change it is refused."""
+    if method is not Method.paper:
+        return
+    for name, value in given.items():
+        if value is not None:
+            raise UsageError(f"--{name.replace('_', '-')} {value!r} does not apply to --method paper ({why})")
+
+
+def _stage1(text: str | None, method: Method, hand=None, task: str = "block") -> dict:
+    """``--stage1``'s configurations and the baselines among them, and the hand (a resolved
+    ``Hand``; None: the Shadow), as PipelineConfig fields."""
+    from tactopt.hands import get_hand
+
+    name = get_hand(hand).name
+    return {**_stage1_configs(text, method, name, task), "hand": name}
+
+
+def _stage1_configs(text: str | None, method: Method, hand: str, task: str) -> dict:
+    """Given ``--stage1``, checked against the hand; not given, nothing (PipelineConfig's hand default)."""
+    from tactopt.analysis.study import STAGE1_CONFIGS, PipelineConfig
+    from tactopt.configs import canonical_name
+
+    if text is None:
+        return {}
+    # an unknown name, or one of another hand (A92 on the Allegro), fails here naming it
+    s1 = tuple(canonical_name(c, hand) for c in _split(text))
+    if not s1 or len(set(s1)) != len(s1):
+        raise UsageError(f"--stage1 {text!r}: give each configuration once, at least one")
+    known = PipelineConfig.hand_defaults(hand, task)["verify_baselines"]
+    baselines = tuple(c for c in known if c in s1)
+    if not baselines:
+        raise UsageError(f"--stage1 {text!r}: include at least one of {', '.join(known)} (the baselines)")
+    if method is Method.paper and s1 != STAGE1_CONFIGS:
+        raise UsageError(f"--stage1 {text!r} does not apply to --method paper (Sec. IV-A)")
+    return {"stage1_configs": s1, "verify_baselines": baselines}
+
+
+def _study_tasks(task: str, verify_tasks: str | None, transfer: str) -> dict:
+    """``--verify-tasks`` and ``--transfer`` parsed (PipelineConfig fields); every task named is a known one.
+
+    ``--verify-tasks`` not given stays None: PipelineConfig fills in the hand's default.
+    """
+    from tactopt.envs import resolve_task
+
+    verify, pairs = _split(verify_tasks or ""), _transfer_pairs(transfer)
+    if verify_tasks is not None and not verify:
+        raise UsageError(
+            f"--verify-tasks {verify_tasks!r} names no task: give one or more (e.g. block,egg),"
+            " or leave the option out for the hand's default tasks"
+        )
+    if len(set(verify)) != len(verify):
+        raise UsageError(f"--verify-tasks {verify_tasks!r}: a task is listed twice")
+    for t in [task, *verify, *(x for p in pairs for x in p)]:
+        resolve_task(t)  # PipelineConfig takes any name; the env registry knows the tasks
+    return {"verify_tasks": None if verify_tasks is None else tuple(verify), "transfer": pairs}
+
+
+def _transfer_pairs(text: str) -> tuple[tuple[str, str], ...]:
+    pairs = []
+    for item in _split(text):
+        src, sep, tgt = item.partition(":")
+        if not sep or not src or not tgt:
+            raise UsageError(f"--transfer {item!r}: write SOURCE:TARGET, e.g. block:pentagonal-prism")
+        pairs.append((src.strip(), tgt.strip()))
+    return tuple(pairs)
+
+
+def _check_evaluator_options(kind: EvaluatorKind, executor: str, transfer_episodes: int, amortized: dict):
+    """What the evaluators check only once they run: checked here, before the store is opened."""
+    from tactopt.runner import Executor
+
+    if transfer_episodes % 50:
+        raise UsageError(
+            f"--transfer-episodes {transfer_episodes}: use a multiple of 50 (the t-tests' 50 blocks)"
+        )
+    Executor.parse(executor)
+    if kind is EvaluatorKind.amortized:
+        from tactopt.conditioning import ConditionedConfig, MaskDistribution
+        from tactopt.configs import resolve
+
+        if amortized["episodes"] % 50:
+            raise UsageError(
+                f"--amortized-episodes {amortized['episodes']}: use a multiple of 50 (the t-tests' 50 blocks)"
+            )
+        # an unsamplable distribution (or a list entry outside the base) fails here
+        ConditionedConfig(resolve(amortized["base"]), MaskDistribution.parse(amortized["mask_dist"]))

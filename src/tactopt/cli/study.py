@@ -1,0 +1,516 @@
+"""The study: `pipeline` (and the `_pipeline` that `demo` shares), `estimate`, `guide` and `report`."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import typer
+from rich.table import Table
+
+from tactopt.errors import (
+    TactoptError,
+)
+from tactopt.method import Method
+
+if TYPE_CHECKING:  # numpy-backed: not imported for `--help`
+    pass
+from tactopt.cli.options import (
+    AMORTIZED_DEFAULTS,
+    BUDGET_HELP,
+    EXECUTOR_HELP,
+    MAX_BATCH,
+    MAX_EVALS,
+    MAX_RUNS_BUDGET,
+    METHOD_HELP,
+    RETRAINS_HELP,
+    STRATEGY_HELP,
+    TASK_HELP,
+    EvaluatorKind,
+    Format,
+    ReadStoreOpt,
+    StoreOpt,
+    _check_evaluator_options,
+    _check_output,
+    _check_retrains_base,
+    _cost_model,
+    _evaluator_kind,
+    _hand,
+    _make_dir,
+    _open_existing_store,
+    _open_store,
+    _pipeline_config,
+    app,
+    err,
+    out,
+)
+from tactopt.cli.present import (
+    _line_progress,
+    _print_estimate,
+    _print_json,
+    _print_pipeline_summary,
+    _print_signal,
+    _stage_progress,
+)
+
+
+@app.command(epilog="details (each option): docs/cli.md#pipeline")
+def pipeline(
+    task: str = typer.Option(
+        "block", metavar="TASK", help=f"Task of stages 1-2, importance and cost gap ({TASK_HELP})."
+    ),
+    budget: str = typer.Option(
+        "quick", metavar="BUDGET", help=f"Training budget of each evaluation: {BUDGET_HELP}."
+    ),
+    evaluator: str = typer.Option(
+        "rl",
+        metavar="NAME",
+        help="rl (real training), synthetic (known answer, labelled SYNTHETIC) or amortized.",
+    ),
+    seeds: str = typer.Option("0,1,2", metavar="LIST", help="Comma-separated seeds, each once."),
+    strategy: str | None = typer.Option(None, metavar="NAME", help=f"{STRATEGY_HELP}."),
+    max_evals: int = typer.Option(
+        24, min=1, max=MAX_EVALS, metavar="N", help="Stage-2 evaluations at most (initial design included)."
+    ),
+    batch_size: int = typer.Option(
+        1,
+        min=1,
+        max=MAX_BATCH,
+        metavar="N",
+        help="Configurations per stage-2 round (q), for parallel workers.",
+    ),
+    verify_tasks: str | None = typer.Option(
+        None,
+        metavar="TASKS",
+        help="Tasks of the D-group checks and t-tests (default block,egg,pen; other hands: --task).",
+    ),
+    transfer: str = typer.Option(
+        "", metavar="PAIRS", help="Zero-shot transfer pairs SOURCE:TARGET, e.g. block:pentagonal-prism."
+    ),
+    transfer_episodes: int = typer.Option(
+        1000, min=50, metavar="N", help="rl only: trials per transferred policy, a multiple of 50."
+    ),
+    landscape: int = typer.Option(
+        0, min=0, metavar="N", help="Synthetic evaluator only: the landscape's seed."
+    ),
+    cost_file: Path | None = typer.Option(
+        None,
+        metavar="FILE",
+        help="Per-channel costs (TOML/JSON: costs = {Thumb1 = 2.0, ...}, exponent = 1.5).",
+    ),
+    cost_exponent: float = typer.Option(1.0, metavar="X", help="Super-linear cost exponent (1 = linear)."),
+    executor: str = typer.Option("pool", metavar="NAME", help=f"rl only: {EXECUTOR_HELP}."),
+    address: str | None = typer.Option(
+        None, metavar="ADDR", help="rl + ray only: 'auto' or HOST:PORT of a running cluster."
+    ),
+    jobs: int | None = typer.Option(
+        None, "--jobs", "-j", min=1, metavar="N", help="rl only: runs at once (default: cores)."
+    ),
+    store: str = StoreOpt,
+    report: Path | None = typer.Option(
+        None, metavar="DIR", help="Also write the HTML report to this folder."
+    ),
+    base: str = typer.Option(
+        "A21", metavar="CONFIG", help="amortized only: the conditioned runs' base configuration."
+    ),
+    mask_dist: str = typer.Option(
+        "keep-p",
+        "--mask-dist",
+        metavar="DIST",
+        help="amortized only: keep-p, keep-p:LOW:HIGH, uniform or list:CFG;... (as train's).",
+    ),
+    amortized_episodes: int = typer.Option(
+        100,
+        min=50,
+        metavar="N",
+        help="amortized only: episodes per configuration, a multiple of 50.",
+    ),
+    source: str | None = typer.Option(
+        None, metavar="KEY", help="amortized only: a complete conditioned run to use instead of training one."
+    ),
+    method: Method = typer.Option(Method.default, "--method", help=METHOD_HELP),
+    stage1: str | None = typer.Option(
+        None,
+        metavar="CONFIGS",
+        help="Stage-1 configurations, comma-separated; default A92,A62,A39,A29,A21,A0.",
+    ),
+    runs_budget: int | None = typer.Option(
+        None,
+        "--runs-budget",
+        min=1,
+        max=MAX_RUNS_BUDGET,
+        metavar="N",
+        help="Stage 2's budget in training runs, instead of --max-evals.",
+    ),
+    cross_robot: str = typer.Option(
+        "",
+        "--cross-robot",
+        metavar="HANDS",
+        help="Also train the ranking on these hands, e.g. allegro,leap (Sec. V-C; rl/amortized).",
+    ),
+    retrains: int = typer.Option(0, "--retrains", min=0, metavar="K", help=f"K {RETRAINS_HELP}."),
+    hand: str | None = typer.Option(
+        None,
+        "--hand",
+        metavar="HAND",
+        help="The robot (see `tactopt hands`; default shadow); stage 1 is its base and A0.",
+    ),
+):
+    """Run the whole selection pipeline, resumably.
+
+    Stage 1 (A92..A0), stage 2 (designs + active learning), Lasso importance, D-groups,
+    t-tests and the cost-gap guide; every evaluation goes to the store. Rerun to continue
+    where it stopped."""
+    _pipeline(
+        task=task,
+        budget=budget,
+        evaluator=evaluator,
+        seeds=seeds,
+        strategy=strategy,
+        max_evals=max_evals,
+        batch_size=batch_size,
+        verify_tasks=verify_tasks,
+        transfer=transfer,
+        transfer_episodes=transfer_episodes,
+        landscape=landscape,
+        cost_file=cost_file,
+        cost_exponent=cost_exponent,
+        executor=executor,
+        address=address,
+        jobs=jobs,
+        store=store,
+        report=report,
+        amortized={"base": base, "mask_dist": mask_dist, "episodes": amortized_episodes, "source": source},
+        stage1=stage1,
+        method=method,
+        runs_budget=runs_budget,
+        cross_robot=cross_robot,
+        retrains=retrains,
+        hand=hand,
+    )
+
+
+def _pipeline(
+    *,
+    evaluator,
+    store,
+    report,
+    jobs,
+    executor="pool",
+    address=None,
+    transfer_episodes=1000,
+    amortized=None,
+    cost_file=None,
+    cost_exponent=1.0,
+    **study,
+):
+    """`pipeline` and `demo`: the options parsed once, the study run, its result presented.
+
+    ``study`` holds the options of :func:`_pipeline_config`. Everything is checked before
+    the store is opened, so bad input writes nothing.
+    """
+    import time
+
+    from tactopt.analysis.study import run_study
+
+    kind = _evaluator_kind(evaluator)
+    amortized = {**AMORTIZED_DEFAULTS, **(amortized or {})}
+    hand = _hand(study.pop("hand", None))  # resolved once: a hand spec file is read once
+    cost_model = _cost_model(cost_file, cost_exponent, hand)
+    config = _pipeline_config(kind, cost_model=cost_model, hand=hand, **study)
+    _check_retrains_base(config.retrains, amortized["base"])
+    _check_evaluator_options(kind, executor, transfer_episodes, amortized)
+    if report is not None:
+        _check_output(report, "--report folder", folder=True)
+    rl = dict(
+        executor=executor, jobs=jobs, progress=True, transfer_episodes=transfer_episodes, address=address
+    )
+    st, ev, config = _pipeline_evaluator(kind, config, store, rl, amortized)
+    _print_estimate_line(config, executor, jobs, amortized["episodes"], transfer_episodes)
+    t0 = time.time()
+    with _pipeline_progress(kind) as progress:
+        run = run_study(st, config, ev, progress)
+    _print_pipeline_summary(run.result, store)
+    out.print(f"wall time: {time.time() - t0:.0f} s")
+    if report is not None:
+        from tactopt.report import build_report
+
+        _make_dir(report, "--report folder")
+        out.print(f"report: {build_report(st, report, pipeline_id=run.id)}")
+    return run
+
+
+def _print_estimate_line(config, executor, jobs, amortized_episodes: int, transfer_episodes: int) -> None:
+    """`tactopt estimate` in one line on stderr; hours only with this machine's calibration cached."""
+    from tactopt.analysis.estimate import estimate_study, load_calibration, summary_line
+
+    try:
+        est = estimate_study(
+            config,
+            calibration=load_calibration(),  # never calibrates: the study does not wait for it
+            calibration_cached=True,
+            executor=executor,
+            jobs=jobs,
+            amortized_episodes=amortized_episodes,
+            transfer_episodes=transfer_episodes,
+        )
+    except Exception:  # advice only: it never stops the study it describes
+        logging.getLogger(__name__).warning("no estimate", exc_info=True)
+        return
+    err.print(summary_line(est), highlight=False, soft_wrap=True)
+
+
+def _pipeline_evaluator(kind: EvaluatorKind, config, store: str, rl: dict, amortized: dict):
+    """The store and the evaluator (from the one factory) of a checked config; and the config.
+
+    With ``--source`` the config takes that conditioned run's seed.
+    """
+    from dataclasses import replace
+
+    from tactopt.analysis.factory import make_evaluator
+    from tactopt.analysis.study import make_pipeline_evaluator
+
+    if kind is EvaluatorKind.synthetic:
+        # another hand: a generated n-channel landscape (SYNTHETIC, seeded by --landscape)
+        st = _open_store(store)
+        return st, make_pipeline_evaluator(config, st), config
+    source = amortized["source"] if kind is EvaluatorKind.amortized else None
+    # a source run must exist, be complete and conditioned: read before anything is written
+    st = _open_existing_store(store) if source else _open_store(store)
+    # run_specs draws a live table of each batch's jobs; stage changes print as lines
+    ev = make_evaluator("rl", st, **rl)
+    if kind is EvaluatorKind.amortized:
+        # configurations outside the base (stage 1's A92..A29) and transfers are retrained
+        opts = {k: rl[k] for k in ("executor", "jobs", "progress", "address")}
+        params = {k: amortized[k] for k in ("base", "mask_dist", "episodes", "source")}
+        ev = make_evaluator("amortized", st, **params, fallback=ev, **opts)
+        if ev.source is not None:
+            ev.check([], config.task)
+            _check_retrains_base(config.retrains, ev.base.name)
+            config = replace(config, seeds=(int(ev.source.spec.seed),))
+    return st, ev, config
+
+
+def _pipeline_progress(kind: EvaluatorKind):
+    """Stage changes as lines where runs draw their own tables; else one rich status line."""
+    if kind is EvaluatorKind.synthetic:
+        return _stage_progress()
+    return contextlib.nullcontext(_line_progress)
+
+
+@app.command(epilog="details: docs/cli.md#estimate")
+def estimate(
+    task: str = typer.Option("block", metavar="TASK", help=f"The study's main task ({TASK_HELP})."),
+    budget: str = typer.Option(
+        "quick", metavar="BUDGET", help=f"Training budget of each run: {BUDGET_HELP}."
+    ),
+    evaluator: str = typer.Option("rl", metavar="NAME", help="rl, synthetic or amortized (as pipeline's)."),
+    seeds: str = typer.Option("0,1,2", metavar="LIST", help="Comma-separated seeds, each once."),
+    strategy: str | None = typer.Option(None, metavar="NAME", help=f"{STRATEGY_HELP}."),
+    max_evals: int = typer.Option(24, min=1, max=MAX_EVALS, metavar="N", help="Stage-2 evaluations at most."),
+    batch_size: int = typer.Option(
+        1, min=1, max=MAX_BATCH, metavar="N", help="Configurations per stage-2 round (q)."
+    ),
+    verify_tasks: str | None = typer.Option(
+        None, metavar="TASKS", help="Tasks of the D-group checks (default block,egg,pen)."
+    ),
+    transfer: str = typer.Option("", metavar="PAIRS", help="Zero-shot transfer pairs SOURCE:TARGET."),
+    transfer_episodes: int = typer.Option(1000, min=50, metavar="N", help="Trials per transferred policy."),
+    amortized_episodes: int = typer.Option(
+        100, min=50, metavar="N", help="amortized only: episodes per configuration."
+    ),
+    method: Method = typer.Option(Method.default, "--method", help=METHOD_HELP),
+    stage1: str | None = typer.Option(
+        None, metavar="CONFIGS", help="Stage-1 configurations, comma-separated."
+    ),
+    runs_budget: int | None = typer.Option(
+        None, "--runs-budget", min=1, max=MAX_RUNS_BUDGET, metavar="N", help="Stage 2's budget in runs."
+    ),
+    cross_robot: str = typer.Option(
+        "", "--cross-robot", metavar="HANDS", help="Cross-robot hands, e.g. allegro."
+    ),
+    retrains: int = typer.Option(0, "--retrains", min=0, metavar="K", help=f"K {RETRAINS_HELP}."),
+    hand: str | None = typer.Option(None, "--hand", metavar="HAND", help="The robot (default shadow)."),
+    executor: str = typer.Option("pool", metavar="NAME", help=f"How runs would run here: {EXECUTOR_HELP}."),
+    jobs: int | None = typer.Option(
+        None, "--jobs", "-j", min=1, metavar="N", help="Runs at once here (default: cores)."
+    ),
+    workers: int | None = typer.Option(
+        None, "--workers", min=0, metavar="N", help="Also project onto N machines like this one (Ray)."
+    ),
+    store: str | None = typer.Option(
+        None, "--store", metavar="PATH", help="A store whose runs measure the seed noise (read only)."
+    ),
+    recalibrate: bool = typer.Option(False, "--recalibrate", help="Measure this machine again."),
+    format: Format = typer.Option(Format.table, "--format", help="table or json."),
+):
+    """A study's runs, hours and detectable effect.
+
+    Before anything is trained: the training runs and env steps of `pipeline` with these
+    options, stage by stage; hours on this machine from a few seconds' calibration
+    (cached); and the smallest A92-A0 difference and per-channel effect its seeds and
+    episodes can separate (95%, 80% power)."""
+    from tactopt.analysis.estimate import cached_calibration, check_store, estimate_study
+
+    kind = _evaluator_kind(evaluator)
+    amortized = {**AMORTIZED_DEFAULTS, "episodes": amortized_episodes}
+    h = _hand(hand)
+    config = _pipeline_config(
+        kind,
+        task=task,
+        budget=budget,
+        seeds=seeds,
+        strategy=strategy,
+        max_evals=max_evals,
+        batch_size=batch_size,
+        verify_tasks=verify_tasks,
+        landscape=0,
+        cost_model=None,
+        transfer=transfer,
+        method=method,
+        stage1=stage1,
+        runs_budget=runs_budget,
+        cross_robot=cross_robot,
+        retrains=retrains,
+        hand=h,
+    )
+    _check_retrains_base(config.retrains, amortized["base"])
+    _check_evaluator_options(kind, executor, transfer_episodes, amortized)
+    st = None
+    if store is not None:
+        st = _open_existing_store(store)
+        check_store(st, config.task, f"--store {store!r}")
+    cal, cached = cached_calibration(recalibrate)  # after every check: bad input writes nothing
+    est = estimate_study(
+        config,
+        store=st,
+        store_name=f"--store {store!r}",
+        calibration=cal,
+        calibration_cached=cached,
+        executor=executor,
+        jobs=jobs,
+        workers=workers,
+        amortized_episodes=amortized_episodes,
+        transfer_episodes=transfer_episodes,
+    )
+    if format is Format.json:
+        _print_json(est.to_dict())
+    else:
+        _print_estimate(est)
+
+
+@app.command(epilog="details: docs/cli.md#guide")
+def guide(
+    sensors: int | None = typer.Option(
+        None,
+        "--sensors",
+        "-k",
+        metavar="K",
+        help="Your sensor budget (0-21): the best configuration within it.",
+    ),
+    store: str = ReadStoreOpt,
+    pipeline_id: str | None = typer.Option(
+        None, "--pipeline", metavar="ID", help="Which pipeline result (default: the latest)."
+    ),
+    cost_file: Path | None = typer.Option(
+        None, metavar="FILE", help="Per-channel costs (TOML/JSON) to re-rank under."
+    ),
+    cost_exponent: float = typer.Option(1.0, metavar="X", help="Super-linear cost exponent (1 = linear)."),
+    fmt: Format = typer.Option(Format.table, "--format", help="A table or JSON."),
+):
+    """Deployment guide: performance, cost and gap per sensor budget.
+
+    For every sensor budget 0-21 (Sec. VI-G); marks the cost-effective optimum (largest
+    gap) and, with --sensors K, the best configuration within K sensors. A cost model given
+    here re-ranks the stored result without retraining. When the data cannot separate
+    configurations it says so, shows the evidence and recommends nothing."""
+    from tactopt.analysis.costgap import check_budget, cost_gap_from_dict
+    from tactopt.analysis.signal import signal_from_result
+    from tactopt.report.data import find_pipeline_result
+
+    if sensors is not None:
+        check_budget(sensors)
+    if cost_exponent != 1.0:
+        _cost_model(None, cost_exponent)  # the exponent checked before the store is read
+    pid, data = find_pipeline_result(_open_existing_store(store), pipeline_id)
+    hand = data.get("hand")  # a study of another hand: its masks and channels (absent: Shadow)
+    cm = _cost_model(cost_file, cost_exponent, hand) if (cost_file or cost_exponent != 1.0) else None
+    sig = signal_from_result(data)
+    cg = cost_gap_from_dict(data["cost_gap"], cm, signal=sig, hand=hand)
+    d = cg.to_dict()
+    pick = cg.recommend(sensors) if sensors is not None else None
+    if fmt is Format.json:
+        print(
+            json.dumps(
+                {
+                    "pipeline": pid,
+                    "evaluator": data.get("evaluator"),
+                    "signal": sig.to_dict(),
+                    "cost_gap": d,
+                    "recommendation": pick,
+                },
+                indent=2,
+            )
+        )
+        return
+    _print_signal(sig.to_dict())
+    syn = " [bold yellow](SYNTHETIC evaluator)[/]" if data.get("evaluator") == "synthetic" else ""
+    t = Table(title=f"performance-cost gap, pipeline {pid}{syn}")
+    for c in ("sensors", "configuration", "performance", "cost", "gap", "from"):
+        t.add_column(c)
+    for k in d["budgets"]:
+        mark = " *" if k == d["recommended_budget"] else ""
+        t.add_row(
+            f"{k}{mark}",
+            d["configs"][k],
+            f"{d['performance'][k]:.3f}",
+            f"{d['cost'][k]:.3f}",
+            f"{d['gap'][k]:+.3f}",
+            d["source"][k],
+        )
+    out.print(t)
+    if cg.withheld:
+        out.print("[bold red]no recommendation:[/] the data cannot separate configurations (see above)")
+        return
+    out.print(
+        f"cost-effective optimum (*): {d['recommended_budget']} sensors -> {d['recommended_config']}",
+        highlight=False,
+    )
+    if pick is not None:
+        out.print(
+            f"best within {sensors} sensors: {pick['budget']} sensors -> {pick['config']} "
+            f"(performance {pick['performance']:.3f})",
+            highlight=False,
+        )
+
+
+@app.command(epilog="details: docs/cli.md#report")
+def report(
+    out_dir: Path = typer.Option(
+        Path("report"), "--out", metavar="DIR", help="Folder for index.html and its figures."
+    ),
+    store: str = ReadStoreOpt,
+    pipeline_id: str | None = typer.Option(
+        None, "--pipeline", metavar="ID", help="Which pipeline result (default: the latest)."
+    ),
+):
+    """Write the HTML report of a pipeline result.
+
+    Every figure of the paper, the deployment guide, provenance."""
+    from tactopt.report import build_report
+
+    _check_output(out_dir, "--out folder", folder=True)
+    st = _open_existing_store(store)
+    created = not out_dir.exists()
+    _make_dir(out_dir, "--out folder")
+    try:
+        index = build_report(st, out_dir, pipeline_id=pipeline_id)
+    except TactoptError:
+        # nothing to report (no pipeline result ...): leave no empty folder behind
+        if created and not any(out_dir.iterdir()):
+            out_dir.rmdir()
+        raise
+    out.print(f"report: {index}")
