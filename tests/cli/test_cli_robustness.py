@@ -88,3 +88,17 @@ def test_bad_input(policies, bad_input, which, extra, offender):
 
 def test_no_such_store(bad_input):
     bad_input(["robustness", "zzzz9999", "--store", "missing.db"], {}, "missing.db")
+
+
+def test_guide_failure_p_bad_input(bad_input):
+    bad_input(["guide", "--failure-p", "1.0", "--store", "missing.db"], {}, "--failure-p 1")
+
+
+def test_guide_failure_p_needs_a_conditioned_run(tmp_path, monkeypatch, capsys):
+    """A synthetic study has no conditioned run to evaluate failures on: one error line."""
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["pipeline", "--evaluator", "synthetic", "--store", "s.db", "--max-evals", "4"]) == 0
+    capsys.readouterr()
+    assert cli.main(["guide", "--store", "s.db", "--failure-p", "0.05"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("error:") == 1 and "configuration-conditioned run" in err

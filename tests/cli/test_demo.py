@@ -34,6 +34,22 @@ def test_demo_runs_on_amortized_estimates(tmp_path, monkeypatch, capsys):
     assert "amortized" in capsys.readouterr().out
     _check_report_shows_the_policy(tmp_path / "rep", sources[0].key)
     _check_the_estimate_beside_the_verdict(tmp_path / "rep", monkeypatch, tmp_path)
+    _check_the_guide_robustness_column(monkeypatch, capsys)
+
+
+def _check_the_guide_robustness_column(monkeypatch, capsys):
+    """`guide --failure-p`: every budget's expected success, on the demo's conditioned run."""
+    import json
+
+    from tactopt.analysis import robustness as R
+
+    full = R.guide_robustness
+    monkeypatch.setattr(R, "guide_robustness", lambda *a, **k: full(*a, patterns=2, episodes=2))
+    capsys.readouterr()
+    assert cli.main(["guide", "--store", "d.db", "--failure-p", "0.1", "--format", "json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert sorted(int(k) for k in d["robustness"]) == d["cost_gap"]["budgets"]
+    assert all(e["p"] == 0.1 and e["patterns"] == 2 for e in d["robustness"].values())
 
 
 def _check_the_estimate_beside_the_verdict(rep, monkeypatch, tmp_path):

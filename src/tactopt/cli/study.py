@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import logging
 from pathlib import Path
@@ -419,6 +420,13 @@ def guide(
         None, metavar="FILE", help="Per-channel costs (TOML/JSON) to re-rank under."
     ),
     cost_exponent: float = typer.Option(1.0, metavar="X", help="Super-linear cost exponent (1 = linear)."),
+    failure_p: float | None = typer.Option(
+        None,
+        "--failure-p",
+        metavar="P",
+        help="Add each budget's success when each sensor fails with probability P (on the "
+        "conditioned run).",
+    ),
     fmt: Format = typer.Option(Format.table, "--format", help="A table or JSON."),
 ):
     """Deployment guide: performance, cost and gap per sensor budget.
@@ -433,6 +441,10 @@ def guide(
 
     if sensors is not None:
         check_budget(sensors)
+    if failure_p is not None:
+        from tactopt.analysis.robustness import check_probability
+
+        check_probability(failure_p, "--failure-p")
     if cost_exponent != 1.0:
         _cost_model(None, cost_exponent)  # the exponent checked before the store is read
     pid, data = find_pipeline_result(_open_existing_store(store), pipeline_id)
@@ -442,6 +454,7 @@ def guide(
     cg = cost_gap_from_dict(data["cost_gap"], cm, signal=sig, hand=hand)
     d = cg.to_dict()
     pick = cg.recommend(sensors) if sensors is not None else None
+    robust = _guide_robustness(store, data, d, failure_p) if failure_p is not None else None
     if fmt is Format.json:
         print(
             json.dumps(
@@ -451,6 +464,9 @@ def guide(
                     "signal": sig.to_dict(),
                     "cost_gap": d,
                     "recommendation": pick,
+                    "robustness": None
+                    if robust is None
+                    else {str(k): dataclasses.asdict(e) for k, e in robust.items()},
                 },
                 indent=2,
             )
@@ -458,20 +474,7 @@ def guide(
         return
     _print_signal(sig.to_dict())
     syn = " [bold yellow](SYNTHETIC evaluator)[/]" if data.get("evaluator") == "synthetic" else ""
-    t = Table(title=f"performance-cost gap, pipeline {pid}{syn}")
-    for c in ("sensors", "configuration", "performance", "cost", "gap", "from"):
-        t.add_column(c)
-    for k in d["budgets"]:
-        mark = " *" if k == d["recommended_budget"] else ""
-        t.add_row(
-            f"{k}{mark}",
-            d["configs"][k],
-            f"{d['performance'][k]:.3f}",
-            f"{d['cost'][k]:.3f}",
-            f"{d['gap'][k]:+.3f}",
-            d["source"][k],
-        )
-    out.print(t)
+    out.print(_guide_table(d, pid, syn, robust, failure_p, reorder=not cg.withheld))
     if cg.withheld:
         out.print("[bold red]no recommendation:[/] the data cannot separate configurations (see above)")
         return
@@ -485,6 +488,56 @@ def guide(
             f"(performance {pick['performance']:.3f})",
             highlight=False,
         )
+
+
+def _guide_table(
+    d: dict, pid: str, syn: str, robust: dict | None, failure_p: float | None, reorder: bool = True
+) -> Table:
+    """The guide's rows; with a robustness column, ordered by it (most robust first), except
+    when the data cannot separate configurations (an order of noise would read as a ranking)."""
+    t = Table(title=f"performance-cost gap, pipeline {pid}{syn}")
+    cols = ["sensors", "configuration", "performance", "cost", "gap", "from"]
+    for c in cols + ([f"success at p={failure_p:g}"] if robust is not None else []):
+        t.add_column(c)
+    order = list(d["budgets"])
+    if robust is not None and reorder:
+        order.sort(key=lambda k: -robust[k].mean)
+    for k in order:
+        mark = " *" if k == d["recommended_budget"] else ""
+        row = [f"{k}{mark}", d["configs"][k], f"{d['performance'][k]:.3f}", f"{d['cost'][k]:.3f}"]
+        row += [f"{d['gap'][k]:+.3f}", d["source"][k]]
+        if robust is not None:
+            row.append(f"{robust[k].mean:.3f} \u00b1 {robust[k].se:.3f}")
+        t.add_row(*row)
+    return t
+
+
+def _guide_robustness(store: str, data: dict, d: dict, p: float) -> dict:
+    """Each budget's configuration at failure probability ``p``, on the study's conditioned run."""
+    from tactopt.analysis import robustness as R
+    from tactopt.configs import resolve
+    from tactopt.envs.tasks import task_hand
+    from tactopt.training.policy import load_policy
+
+    st = _open_existing_store(store)
+    keys = sorted(
+        {
+            (r.result or {}).get("source_key")
+            for r in st.runs(state="complete")
+            if r.spec.evaluator == "amortized"
+        }
+        - {None}
+    )
+    if not keys:
+        raise R.RobustnessError(
+            "--failure-p needs the configuration-conditioned run an amortized study was evaluated "
+            f"from; store {store!r} has none (run `tactopt pipeline --evaluator amortized` first)"
+        )
+    policy = load_policy(keys[0], st)
+    hand = task_hand(policy.task)
+    guide = {k: resolve(d["configs"][k], hand=hand).channel_names for k in d["budgets"]}
+    with err.status(f"evaluating {len(guide)} configurations at failure probability {p:g}"):
+        return R.guide_robustness(R.env_runner(policy), policy, R.policy_layout(policy), guide, p)
 
 
 @app.command(epilog="details: docs/cli.md#report")
