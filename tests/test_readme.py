@@ -40,7 +40,7 @@ MAX_LINES = 260  # "at most about 250" (issue 28)
 TRAINS = {"train", "run", "demo", "evaluate", "robustness", "estimate"}  # estimate: calibrates
 #: links written before the file they point to exists: the report's screenshot and the
 #: command reference, each made by another job of issue 28
-PENDING = {"docs/img/report.png", "docs/img/report_hand.png"}
+PENDING: set[str] = set()
 
 
 def readme_commands() -> list[list[str]]:

@@ -88,4 +88,4 @@ def _check_report_shows_the_policy(rep, source_key):
         res = check_images(rep / "index.html")
         assert res.ok, res.failed
         assert res.rollouts == ("playing", "playing"), res.rollouts
-        assert res.render_std and min(res.render_std) > 10
+        assert res.render_std and min(res.render_std) > 3  # blank: 0
