@@ -35,6 +35,25 @@ def test_demo_runs_on_amortized_estimates(tmp_path, monkeypatch, capsys):
     _check_report_shows_the_policy(tmp_path / "rep", sources[0].key)
     _check_the_estimate_beside_the_verdict(tmp_path / "rep", monkeypatch, tmp_path)
     _check_the_guide_robustness_column(monkeypatch, capsys)
+    _check_robustness_is_kept_and_reported(sources[0].key, capsys)
+
+
+def _check_robustness_is_kept_and_reported(key, capsys):
+    """`tactopt robustness KEY --store` keeps its result; the report's section shows it."""
+    import re
+
+    argv = ["robustness", key[:8], "--store", "d.db", "--config", "A21[Thumb2,Palm]"]
+    assert cli.main([*argv, "--episodes", "4", "--patterns", "2", "--modes", "absent,stuck"]) == 0
+    st = open_store("d.db")
+    (k,) = st.meta_keys("robustness")
+    assert k.startswith(f"{key}|A21[Thumb2,Palm]|p=0.05") and st.get_meta("robustness", k)["episodes"] == 4
+    st.close()
+    assert cli.main(["report", "--store", "d.db", "--out", "rep2"]) == 0
+    sec = re.search(r'<section id="robustness">(.*?)</section>', open("rep2/index.html").read(), re.S).group(
+        1
+    )
+    assert "A21[Thumb2,Palm]" in sec and "absent cost" in sec and "stuck cost" in sec and "Thumb2" in sec
+    capsys.readouterr()
 
 
 def _check_the_guide_robustness_column(monkeypatch, capsys):

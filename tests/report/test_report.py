@@ -313,3 +313,10 @@ def test_rendered_hand_is_not_blank_in_the_browser(report_dir, chromium):
 def test_report_without_media_says_so(fixture_store, tmp_path):
     page = build_report(fixture_store, tmp_path / "r", media=False).read_text()
     assert 'id="hand-skipped"' in page and "data:image/png" not in page
+
+
+def test_robustness_section_says_how_to_measure_it(report_dir):
+    sec = re.search(
+        r'<section id="robustness">(.*?)</section>', (report_dir / "index.html").read_text(), re.S
+    )
+    assert 'id="robustness-none"' in sec.group(1) and "tactopt robustness" in sec.group(1)

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import enum
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -330,6 +330,37 @@ def guide_robustness(
     return {
         int(b): expected_success(run, policy, layout, chans, p, **kw) for b, chans in sorted(guide.items())
     }
+
+
+#: Store meta namespace of saved results (``tactopt robustness`` writes, the report reads).
+NAMESPACE = "robustness"
+
+
+def result_dict(policy, config: str, costs: FailureCosts, exp: ExpectedSuccess) -> dict:
+    """One robustness result as JSON: what ``tactopt robustness --format json`` prints and the
+    store keeps (meta :data:`NAMESPACE`, key :func:`result_key`) for the report."""
+    return {
+        "run": policy.key,
+        "task": policy.task,
+        "config": config,
+        "conditioned": not costs.out_of_distribution,
+        "out_of_distribution": costs.out_of_distribution,
+        "episodes": costs.episodes,
+        "seed": costs.seed,
+        "flicker_q": costs.q,
+        "intact": {"success": costs.intact, "se": costs.intact_se},
+        "costs": [asdict(c) for c in costs.costs],
+        "expected": asdict(exp),
+    }
+
+
+def result_key(d: Mapping) -> str:
+    """The store key of a result: the run, the configuration and every setting that changes it."""
+    e = d["expected"]
+    return (
+        f"{d['run']}|{d['config']}|p={e['p']:g}|q={d['flicker_q']:g}|episodes={d['episodes']}"
+        f"|patterns={e['patterns']}|seed={d['seed']}"
+    )
 
 
 # -- a trained run on the real env -----------------------------------------------------------

@@ -424,8 +424,7 @@ def guide(
         None,
         "--failure-p",
         metavar="P",
-        help="Add each budget's success when each sensor fails with probability P (on the "
-        "conditioned run).",
+        help="Add each budget's success when each sensor fails with probability P (on the conditioned run).",
     ),
     fmt: Format = typer.Option(Format.table, "--format", help="A table or JSON."),
 ):

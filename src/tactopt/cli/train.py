@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -265,7 +264,8 @@ def robustness(
     Each channel of the configuration under test absent, stuck on or flickering, on the
     same episodes as the intact policy (paired standard errors); then the expected success
     when every channel fails with probability P. A plain run's policy never saw a missing
-    channel: its numbers are marked out of distribution. Reads the store, writes nothing."""
+    channel: its numbers are marked out of distribution. A run of a store: the result is
+    kept in the store, where the report shows it."""
     from tactopt.analysis import robustness as R
     from tactopt.conditioning import presence
     from tactopt.configs import resolve
@@ -278,7 +278,8 @@ def robustness(
     R.check_probability(failure_p, "--failure-p")
     R.check_probability(flicker_q, "--flicker-q")
     is_file = Path(run).exists() or run.endswith((".pt", ".pth"))
-    policy = load_policy(run, store=None if is_file else _open_existing_store(store))
+    st = None if is_file else _open_existing_store(store)
+    policy = load_policy(run, store=st)
     layout = R.policy_layout(policy)
     base = spec_config(policy.spec)
     if config is None:
@@ -311,24 +312,12 @@ def robustness(
         exp = R.expected_success(
             runner, policy, layout, channels, failure_p, patterns=patterns, episodes=episodes, seed=seed
         )
+    result = R.result_dict(policy, chosen.name, costs, exp)
+    if st is not None and not getattr(st, "readonly", False):
+        st.put_meta(R.NAMESPACE, R.result_key(result), result)  # the report's section reads it
+        err.print(f"kept in store {store} (the report's robustness section shows it)", highlight=False)
     if fmt is Format.json:
-        print(
-            json.dumps(
-                {
-                    "run": policy.key,
-                    "task": policy.task,
-                    "config": chosen.name,
-                    "conditioned": layout.conditioned,
-                    "out_of_distribution": costs.out_of_distribution,
-                    "episodes": episodes,
-                    "seed": seed,
-                    "flicker_q": flicker_q,
-                    "intact": {"success": costs.intact, "se": costs.intact_se},
-                    "costs": [dataclasses.asdict(c) for c in costs.costs],
-                    "expected": dataclasses.asdict(exp),
-                }
-            )
-        )
+        print(json.dumps(result))
         return
     _print_robustness(policy, chosen.name, costs, exp, mode_list)
 

@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from tactopt.analysis.result import Fidelity, PipelineResult, ResultSchemaError, combine_fidelity
+from tactopt.analysis.robustness import NAMESPACE as ROBUSTNESS
 from tactopt.analysis.signal import SignalVerdict, assess_signal
 from tactopt.analysis.stages import cross_robot_runs, hand_runs
 from tactopt.configs import A21_CHANNELS
@@ -620,3 +621,17 @@ def estimate_command(data: ReportData) -> str:
     if r.hand:
         parts.append(f"--hand {r.hand}")
     return " ".join(parts)
+
+
+def robustness_results(store, data: ReportData) -> list[dict]:
+    """The sensor-failure results kept in the store (``tactopt robustness``) for this study's
+    policies: its conditioned runs, or the complete runs of its task; newest settings last."""
+    ours = {r.key for r in source_runs(store, data.task)} | set(
+        data.runs.loc[data.runs["task"] == data.task, "key"]
+    )
+    out = []
+    for k in sorted(store.meta_keys(ROBUSTNESS)):
+        d = store.get_meta(ROBUSTNESS, k)
+        if isinstance(d, dict) and d.get("run") in ours:
+            out.append(d)
+    return out

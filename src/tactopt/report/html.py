@@ -47,6 +47,7 @@ SECTIONS = (
     "designs",
     "importance",
     "hand",
+    "robustness",
     "verification",
     "significance",
     "cross-robot",
@@ -280,8 +281,9 @@ def build_report(store, out_dir: str | Path, pipeline_id: str | None = None, *, 
         figs = _Figures(out)
         view = _View.of(data)
         rendered = _render_media(store, view, figs) if media else None
+        robust = D.robustness_results(store, data)
         with matplotlib.rc_context({"font.size": 9}):
-            parts = _sections(view, figs, rendered)
+            parts = _sections(view, figs, rendered, robust)
         page = _page(data, parts)
         # figures of an earlier build that this one did not draw (e.g. Fig. 7 now skipped)
         written = set(figs.files)
@@ -339,7 +341,7 @@ class _View:
         )
 
 
-def _sections(v: _View, figs: _Figures, media: _Media | None = None) -> dict[str, str]:
+def _sections(v: _View, figs: _Figures, media: _Media | None = None, robust=()) -> dict[str, str]:
     return {
         "summary": _summary(v),
         "guide": _guide(v),
@@ -347,6 +349,7 @@ def _sections(v: _View, figs: _Figures, media: _Media | None = None) -> dict[str
         "designs": _designs(v, figs),
         "importance": _importance(v, figs),
         "hand": _hand(v, media),
+        "robustness": _robustness(v, robust),
         "verification": _verification(v, figs),
         "significance": significance_table_html(
             B.significance_table_data(v.data.stats, synthetic=v.syn), fidelity=v.fidelity["table1"]
@@ -727,6 +730,47 @@ def _render_media(store, v: _View, figs: _Figures) -> _Media:
     return _Media(done[0], how, tuple(zip(picks, done[1:])), why)
 
 
+def _robustness(v: _View, results) -> str:
+    """The failure costs ``tactopt robustness`` kept in the store (each its own paired measurement)."""
+    if not results:
+        key = v.data.runs["key"].iloc[0][:8] if len(v.data.runs) else "RUN"
+        return (
+            '<p class="note" id="robustness-none">No sensor-failure analysis in the store: '
+            f"<code>tactopt robustness {_e(key)} --store STORE</code> measures what each failing "
+            "channel costs the policy (absent, stuck on, flickering) and keeps it here.</p>"
+        )
+    body = []
+    for d in results:
+        modes = list(dict.fromkeys(c["mode"] for c in d["costs"]))
+        by = {(c["channel"], c["mode"]): c for c in d["costs"]}
+        chans = sorted({c["channel"] for c in d["costs"]}, key=lambda ch: (-by[(ch, modes[0])]["cost"], ch))
+
+        def cell(c):
+            ns = "" if abs(c["cost"]) > 1.96 * c["cost_se"] else " n.s."
+            return f"{c['cost']:+.3f} ± {c['cost_se']:.3f}{ns}"
+
+        rows = [[f"<code>{_e(ch)}</code>", *[_e(cell(by[(ch, m)])) for m in modes]] for ch in chans]
+        e = d["expected"]
+        lo, hi = e["mean"] - 1.96 * e["se"], e["mean"] + 1.96 * e["se"]
+        ood = ' <b style="color:#b3261e">[OUT OF DISTRIBUTION: a plain run never saw a missing channel]</b>'
+        body.append(
+            f"<h3>Run <code>{_e(d['run'][:8])}</code>, <code>{_e(d['config'])}</code></h3>"
+            f"<p>Intact success {d['intact']['success']:.3f} ± {d['intact']['se']:.3f} over {d['episodes']} "
+            f"episodes (reset seeds {d['seed']}+i); each cost is paired on those episodes, n.s. within "
+            f"1.96 standard errors of 0. With each channel absent with probability {e['p']:g}: expected "
+            f"success {e['mean']:.3f} [{lo:.3f}, {hi:.3f}] (95%, {e['patterns']} failure patterns)."
+            f"{ood if d.get('out_of_distribution') else ''}</p>"
+            + _table(
+                [
+                    "channel",
+                    *[f"{m} cost" + (f" (q={d['flicker_q']:g})" if m == "flicker" else "") for m in modes],
+                ],
+                rows,
+            )
+        )
+    return "".join(body)
+
+
 def _inline(path: Path, mime: str) -> str:
     import base64
 
@@ -929,6 +973,7 @@ _TITLES = {
     "designs": "Stage 2: evaluated configurations",
     "importance": "Per-channel importance",
     "hand": "The hand: its sensors and a trained policy",
+    "robustness": "Sensor failures: what each costs",
     "verification": "Verification and transfer: normalized performance",
     "significance": "Statistical significance (Table I)",
     "cross-robot": "Cross-robot verification",
