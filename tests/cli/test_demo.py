@@ -15,6 +15,7 @@ def test_demo_runs_on_amortized_estimates(tmp_path, monkeypatch, capsys):
     rc = cli.main(["demo", "--store", "d.db", "--out", "rep", "--seed", "3", "-j", "1"])
     out = capsys.readouterr().out
     assert rc == 0, out
+    _check_one_screen(out)
     assert (tmp_path / "rep" / "index.html").exists()
     st = open_store("d.db")
     recs = list(st.runs())
@@ -83,6 +84,18 @@ def _check_the_estimate_beside_the_verdict(rep, monkeypatch, tmp_path):
     cmd = html.unescape(re.search(r"<code>(tactopt estimate [^<]*)</code>", note).group(1))
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))  # its calibration, not the user's
     assert cli.main(shlex.split(cmd)[1:]) == 0, cmd
+
+
+def _check_one_screen(out):
+    """Issue 24 item 3: under NO SIGNAL the demo prints one screen, no table that reads as a finding."""
+    tail = out[out.index("pipeline stage: cost_gap") :] if "pipeline stage: cost_gap" in out else out
+    if "NO SIGNAL at budget smoke (80 env steps a run)" not in tail:
+        assert "sensor importance" in tail  # a signal: the full summary
+        return
+    assert "measured: A21" in tail and "vs A0" in tail and "tactopt estimate --task block" in tail
+    assert "sensor importance" not in tail and "beneficial" not in tail and "cost-gap optimum" not in tail
+    body = tail[tail.index("NO SIGNAL at budget") : tail.index("wall time:")]
+    assert len(body.splitlines()) <= 25, body
 
 
 def _check_report_shows_the_policy(rep, source_key):

@@ -48,7 +48,11 @@ def test_demo_with_two_retrains(tmp_path, monkeypatch, capsys):
     assert "retrained configurations (2, fidelity retrained)" in " ".join(out.split())
     # used, the bias-corrected effects choose the D-groups and draw the cost gap; the CLI says so
     assert d["importance"]["groups_from"] == "bias-corrected" and d["cost_gap"]["scale"] == "bias-corrected"
-    assert "D-groups from the bias-corrected channel effects (not this Lasso):" in " ".join(out.split())
+    flat = " ".join(out.split())
+    if "NO SIGNAL at budget" in flat:  # the demo's one screen ranks nothing (issue 24 item 3)
+        assert "D-groups from" not in flat and "bias-corrected ranking" not in flat
+    else:
+        assert "D-groups from the bias-corrected channel effects (not this Lasso):" in flat
     page = (tmp_path / "rep" / "index.html").read_text()
     assert "Retrained configurations (2, multi-fidelity strategy)" in page
     assert "Fidelity: amortized + retrained." in page and "Fidelity: amortized." in page

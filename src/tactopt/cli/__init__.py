@@ -105,6 +105,7 @@ from tactopt.cli.present import (  # noqa: F401 (re-exported: tactopt.cli.X)
     _num,
     _print_cost_gap,
     _print_csv_importance,
+    _print_demo_summary,
     _print_estimate,
     _print_importance,
     _print_json,
@@ -207,6 +208,7 @@ def demo(
         jobs=jobs,
         store=store,
         report=out_dir,
+        present=_print_demo_summary,
     )
 
 

@@ -285,6 +285,64 @@ class _stage_progress:
 # -- presenters: a typed result -> the terminal ---------------------------------------------
 
 
+def _train_env_steps(budget: str) -> int:
+    """Env steps one run of ``budget`` trains for (epochs x cycles x workers x episodes x T)."""
+    from tactopt.training.budget import get_budget
+
+    b = get_budget(budget)
+    return b.epochs * b.cycles * b.workers * b.episodes_per_worker * (b.max_episode_steps or 100)
+
+
+def _print_demo_summary(result: PipelineResult, store: str) -> None:
+    """`demo`: one screen (issue 24 item 3). Under NO SIGNAL, what was measured, that touch does
+    not yet matter at this budget, what an answer needs, and the commands; no table that could
+    read as a finding. With a signal, the pipeline's full summary."""
+    from tactopt.analysis.signal import PAPER_COMMAND
+
+    sig = result.signal
+    if sig is None or sig.get("separable"):
+        _print_pipeline_summary(result, store)
+        return
+    st1 = {c.config: c for c in result.stage1.configs}
+    top = max(
+        (c for c in result.stage1.configs if c.config != "A0"), key=lambda c: c.n_channels, default=None
+    )
+    steps = _train_env_steps(result.budget)
+    out.print(
+        f"[bold red]NO SIGNAL[/] at budget {result.budget} ({steps:,} env steps a run): the data cannot "
+        "separate touch configurations, so nothing is ranked or recommended.",
+        highlight=False,
+    )
+    if (
+        top is not None
+        and "A0" in st1
+        and top.mean_success is not None
+        and st1["A0"].mean_success is not None
+    ):
+        a, b = top.mean_success, st1["A0"].mean_success
+        out.print(f"  measured: {top.config} {a:.3f} vs A0 {b:.3f} ({a - b:+.3f})", highlight=False)
+    for c in sig.get("checks", []):
+        if c.get("passed") is False and not c.get("advisory"):
+            out.print(f"  {c['name']}: {c['detail']}", highlight=False, soft_wrap=True)
+    if result.multifidelity is not None:  # the retrains: measured successes, not a ranking
+        _print_multifidelity(result.multifidelity, ranking=False)
+    paper = _train_env_steps("paper")
+    out.print(
+        f"  touch does not change success measurably at {steps:,} env steps; the paper's effect is "
+        f"at {paper:,} a run. What a study would cost and could detect:",
+        highlight=False,
+    )
+    out.print(
+        "    tactopt estimate --task block --budget paper --method paper --seeds 0,1,2", highlight=False
+    )
+    out.print(f"  the paper's protocol, on a cluster:\n    {PAPER_COMMAND}", highlight=False)
+    out.print(
+        "  the evidence and every number (importance without classes, D-groups, t-tests): the "
+        f"report below; the guide per sensor budget: tactopt guide --store {store}",
+        highlight=False,
+    )
+
+
 def _print_pipeline_summary(result: PipelineResult, store: str) -> None:
     """What `pipeline` prints at its end, from the typed result the study stored."""
     flag = " [bold yellow](SYNTHETIC evaluator)[/]" if result.evaluator == "synthetic" else ""
@@ -369,8 +427,9 @@ def _importance_table(channels: Sequence[ChannelImportance], noise: bool, rule: 
     return t
 
 
-def _print_multifidelity(mf) -> None:
-    """The retrains (fidelity retrained) and the bias-corrected ranking, or why it is not used."""
+def _print_multifidelity(mf, ranking: bool = True) -> None:
+    """The retrains (fidelity retrained) and the bias-corrected ranking (with ``ranking``), or
+    why it is not used."""
     t = Table(title=f"retrained configurations ({mf.retrains}, fidelity retrained) vs amortized")
     for c in ("label", "config", "retrained", "amortized", "bias-corrected"):
         t.add_column(c)
@@ -378,6 +437,8 @@ def _print_multifidelity(mf) -> None:
         t.add_row(r.label, r.config, _num(r.mean_success, "{:.3f}"), _num(r.amortized, "{:.3f}"),
                   _num(r.predicted, "{:.3f}"))  # fmt: skip
     out.print(t)
+    if not ranking:
+        return
     if mf.used:
         top = ", ".join(mf.ranking[:5])
         out.print(f"bias-corrected ranking (fidelity {mf.fidelity}): {top}, ...", highlight=False)

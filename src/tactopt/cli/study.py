@@ -206,9 +206,11 @@ def _pipeline(
     amortized=None,
     cost_file=None,
     cost_exponent=1.0,
+    present=None,
     **study,
 ):
-    """`pipeline` and `demo`: the options parsed once, the study run, its result presented.
+    """`pipeline` and `demo`: the options parsed once, the study run, its result presented
+    (by ``present(result, store)``; default the pipeline's full summary).
 
     ``study`` holds the options of :func:`_pipeline_config`. Everything is checked before
     the store is opened, so bad input writes nothing.
@@ -234,7 +236,7 @@ def _pipeline(
     t0 = time.time()
     with _pipeline_progress(kind) as progress:
         run = run_study(st, config, ev, progress)
-    _print_pipeline_summary(run.result, store)
+    (present or _print_pipeline_summary)(run.result, store)
     out.print(f"wall time: {time.time() - t0:.0f} s")
     if report is not None:
         from tactopt.report import build_report
