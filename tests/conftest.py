@@ -34,3 +34,21 @@ def _load_benchmark(name: str):
 def load_benchmark():
     """``load_benchmark(name)``: a benchmark script's module, for testing its functions."""
     return _load_benchmark
+
+
+@pytest.fixture(scope="session")
+def smoke_conditioned_policy(tmp_path_factory):
+    """The policy file of a smoke-budget run on block-rotate-z conditioned on every subset of
+    A21 (seconds), trained once per session for the tests that act with a real policy."""
+    import tactopt.cli as cli
+    from tactopt.store import open_store
+    from tactopt.training.policy import policy_path
+
+    store = tmp_path_factory.mktemp("conditioned") / "s.db"
+    args = ["train", "--task", "block-rotate-z", "--config", "A21", "--conditioned", "--budget", "smoke"]
+    assert cli.main([*args, "--store", str(store), "--env-procs", "1"]) == 0
+    st = open_store(store)
+    (rec,) = st.runs(state="complete")
+    path = policy_path(rec, st)
+    st.close()
+    return path

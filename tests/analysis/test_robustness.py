@@ -128,18 +128,11 @@ def test_bad_modes_and_channels_name_the_offender():
 # -- the real env ---------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def conditioned(tmp_path_factory):
-    import tactopt.cli as cli
-    from tactopt.store import open_store
+@pytest.fixture
+def conditioned(smoke_conditioned_policy):
     from tactopt.training.policy import load_policy
 
-    store = tmp_path_factory.mktemp("robust") / "s.db"
-    args = ["train", "--task", "block-rotate-z", "--config", "A21", "--conditioned", "--budget", "smoke"]
-    assert cli.main([*args, "--store", str(store), "--env-procs", "1"]) == 0
-    st = open_store(store)
-    (rec,) = st.runs(state="complete")
-    return load_policy(rec, st)
+    return load_policy(smoke_conditioned_policy)
 
 
 def test_absent_is_the_conditioned_envs_own_masking(conditioned):

@@ -39,19 +39,9 @@ def tiny_spec(tmp_path):
     return tmp_path / "tiny.toml"
 
 
-@pytest.fixture(scope="module")
-def conditioned_policy(tmp_path_factory):
-    """The policy file of a smoke-budget run conditioned on every subset of A21 (seconds)."""
-    import tactopt.cli as cli
-    from tactopt.store import open_store
-    from tactopt.training.policy import policy_path
-
-    store = tmp_path_factory.mktemp("media") / "s.db"
-    args = ["train", "--task", "block-rotate-z", "--config", "A21", "--conditioned", "--budget", "smoke"]
-    assert cli.main([*args, "--store", str(store), "--env-procs", "1"]) == 0
-    st = open_store(store)
-    (rec,) = st.runs(state="complete")
-    return policy_path(rec, st)
+@pytest.fixture
+def conditioned_policy(smoke_conditioned_policy):
+    return smoke_conditioned_policy
 
 
 def _render_or_skip(reqs):
