@@ -20,8 +20,8 @@ Failure modes (:class:`Mode`), applied to the observation the policy sees:
     flips come from their own random stream, seeded by the evaluation's seed and the channel.
 
 A plain (unconditioned) run's policy never saw a missing channel, so every result on one is
-flagged :attr:`FailureCosts.out_of_distribution` (measured in issue 29's review: an
-unconditioned A92 policy fell from 0.427 to 0.010 with every channel stuck on).
+flagged :attr:`FailureCosts.out_of_distribution`: its numbers say how that policy breaks,
+not what a policy trained for missing channels would lose.
 
 :func:`expected_success` answers the deployment question for a configuration whose
 channels each fail independently with probability ``p``: Monte Carlo over failure patterns
