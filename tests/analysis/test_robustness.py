@@ -169,3 +169,18 @@ def test_absent_is_the_conditioned_envs_own_masking(conditioned):
     # the runner evaluates the whole base in the env
     run = R.env_runner(conditioned, n_envs=4, procs=1)
     assert run(R.faulty(conditioned, layout, {}), seeds).shape == (4,)
+
+
+def test_costs_are_marked_after_holm_over_the_whole_table():
+    """63 costs at 5 % each: ~3 pass by chance; Holm keeps the family-wise rate at 5 %."""
+    C = R.ChannelCost
+    rng = np.random.default_rng(0)
+    # 62 null costs drawn as noise (one of them exactly at z = 2.2), and one real one
+    null = [C(f"c{i}", "stuck", 0.5, float(z) * 0.01, 0.01) for i, z in enumerate(rng.normal(size=61))]
+    costs = [*null, C("edge", "stuck", 0.5, 0.022, 0.01), C("real", "absent", 0.1, 0.40, 0.03)]
+    sep = R.separable_costs(costs)
+    assert sep[("real", "absent")] and not sep[("edge", "stuck")]  # z = 2.2 > 1.96, but not after Holm
+    assert sum(sep.values()) == 1
+    # a lone test keeps its unadjusted level, and a zero se decides by the cost itself
+    assert R.separable_costs([C("edge", "stuck", 0.5, 0.022, 0.01)])[("edge", "stuck")]
+    assert R.separable_costs([C("z", "absent", 0.5, 0.0, 0.0)]) == {("z", "absent"): False}

@@ -165,6 +165,33 @@ class ChannelCost:
     cost_se: float
 
 
+def separable_costs(costs: Sequence[ChannelCost], alpha: float = 0.05) -> dict[tuple[str, str], bool]:
+    """Which costs differ from 0, Holm-adjusted over all of them (family-wise ``alpha``).
+
+    A table of 21 channels x 3 modes is 63 tests: at 5 % each, about three would pass by
+    chance alone, so a cell is marked only when Holm's step-down procedure keeps it (two-sided
+    normal p-values from the paired standard errors; a zero standard error with a non-zero
+    cost is p = 0, with a zero cost p = 1).
+    """
+    from scipy.stats import norm
+
+    keys = [(c.channel, c.mode) for c in costs]
+    p = []
+    for c in costs:
+        if not np.isfinite(c.cost_se) or c.cost_se <= 0:
+            p.append(0.0 if c.cost != 0 else 1.0)
+        else:
+            p.append(float(2 * norm.sf(abs(c.cost) / c.cost_se)))
+    order = np.argsort(p, kind="stable")
+    out = dict.fromkeys(keys, False)
+    m = len(p)
+    for rank, i in enumerate(order):  # Holm: the k-th smallest against alpha / (m - k)
+        if p[i] > alpha / (m - rank):
+            break
+        out[keys[i]] = True
+    return out
+
+
 @dataclass(frozen=True)
 class FailureCosts:
     """Every channel's failure cost, the intact success, and how it was measured."""

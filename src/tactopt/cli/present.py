@@ -521,14 +521,16 @@ def _print_robustness(policy, config: str, costs, exp, modes) -> None:
     t.add_column("channel")
     for m in modes:
         t.add_column(m.value + (f" q={costs.q:g}" if m.value == "flicker" else ""), justify="right")
+    from tactopt.analysis.robustness import separable_costs
+
+    sep = separable_costs(costs.costs)
     by = {(c.channel, c.mode): c for c in costs.costs}
     order = sorted({c.channel for c in costs.costs}, key=lambda ch: (-by[(ch, modes[0].value)].cost, ch))
     for ch in order:
         cells = []
         for m in modes:
             c = by[(ch, m.value)]
-            # within 1.96 standard errors of no cost: shown, and marked as not separable from 0
-            ns = "" if abs(c.cost) > 1.96 * c.cost_se else " n.s."
+            ns = "" if sep[(ch, m.value)] else " n.s."  # Holm-adjusted over the whole table
             cells.append(f"{c.cost:+.3f} \u00b1 {c.cost_se:.3f}{ns}")
         t.add_row(ch, *cells)
     out.print(t)
@@ -536,7 +538,8 @@ def _print_robustness(policy, config: str, costs, exp, modes) -> None:
     out.print(
         f"each channel failing (absent) with probability {exp.p:g}: expected success {exp.mean:.3f} "
         f"[{lo:.3f}, {hi:.3f}] (95%, {exp.patterns} patterns x {exp.episodes} episodes; intact "
-        f"{exp.intact:.3f}); n.s. = within 1.96 standard errors of no cost",
+        f"{exp.intact:.3f}); n.s. = not separable from no cost at 5% (Holm over the table's "
+        f"{len(costs.costs)} costs)",
         highlight=False,
         soft_wrap=True,
     )

@@ -25,6 +25,7 @@ import pandas as pd
 
 from tactopt.analysis.importance import POSTERIOR_BAND
 from tactopt.analysis.result import BIAS_CORRECTED, combine_fidelity
+from tactopt.analysis.robustness import ChannelCost, separable_costs
 from tactopt.analysis.signal import next_steps
 from tactopt.configs import ConfigError, resolve
 from tactopt.errors import storage_error
@@ -742,11 +743,13 @@ def _robustness(v: _View, results) -> str:
     body = []
     for d in results:
         modes = list(dict.fromkeys(c["mode"] for c in d["costs"]))
+        cc = [ChannelCost(**c) for c in d["costs"]]
+        sep = separable_costs(cc)
         by = {(c["channel"], c["mode"]): c for c in d["costs"]}
         chans = sorted({c["channel"] for c in d["costs"]}, key=lambda ch: (-by[(ch, modes[0])]["cost"], ch))
 
-        def cell(c):
-            ns = "" if abs(c["cost"]) > 1.96 * c["cost_se"] else " n.s."
+        def cell(c, sep=sep):
+            ns = "" if sep[(c["channel"], c["mode"])] else " n.s."
             return f"{c['cost']:+.3f} ± {c['cost_se']:.3f}{ns}"
 
         rows = [[f"<code>{_e(ch)}</code>", *[_e(cell(by[(ch, m)])) for m in modes]] for ch in chans]
@@ -756,8 +759,8 @@ def _robustness(v: _View, results) -> str:
         body.append(
             f"<h3>Run <code>{_e(d['run'][:8])}</code>, <code>{_e(d['config'])}</code></h3>"
             f"<p>Intact success {d['intact']['success']:.3f} ± {d['intact']['se']:.3f} over {d['episodes']} "
-            f"episodes (reset seeds {d['seed']}+i); each cost is paired on those episodes, n.s. within "
-            f"1.96 standard errors of 0. With each channel absent with probability {e['p']:g}: expected "
+            f"episodes (reset seeds {d['seed']}+i); each cost is paired on those episodes, n.s. = not "
+            f"separable from 0 at 5% (Holm over the table's {len(cc)} costs). With each channel absent with probability {e['p']:g}: expected "
             f"success {e['mean']:.3f} [{lo:.3f}, {hi:.3f}] (95%, {e['patterns']} failure patterns)."
             f"{ood if d.get('out_of_distribution') else ''}</p>"
             + _table(
