@@ -192,6 +192,11 @@ def separable_costs(costs: Sequence[ChannelCost], alpha: float = 0.05) -> dict[t
     return out
 
 
+def cost_text(c: ChannelCost, separable: bool) -> str:
+    """A cost as the CLI table and the report show it: ``+0.060 ± 0.034``, `` n.s.`` unless separable."""
+    return f"{c.cost:+.3f} \u00b1 {c.cost_se:.3f}" + ("" if separable else " n.s.")
+
+
 @dataclass(frozen=True)
 class FailureCosts:
     """Every channel's failure cost, the intact success, and how it was measured."""

@@ -285,19 +285,12 @@ class _stage_progress:
 # -- presenters: a typed result -> the terminal ---------------------------------------------
 
 
-def _train_env_steps(budget: str) -> int:
-    """Env steps one run of ``budget`` trains for (epochs x cycles x workers x episodes x T)."""
-    from tactopt.training.budget import get_budget
-
-    b = get_budget(budget)
-    return b.epochs * b.cycles * b.workers * b.episodes_per_worker * (b.max_episode_steps or 100)
-
-
 def _print_demo_summary(result: PipelineResult, store: str) -> None:
     """`demo`: one screen (issue 24 item 3). Under NO SIGNAL, what was measured, that touch does
     not yet matter at this budget, what an answer needs, and the commands; no table that could
     read as a finding. With a signal, the pipeline's full summary."""
     from tactopt.analysis.signal import PAPER_COMMAND
+    from tactopt.training.budget import get_budget
 
     sig = result.signal
     if sig is None or sig.get("separable"):
@@ -307,7 +300,7 @@ def _print_demo_summary(result: PipelineResult, store: str) -> None:
     top = max(
         (c for c in result.stage1.configs if c.config != "A0"), key=lambda c: c.n_channels, default=None
     )
-    steps = _train_env_steps(result.budget)
+    steps = get_budget(result.budget).train_env_steps()
     out.print(
         f"[bold red]NO SIGNAL[/] at budget {result.budget} ({steps:,} env steps a run): the data cannot "
         "separate touch configurations, so nothing is ranked or recommended.",
@@ -326,7 +319,7 @@ def _print_demo_summary(result: PipelineResult, store: str) -> None:
             out.print(f"  {c['name']}: {c['detail']}", highlight=False, soft_wrap=True)
     if result.multifidelity is not None:  # the retrains: measured successes, not a ranking
         _print_multifidelity(result.multifidelity, ranking=False)
-    paper = _train_env_steps("paper")
+    paper = get_budget("paper").train_env_steps()
     out.print(
         f"  touch does not change success measurably at {steps:,} env steps; the paper's effect is "
         f"at {paper:,} a run. What a study would cost and could detect:",
@@ -521,7 +514,7 @@ def _print_robustness(policy, config: str, costs, exp, modes) -> None:
     t.add_column("channel")
     for m in modes:
         t.add_column(m.value + (f" q={costs.q:g}" if m.value == "flicker" else ""), justify="right")
-    from tactopt.analysis.robustness import separable_costs
+    from tactopt.analysis.robustness import cost_text, separable_costs
 
     sep = separable_costs(costs.costs)
     by = {(c.channel, c.mode): c for c in costs.costs}
@@ -529,9 +522,7 @@ def _print_robustness(policy, config: str, costs, exp, modes) -> None:
     for ch in order:
         cells = []
         for m in modes:
-            c = by[(ch, m.value)]
-            ns = "" if sep[(ch, m.value)] else " n.s."  # Holm-adjusted over the whole table
-            cells.append(f"{c.cost:+.3f} \u00b1 {c.cost_se:.3f}{ns}")
+            cells.append(cost_text(by[(ch, m.value)], sep[(ch, m.value)]))
         t.add_row(ch, *cells)
     out.print(t)
     lo, hi = exp.interval

@@ -518,23 +518,17 @@ def _guide_robustness(store: str, data: dict, d: dict, p: float) -> dict:
     from tactopt.analysis import robustness as R
     from tactopt.configs import resolve
     from tactopt.envs.tasks import task_hand
+    from tactopt.report.data import source_runs
     from tactopt.training.policy import load_policy
 
     st = _open_existing_store(store)
-    keys = sorted(
-        {
-            (r.result or {}).get("source_key")
-            for r in st.runs(state="complete")
-            if r.spec.evaluator == "amortized"
-        }
-        - {None}
-    )
-    if not keys:
+    sources = source_runs(st, data["task"])  # the report's rule: the study task's, lowest seed first
+    if not sources:
         raise R.RobustnessError(
             "--failure-p needs the configuration-conditioned run an amortized study was evaluated "
             f"from; store {store!r} has none (run `tactopt pipeline --evaluator amortized` first)"
         )
-    policy = load_policy(keys[0], st)
+    policy = load_policy(sources[0], st)
     hand = task_hand(policy.task)
     guide = {k: resolve(d["configs"][k], hand=hand).channel_names for k in d["budgets"]}
     with err.status(f"evaluating {len(guide)} configurations at failure probability {p:g}"):

@@ -25,7 +25,7 @@ import pandas as pd
 
 from tactopt.analysis.importance import POSTERIOR_BAND
 from tactopt.analysis.result import BIAS_CORRECTED, combine_fidelity
-from tactopt.analysis.robustness import ChannelCost, separable_costs
+from tactopt.analysis.robustness import ChannelCost, cost_text, separable_costs
 from tactopt.analysis.signal import next_steps
 from tactopt.configs import ConfigError, resolve
 from tactopt.errors import storage_error
@@ -745,14 +745,12 @@ def _robustness(v: _View, results) -> str:
         modes = list(dict.fromkeys(c["mode"] for c in d["costs"]))
         cc = [ChannelCost(**c) for c in d["costs"]]
         sep = separable_costs(cc)
-        by = {(c["channel"], c["mode"]): c for c in d["costs"]}
-        chans = sorted({c["channel"] for c in d["costs"]}, key=lambda ch: (-by[(ch, modes[0])]["cost"], ch))
-
-        def cell(c, sep=sep):
-            ns = "" if sep[(c["channel"], c["mode"])] else " n.s."
-            return f"{c['cost']:+.3f} ± {c['cost_se']:.3f}{ns}"
-
-        rows = [[f"<code>{_e(ch)}</code>", *[_e(cell(by[(ch, m)])) for m in modes]] for ch in chans]
+        costs = {(c.channel, c.mode): c for c in cc}
+        chans = sorted({c.channel for c in cc}, key=lambda ch: (-costs[(ch, modes[0])].cost, ch))
+        rows = [
+            [f"<code>{_e(ch)}</code>", *[_e(cost_text(costs[(ch, m)], sep[(ch, m)])) for m in modes]]
+            for ch in chans
+        ]
         e = d["expected"]
         lo, hi = e["mean"] - 1.96 * e["se"], e["mean"] + 1.96 * e["se"]
         ood = ' <b style="color:#b3261e">[OUT OF DISTRIBUTION: a plain run never saw a missing channel]</b>'
