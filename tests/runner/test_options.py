@@ -25,8 +25,18 @@ def test_strings_become_enums_and_defaults_are_documented():
     o = RunOptions(executor="inline", stepper="gym")
     assert o.executor is Executor.INLINE and o.stepper is Stepper.GYM
     d = RunOptions()
-    assert (d.executor, d.torch_threads, d.progress, d.tensorboard, d.callbacks) == (
+    assert (
+        d.executor,
+        d.torch_threads,
+        d.device,
+        d.runs_per_gpu,
+        d.progress,
+        d.tensorboard,
+        d.callbacks,
+    ) == (
         Executor.POOL,
+        None,
+        "auto",
         1,
         None,
         True,
@@ -52,6 +62,10 @@ def test_strings_become_enums_and_defaults_are_documented():
         ("steal", "no"),
         ("artifacts_root", 3),
         ("address", ""),
+        ("device", "gpu"),
+        ("device", "cuda:x"),
+        ("runs_per_gpu", 0),
+        ("runs_per_gpu", None),
     ],
 )
 def test_a_bad_option_is_an_input_error_naming_the_field(field, value):
@@ -67,6 +81,7 @@ def test_resolved_fills_machine_defaults_and_drops_in_process_parts(tmp_path):
     o = RunOptions(executor="inline", progress=print, callbacks=[Hook()])
     r = o.resolved(str(tmp_path), n_todo=5)
     assert r.jobs == 1 and r.env_procs >= 1 and r.artifacts_root == str(tmp_path)
+    assert r.torch_threads == r.env_procs  # the learner gets the run's cores
     assert r.progress is None and r.callbacks == ()
     assert RunOptions(jobs=3, env_procs=2).resolved("x", 9).env_procs == 2
     assert RunOptions(jobs=2).resolved("x", 1).jobs == 2

@@ -114,7 +114,8 @@ class AmortizedEvaluator:
         as the paper's A92..A29; a zero-shot transfer) by its own means, e.g. an
         :class:`~tactopt.analysis.evaluators.RLEvaluator` that retrains. Without it such a
         request is an :class:`~tactopt.errors.InputError`.
-    executor, jobs, progress, address : how source runs are trained (as for ``RLEvaluator``).
+    executor, jobs, progress, address, device, runs_per_gpu : how source runs are trained
+        (:class:`~tactopt.runner.RunOptions`).
     procs : env processes per evaluation (default: up to 2 cores); does not change results.
 
     Raises
@@ -142,6 +143,8 @@ class AmortizedEvaluator:
         progress: bool = False,
         address: str | None = None,
         procs: int | None = None,
+        device: str = "auto",
+        runs_per_gpu: int = 1,
     ):
         if (
             not isinstance(episodes, int)
@@ -167,7 +170,15 @@ class AmortizedEvaluator:
         self.mask_dist = mask_dist
         self.episodes, self.episode_seed = int(episodes), int(episode_seed)
         self.fallback = fallback
-        self.executor, self.jobs, self.progress, self.address = executor, jobs, progress, address
+        # how source runs train, checked now (a bad device is refused before anything runs)
+        self.run_options = RunOptions(
+            executor=executor,
+            jobs=jobs,
+            address=address,
+            progress=progress,
+            device=device,
+            runs_per_gpu=runs_per_gpu,
+        )
         self.procs = procs
         self.n_computed = 0
         self.poll_s = 10.0  # how often a rerun looks whether another process finished a source run
@@ -234,9 +245,7 @@ class AmortizedEvaluator:
             run_specs(
                 todo,
                 self.store,
-                RunOptions(
-                    executor=self.executor, jobs=self.jobs, address=self.address, progress=self.progress
-                ),
+                self.run_options,
             )
         self._wait_for_others([s for s in specs.values()])
         out, failed = {}, []
@@ -279,7 +288,7 @@ class AmortizedEvaluator:
                 run_specs(
                     dead,
                     self.store,
-                    RunOptions(executor=self.executor, jobs=self.jobs, progress=self.progress),
+                    self.run_options,
                 )
                 continue
             now = time.monotonic()

@@ -324,6 +324,8 @@ class RLEvaluator:
         Trials per transferred policy (zero-shot requests).
     address : str, optional
         Ray only: ``"auto"`` or ``HOST:PORT`` of a running cluster.
+    device, runs_per_gpu : the learners' device and how many runs share a GPU
+        (:class:`tactopt.runner.RunOptions`).
     """
 
     name = "rl"
@@ -337,9 +339,12 @@ class RLEvaluator:
         progress: bool = False,
         transfer_episodes: int = 1000,
         address: str | None = None,
+        device: str = "auto",
+        runs_per_gpu: int = 1,
     ):
         self.store = store
         self.address = address
+        self.device, self.runs_per_gpu = device, runs_per_gpu
         self.executor = executor
         self.jobs = jobs
         self.progress = progress
@@ -366,6 +371,8 @@ class RLEvaluator:
             jobs=self.jobs,
             address=self.address,
             progress=self.progress,
+            device=self.device,
+            runs_per_gpu=self.runs_per_gpu,
         )
         failed = [rec for rec in records if rec.state is not RunState.COMPLETE]
         self._raise_if_failed(failed)

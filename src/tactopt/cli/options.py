@@ -95,6 +95,10 @@ MAX_BOOTSTRAP = 10_000
 
 
 DEFAULT_STORE = "results/tactopt.db"
+DeviceOpt = typer.Option(
+    "auto", "--device", metavar="DEV", help="Learner device: auto (CUDA if any), cpu, cuda[:N]."
+)
+RunsPerGpuOpt = typer.Option(1, "--runs-per-gpu", min=1, metavar="N", help="Runs sharing one GPU at once.")
 StoreOpt = typer.Option(
     DEFAULT_STORE, "--store", metavar="PATH", help="SQLite results store (created if missing)."
 )
@@ -413,15 +417,24 @@ def _transfer_pairs(text: str) -> tuple[tuple[str, str], ...]:
     return tuple(pairs)
 
 
-def _check_evaluator_options(kind: EvaluatorKind, executor: str, transfer_episodes: int, amortized: dict):
+def _check_evaluator_options(
+    kind: EvaluatorKind,
+    executor: str,
+    transfer_episodes: int,
+    amortized: dict,
+    device: str = "auto",
+    runs_per_gpu: int = 1,
+):
     """What the evaluators check only once they run: checked here, before the store is opened."""
-    from tactopt.runner import Executor
+    from tactopt.runner import Executor, RunOptions
 
     if transfer_episodes % 50:
         raise UsageError(
             f"--transfer-episodes {transfer_episodes}: use a multiple of 50 (the t-tests' 50 blocks)"
         )
     Executor.parse(executor)
+    if kind is not EvaluatorKind.synthetic:  # e.g. --device cuda on a machine without one
+        RunOptions(executor=executor, device=device, runs_per_gpu=runs_per_gpu)
     if kind is EvaluatorKind.amortized:
         from tactopt.conditioning import ConditionedConfig, MaskDistribution
         from tactopt.configs import resolve

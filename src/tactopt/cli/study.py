@@ -30,9 +30,11 @@ from tactopt.cli.options import (
     RETRAINS_HELP,
     STRATEGY_HELP,
     TASK_HELP,
+    DeviceOpt,
     EvaluatorKind,
     Format,
     ReadStoreOpt,
+    RunsPerGpuOpt,
     StoreOpt,
     _check_evaluator_options,
     _check_output,
@@ -110,6 +112,8 @@ def pipeline(
     jobs: int | None = typer.Option(
         None, "--jobs", "-j", min=1, metavar="N", help="rl only: runs at once (default: cores)."
     ),
+    device: str = DeviceOpt,
+    runs_per_gpu: int = RunsPerGpuOpt,
     store: str = StoreOpt,
     report: Path | None = typer.Option(
         None, metavar="DIR", help="Also write the HTML report to this folder."
@@ -182,6 +186,8 @@ def pipeline(
         executor=executor,
         address=address,
         jobs=jobs,
+        device=device,
+        runs_per_gpu=runs_per_gpu,
         store=store,
         report=report,
         amortized={"base": base, "mask_dist": mask_dist, "episodes": amortized_episodes, "source": source},
@@ -202,6 +208,8 @@ def _pipeline(
     jobs,
     executor="pool",
     address=None,
+    device="auto",
+    runs_per_gpu=1,
     transfer_episodes=1000,
     amortized=None,
     cost_file=None,
@@ -225,11 +233,17 @@ def _pipeline(
     cost_model = _cost_model(cost_file, cost_exponent, hand)
     config = _pipeline_config(kind, cost_model=cost_model, hand=hand, **study)
     _check_retrains_base(config.retrains, amortized["base"])
-    _check_evaluator_options(kind, executor, transfer_episodes, amortized)
+    _check_evaluator_options(kind, executor, transfer_episodes, amortized, device, runs_per_gpu)
     if report is not None:
         _check_output(report, "--report folder", folder=True)
     rl = dict(
-        executor=executor, jobs=jobs, progress=True, transfer_episodes=transfer_episodes, address=address
+        executor=executor,
+        jobs=jobs,
+        progress=True,
+        transfer_episodes=transfer_episodes,
+        address=address,
+        device=device,
+        runs_per_gpu=runs_per_gpu,
     )
     st, ev, config = _pipeline_evaluator(kind, config, store, rl, amortized)
     _print_estimate_line(config, executor, jobs, amortized["episodes"], transfer_episodes)
@@ -287,7 +301,7 @@ def _pipeline_evaluator(kind: EvaluatorKind, config, store: str, rl: dict, amort
     ev = make_evaluator("rl", st, **rl)
     if kind is EvaluatorKind.amortized:
         # configurations outside the base (stage 1's A92..A29) and transfers are retrained
-        opts = {k: rl[k] for k in ("executor", "jobs", "progress", "address")}
+        opts = {k: rl[k] for k in ("executor", "jobs", "progress", "address", "device", "runs_per_gpu")}
         params = {k: amortized[k] for k in ("base", "mask_dist", "episodes", "source")}
         ev = make_evaluator("amortized", st, **params, fallback=ev, **opts)
         if ev.source is not None:

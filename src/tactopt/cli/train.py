@@ -18,9 +18,11 @@ from tactopt.cli.options import (
     BUDGET_HELP,
     EXECUTOR_HELP,
     TASK_HELP,
+    DeviceOpt,
     EvaluatorKind,
     Format,
     ReadStoreOpt,
+    RunsPerGpuOpt,
     StoreOpt,
     UsageError,
     _open_existing_store,
@@ -49,6 +51,7 @@ def train(
         None, min=1, metavar="N", help="Env processes for parallel collection (default: cores)."
     ),
     tensorboard: bool = typer.Option(True, help="TensorBoard logs next to the checkpoints."),
+    device: str = DeviceOpt,
     conditioned: bool = typer.Option(
         False,
         "--conditioned",
@@ -81,7 +84,7 @@ def train(
         task = register_cube_task(load_hand_spec(task)).name
     cfg, bud = resolve(config, hand=task_hand(task)), get_budget(budget)
     conditioning = MaskDistribution.parse(mask_dist) if conditioned else None
-    options = RunOptions(env_procs=env_procs, tensorboard=tensorboard, progress=True)
+    options = RunOptions(env_procs=env_procs, tensorboard=tensorboard, progress=True, device=device)
     make_spec(task, cfg, seed, bud, conditioning=conditioning)
     rec = train_one(task, cfg, seed, bud, _open_store(store), options, conditioning=conditioning)
     _print_record(rec)
@@ -103,6 +106,8 @@ def run_cmd(
     max_runs: int | None = typer.Option(
         None, min=1, metavar="N", help="Refuse a plan of more runs than this (default 1,000)."
     ),
+    device: str = DeviceOpt,
+    runs_per_gpu: int = RunsPerGpuOpt,
 ):
     """Run a plan of training runs into the store.
 
@@ -114,7 +119,9 @@ def run_cmd(
     # plan (its configurations and budget resolved once) and options validated before the
     # store is touched
     p = load_plan(plan, **({} if max_runs is None else {"max_runs": max_runs}))
-    options = RunOptions(executor=executor, jobs=jobs, address=address, progress=True)
+    options = RunOptions(
+        executor=executor, jobs=jobs, address=address, progress=True, device=device, runs_per_gpu=runs_per_gpu
+    )
     recs = run_plan(p, _open_store(store), options)
     states = [r.state.value for r in recs]
     out.print(

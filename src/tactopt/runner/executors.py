@@ -35,6 +35,7 @@ from tactopt.runner.options import Executor, RunOptions, RunOptionsError, option
 from tactopt.runner.progress import JobStatus, ProgressCallback, RichProgress, job_status
 from tactopt.store import RunRecord, RunSpec, RunState, Store, artifacts
 from tactopt.training import TrainingCallback
+from tactopt.training.device import GpuSlots
 
 log = logging.getLogger(__name__)
 
@@ -148,6 +149,8 @@ class PoolExecutor(ExecutorBackend):
 
     A process per job (rather than a long-lived pool) keeps a crash to that job: a dead
     worker cannot break the pool for the others, and its memory goes back to the system.
+    With a CUDA device each job's learner goes to the least-loaded GPU, at most
+    ``options.runs_per_gpu`` on one (:class:`~tactopt.training.device.GpuSlots`).
     """
 
     kind = Executor.POOL
@@ -157,23 +160,27 @@ class PoolExecutor(ExecutorBackend):
             raise RunOptionsError("run option callbacks: the pool executor trains in other processes")
         ctx = mp.get_context("spawn")
         faults = ctx.SimpleQueue()  # a worker's StorageError message
-        pending, running = list(todo), {}
+        pending, running, devices = list(todo), {}, {}
+        slots = GpuSlots(options.device, options.runs_per_gpu)
+        at_once = min(options.jobs, slots.capacity or options.jobs)
         host = socket.gethostname()
         try:
             while pending or running:
-                while pending and len(running) < options.jobs:
+                while pending and len(running) < at_once:
                     spec = pending.pop(0)
+                    device = slots.acquire()
                     p = ctx.Process(
                         target=_process_main,
-                        args=(spec.to_dict(), store, options, faults),
+                        args=(spec.to_dict(), store, options.replace(device=device), faults),
                         name=f"tactopt-{spec.key}",
                     )
                     p.start()
-                    running[p] = spec
+                    running[p], devices[p] = spec, device
                 time.sleep(options.poll_s)
                 for p in [p for p in running if not p.is_alive()]:
                     p.join()
                     spec = running.pop(p)
+                    slots.release(devices.pop(p))
                     if p.exitcode == STORAGE_EXIT and not faults.empty():
                         # the disk is full: no other job would get further; stop them all
                         raise StorageError(faults.get())
@@ -226,8 +233,14 @@ class RayExecutor(ExecutorBackend):
             started = True
         try:
             # a task asking for more CPUs than the cluster has would never be scheduled
-            cpus = min(float(options.env_procs), float(ray.cluster_resources().get("CPU", 1.0)))
-            remote = ray.remote(num_cpus=cpus, max_retries=0)(run_job)
+            resources = ray.cluster_resources()
+            cpus = min(float(options.env_procs), float(resources.get("CPU", 1.0)))
+            gpus = ray_gpus_per_run(options, float(resources.get("GPU", 0.0)))
+            if gpus:  # Ray sets CUDA_VISIBLE_DEVICES: the run's GPU is its cuda
+                options = options.replace(device="cuda")
+            elif options.device == "auto":
+                options = options.replace(device="cpu")
+            remote = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=0)(run_job)
             refs = {remote.remote(spec.to_dict(), store, options): spec for spec in todo}
             tries = {spec.key: 0 for spec in todo}
             while refs:
@@ -259,6 +272,19 @@ class RayExecutor(ExecutorBackend):
         finally:
             if started:
                 ray.shutdown()
+
+
+def ray_gpus_per_run(options: RunOptions, cluster_gpus: float) -> float:
+    """The GPU share a Ray task asks for: ``1/runs_per_gpu`` when the runs go to CUDA
+    (``cuda``, or ``auto`` on a cluster with GPUs), else 0; ``cuda`` on a cluster without
+    GPUs is a :class:`RunOptionsError` (its tasks would never be scheduled)."""
+    if options.device == "cpu" or (options.device == "auto" and cluster_gpus <= 0):
+        return 0.0
+    if cluster_gpus <= 0:
+        raise RunOptionsError(
+            f"run option device: {options.device!r}, but the Ray cluster has no GPU; use cpu or auto"
+        )
+    return 1.0 / options.runs_per_gpu
 
 
 def _cause_message(e: BaseException) -> str:

@@ -275,6 +275,7 @@ def run_job(
             tensorboard=options.tensorboard,
             steal=options.steal,
             stepper=options.stepper.value,
+            device=options.device,
         )
         return None
     except RunBusy as e:  # someone else is running it; leave it to them

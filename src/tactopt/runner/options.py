@@ -23,6 +23,7 @@ from tactopt.errors import InputError
 from tactopt.hands import spec_hand_files
 from tactopt.runner.progress import ProgressCallback
 from tactopt.training import TrainingCallback
+from tactopt.training.device import DeviceError, GpuSlots, check_device, parse_device
 
 
 class RunOptionsError(InputError):
@@ -73,10 +74,20 @@ class RunOptions:
         Processes (or threads) stepping each run's envs. Default: the cores divided among the
         jobs (:func:`~tactopt.runner.train_one`: all cores).
     torch_threads : int, optional
-        ``torch.set_num_threads`` in each worker; default 1, None leaves torch's own. On a
-        shared or busy machine two OpenMP threads wait on each other at every barrier: a batch
-        of 512 took 242 ms with 2 threads against 30 ms with 1 while other work ran
-        (docs/training.md).
+        Torch threads of each run's learner; default: the run's cores (``env_procs``).
+        Collection and evaluation run the actor on one thread either way
+        (:class:`~tactopt.training.loop.PhaseThreads`). With more threads than free cores,
+        OpenMP threads wait on each other at every barrier: a batch of 512 took 242 ms with 2
+        threads against 30 ms with 1 while other work ran (docs/training.md), so on a shared
+        machine give 1.
+    device : str
+        The learners' device: ``auto`` (CUDA when present, the default), ``cpu``, ``cuda``
+        (every GPU, runs spread over them) or ``cuda:N``; not in a run key
+        (:mod:`tactopt.training.device`). A CUDA device this machine lacks is refused here
+        (for Ray, the cluster places runs on its GPUs).
+    runs_per_gpu : int
+        Runs that share one GPU at once (the pool executor hands GPUs out round-robin to the
+        runs it starts; Ray asks ``1/runs_per_gpu`` of a GPU a run).
     steal : bool
         Also take over runs that other live workers hold. Runs held by a dead process on this
         host are taken over anyway (that is how a killed plan resumes).
@@ -103,7 +114,9 @@ class RunOptions:
     jobs: int | None = None
     address: str | None = None
     env_procs: int | None = None
-    torch_threads: int | None = 1
+    torch_threads: int | None = None
+    device: str = "auto"
+    runs_per_gpu: int = 1
     steal: bool = False
     tensorboard: bool = True
     stepper: Stepper | str = Stepper.BATCHED
@@ -123,6 +136,20 @@ class RunOptions:
             raise RunOptionsError(f"run option stepper: {e}") from None
         for name in ("jobs", "env_procs", "torch_threads"):
             _positive_int_or_none(name, getattr(self, name))
+        _positive_int_or_none("runs_per_gpu", self.runs_per_gpu)
+        if self.runs_per_gpu is None:
+            raise RunOptionsError("run option runs_per_gpu must be a positive integer, got None")
+        try:
+            device = parse_device(self.device)
+            if self.executor is Executor.RAY and device.startswith("cuda:"):
+                raise DeviceError(
+                    f"device {self.device!r}: Ray places each run on a GPU itself; use cuda or auto"
+                )
+            if self.executor is not Executor.RAY:  # a cluster's GPUs are not this machine's
+                check_device(device)
+        except DeviceError as e:
+            raise RunOptionsError(f"run option device: {e}") from None
+        object.__setattr__(self, "device", device)
         if self.artifacts_root is not None and not isinstance(self.artifacts_root, (str, Path)):
             raise RunOptionsError(
                 f"run option artifacts_root must be a path or None, got {self.artifacts_root!r}"
@@ -165,17 +192,21 @@ class RunOptions:
     def resolved(self, artifacts_root: str, n_todo: int) -> RunOptions:
         """The copy the workers get: defaults filled in for ``n_todo`` runs on this machine.
 
-        ``jobs`` (1 for ``inline``), ``env_procs`` (the cores shared among the jobs) and the
-        claimed ``artifacts_root`` are set, the spec files of the spec hands registered here
+        ``jobs`` (1 for ``inline``), ``env_procs`` (the cores shared among the jobs),
+        ``torch_threads`` (default: ``env_procs``) and the claimed ``artifacts_root`` are set, the spec files of the spec hands registered here
         are added to ``hand_specs``; ``progress`` and ``callbacks`` (which live in this
         process) are dropped, so the copy pickles to a pool or Ray worker.
         """
         cores = os.cpu_count() or 1
         jobs = 1 if self.executor is Executor.INLINE else max(1, self.jobs or min(cores, max(1, n_todo)))
+        if self.executor is Executor.POOL:  # no more at once than the GPUs hold
+            jobs = min(jobs, GpuSlots(self.device, self.runs_per_gpu).capacity or jobs)
+        env_procs = self.env_procs or max(1, cores // jobs)
         return self.replace(
             artifacts_root=str(artifacts_root),
             jobs=jobs,
-            env_procs=self.env_procs or max(1, cores // jobs),
+            env_procs=env_procs,
+            torch_threads=self.torch_threads or env_procs,
             progress=None,
             callbacks=(),
             hand_specs=tuple(dict.fromkeys([*self.hand_specs, *spec_hand_files()])),

@@ -229,7 +229,7 @@ class Critic(nn.Module):
         gamma 0.99), coarser than the per-step reward differences the critic has to learn.
         """
         h = self.net[:-1](torch.cat([og, u / self.max_u], dim=-1))
-        with torch.autocast("cpu", enabled=False):
+        with torch.autocast(og.device.type, enabled=False):
             return self.net[-1](h.float())
 
 
@@ -434,6 +434,9 @@ class DDPGHer:
     replacement : the buffer's rule once full, ``random`` (Baselines) or ``fifo``
         (:class:`EpisodeReplay`).
     n_bool : trailing observation entries that are Boolean (stored as bits).
+    device : where the networks, optimisers and batches live (:mod:`tactopt.training.device`);
+        the replay buffer and normalisers stay on the host. The initial weights are drawn on
+        the CPU, so they are the same on every device.
     """
 
     def __init__(
@@ -451,7 +454,9 @@ class DDPGHer:
         masked_channels: int = 0,
         replacement: str = "random",
         n_bool: int = 0,
+        device: torch.device | str = "cpu",
     ):
+        self.device = torch.device(device)
         self.args, self.T, self.batch_size, self.max_u = args, horizon, batch_size, max_u
         self.gamma = args.discount(horizon)
         self.clip_return = 1.0 / (1.0 - self.gamma)
@@ -465,6 +470,8 @@ class DDPGHer:
             self.critic = Critic(n_in, act_dim, args.hidden, args.layers, max_u)
             self.actor_target = Actor(n_in, act_dim, args.hidden, args.layers, max_u)
             self.critic_target = Critic(n_in, act_dim, args.hidden, args.layers, max_u)
+        for net in (self.actor, self.critic, self.actor_target, self.critic_target):
+            net.to(self.device)
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.critic_target.load_state_dict(self.critic.state_dict())
         for p in [*self.actor_target.parameters(), *self.critic_target.parameters()]:
@@ -485,12 +492,12 @@ class DDPGHer:
     def _inputs(self, o: np.ndarray, g: np.ndarray) -> torch.Tensor:
         c = self.args.clip_obs
         og = np.concatenate([self.o_norm(np.clip(o, -c, c)), self.g_norm(np.clip(g, -c, c))], axis=-1)
-        return torch.as_tensor(og, dtype=torch.float32)
+        return torch.as_tensor(og, dtype=torch.float32).to(self.device)
 
     @torch.no_grad()
     def act(self, o: np.ndarray, g: np.ndarray, explore: bool) -> np.ndarray:
         """Actions for a batch of (o, g); with ``explore``, Baselines' noise + random actions."""
-        u = self.actor(self._inputs(o, g)).numpy()
+        u = self.actor(self._inputs(o, g)).cpu().numpy()
         if explore:
             n = u.shape[0]
             u = np.clip(
@@ -541,7 +548,7 @@ class DDPGHer:
             ``(batch, 1)`` float32. With ``bf16`` the target networks' hidden layers run
             under autocast; the critic's output layer, the sum and the clip stay float32.
         """
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.args.bf16):
+        with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.args.bf16):
             q2 = self.critic_target(og2, self.actor_target(og2))
         return torch.clamp(r.float() + self.gamma * q2, -self.clip_return, 0.0)
 
@@ -553,10 +560,10 @@ class DDPGHer:
         """
         b = self.buffer.sample(self.batch_size, self.rng, self.future_p, self.reward_fn)
         og, og2 = self._inputs(b["o"], b["g"]), self._inputs(b["o2"], b["g"])
-        u = torch.as_tensor(b["u"])
-        r = torch.as_tensor(b["r"]).unsqueeze(-1)
+        u = torch.as_tensor(b["u"]).to(self.device)
+        r = torch.as_tensor(b["r"]).unsqueeze(-1).to(self.device)
         y = self.td_target(og2, r)
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.args.bf16):
+        with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.args.bf16):
             q = self.critic(og, u)  # float32 output layer (Critic.forward)
         critic_loss = torch.mean((y - q) ** 2)
         self.critic_opt.zero_grad(set_to_none=True)
@@ -565,7 +572,7 @@ class DDPGHer:
         # the critic is not stepped yet: the actor's gradient goes through the same critic
         self.critic.requires_grad_(False)  # the actor needs dQ/du, not dQ/dw
         try:
-            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.args.bf16):
+            with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.args.bf16):
                 pi = self.actor(og)
                 q_pi = self.critic(og, pi)
             actor_loss = -q_pi.mean() + self.args.action_l2 * torch.mean(

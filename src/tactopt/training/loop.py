@@ -10,6 +10,13 @@ What a run does with an epoch's metrics is a callback of the loop, each readable
 * :class:`TensorBoardScalars`: the metrics as TensorBoard scalars, at env steps;
 * :class:`SaveCheckpoint`: the whole state, atomically, so a killed run resumes exactly.
 
+Each phase of a cycle gets the cores it can use (:class:`PhaseThreads`): collection runs the
+actor on one torch thread while the stepper's threads step the envs, the learner runs on
+all the run's cores while the envs wait. Measured on this project's 2-core machine
+(``benchmarks/results/learner.json``): one torch thread everywhere left a core idle while
+the learner ran; two everywhere slowed collection, the actor's forward pass on 24 rows
+contending with the stepper's threads.
+
 :func:`tactopt.training.run.train_spec` builds the loop from a run spec, resumes it from a
 checkpoint and passes these callbacks before the user's.
 """
@@ -29,7 +36,7 @@ from tactopt.store import RunSpec, Store
 from tactopt.training.budget import Budget
 from tactopt.training.callbacks import CallbackList, TrainingCallback
 from tactopt.training.ddpg_her import DDPGHer
-from tactopt.training.evaluate import evaluate_policy
+from tactopt.training.evaluate import evaluate_policy, torch_threads
 from tactopt.training.files import atomic_save
 
 log = logging.getLogger("tactopt.training.run")  # the run's log, as before the loop was split out
@@ -56,6 +63,22 @@ class Streams:
         )
 
 
+@dataclass(frozen=True)
+class PhaseThreads:
+    """Torch threads of each phase of a cycle: ``collect`` while the envs step (the actor's
+    forward pass on one row per env; also the test and evaluation episodes), ``learn`` for
+    the optimisation steps. None leaves torch's process-wide setting."""
+
+    collect: int | None = 1
+    learn: int | None = None
+
+    @classmethod
+    def for_cores(cls, cores: int) -> PhaseThreads:
+        """The default for a run that has ``cores`` cores: one while collecting, all of
+        them while learning."""
+        return cls(collect=1, learn=max(1, int(cores)))
+
+
 def reset_seeds(rng: np.random.Generator, n: int) -> np.ndarray:
     """``n`` episode reset seeds drawn from ``rng``."""
     return rng.integers(0, 2**31 - 1, size=n)
@@ -66,6 +89,9 @@ class TrainingLoop:
 
     Resumed from a checkpoint, ``start_epoch``, ``env_steps``, ``grad_steps`` and
     ``wall_before`` are the checkpoint's (and the agent and streams were loaded from it).
+    ``threads``: torch threads per phase (:class:`PhaseThreads`; default: one while collecting
+    and testing, torch's setting while learning). Thread counts do not enter the run key; they change float32 sums in their last
+    bits, so a run is reproduced bit for bit only on the same machine and threads.
     """
 
     def __init__(
@@ -79,7 +105,9 @@ class TrainingLoop:
         env_steps: int = 0,
         grad_steps: int = 0,
         wall_before: float = 0.0,
+        threads: PhaseThreads | None = None,
     ):
+        self.threads = threads or PhaseThreads()
         self.spec, self.budget, self.pool, self.agent, self.streams = spec, budget, pool, agent, streams
         self.start_epoch, self.env_steps, self.grad_steps = start_epoch, env_steps, grad_steps
         self.wall_before = wall_before
@@ -103,16 +131,13 @@ class TrainingLoop:
         losses, train_success = [], []
         t_epoch = time.perf_counter()
         for _ in range(b.cycles):
-            eps = self.pool.rollout(self._explore, reset_seeds(self.streams.train, b.episodes_per_cycle))
-            self.agent.store_episodes(eps.o, eps.ag, eps.g, eps.u)
-            self.env_steps += self.steps_per_cycle
-            train_success.append(float(eps.success.mean()))
-            for _ in range(b.batches):
-                losses.append(self.agent.train_batch())
-            self.grad_steps += b.batches
-            self.agent.update_targets()
+            train_success.append(self.collect())
+            losses += self.learn_cycle()
         test = evaluate_policy(
-            self._greedy, seeds=reset_seeds(self.streams.test, b.test_episodes), pool=self.pool
+            self._greedy,
+            seeds=reset_seeds(self.streams.test, b.test_episodes),
+            pool=self.pool,
+            threads=self.threads.collect,
         )
         return {
             "test_success": float(test.mean()),
@@ -125,13 +150,36 @@ class TrainingLoop:
             **{k: float(np.mean([d[k] for d in losses])) for k in losses[0]},
         }
 
+    def collect(self) -> float:
+        """A cycle's collection: ``episodes_per_cycle`` exploring episodes into the buffer;
+        returns their success rate."""
+        with torch_threads(self.threads.collect):
+            eps = self.pool.rollout(
+                self._explore, reset_seeds(self.streams.train, self.budget.episodes_per_cycle)
+            )
+            self.agent.store_episodes(eps.o, eps.ag, eps.g, eps.u)
+        self.env_steps += self.steps_per_cycle
+        return float(eps.success.mean())
+
+    def learn_cycle(self) -> list[dict[str, float]]:
+        """A cycle's learning: ``batches`` optimisation steps, then the target update; returns
+        each step's losses."""
+        with torch_threads(self.threads.learn):
+            losses = [self.agent.train_batch() for _ in range(self.budget.batches)]
+            self.agent.update_targets()
+        self.grad_steps += self.budget.batches
+        return losses
+
     def final_evaluation(self) -> list[float]:
         """Section IV-D: the success rate of each of ``eval_epochs`` greedy evaluation epochs."""
         b = self.budget
         return [
             float(
                 evaluate_policy(
-                    self._greedy, seeds=reset_seeds(self.streams.eval, b.eval_episodes), pool=self.pool
+                    self._greedy,
+                    seeds=reset_seeds(self.streams.eval, b.eval_episodes),
+                    pool=self.pool,
+                    threads=self.threads.collect,
                 ).mean()
             )
             for _ in range(b.eval_epochs)

@@ -78,7 +78,7 @@ def policy_state(agent: DDPGHer, spec: RunSpec) -> dict:
             "max_u": float(agent.max_u),
             "masked_channels": masked_channels(spec.params),
         },
-        "actor": {k: v.detach().clone() for k, v in agent.actor.state_dict().items()},
+        "actor": {k: v.detach().cpu().clone() for k, v in agent.actor.state_dict().items()},
         "o_norm": _to_torch(agent.o_norm.state_dict()),
         "g_norm": _to_torch(agent.g_norm.state_dict()),
     }

@@ -38,8 +38,16 @@ from tactopt.store import RunRecord, RunSpec, Store, StoreError
 from tactopt.training.budget import Budget
 from tactopt.training.callbacks import CallbackList, TrainingCallback
 from tactopt.training.ddpg_her import DDPGHer, DDPGHerArgs
+from tactopt.training.device import resolve_device
 from tactopt.training.evaluate import make_vec_env
-from tactopt.training.loop import LogToStore, SaveCheckpoint, Streams, TensorBoardScalars, TrainingLoop
+from tactopt.training.loop import (
+    LogToStore,
+    PhaseThreads,
+    SaveCheckpoint,
+    Streams,
+    TensorBoardScalars,
+    TrainingLoop,
+)
 from tactopt.training.policy import POLICY_FILE, save_policy
 from tactopt.training.spec import bool_entries, env_config, masked_channels
 
@@ -102,7 +110,7 @@ def _load_checkpoint(path: Path, spec: RunSpec, store: Store) -> dict | None:
         return None
     try:
         # a corrupted file can raise nearly anything from the unpickler or the zip reader
-        ck = torch.load(path, weights_only=False)
+        ck = torch.load(path, weights_only=False, map_location="cpu")  # any device resumes it
         owner = RunSpec.from_dict(ck["spec"]).key
         epoch = int(ck["epoch"])
         _ = (ck["agent"], ck["streams"], ck["env_steps"], ck["grad_steps"], ck["wall_time"])
@@ -161,6 +169,7 @@ def train_spec(
     tensorboard: bool = True,
     steal: bool = False,
     stepper: str = "batched",
+    device: str = "auto",
 ) -> RunRecord:
     """Train (or resume) the run ``spec`` and return its final record.
 
@@ -172,14 +181,17 @@ def train_spec(
     artifacts_dir : folder of this run's checkpoint and TensorBoard logs.
     env_procs : processes stepping the envs (the calling one included); does not change
         results.
-    torch_threads : if given, ``torch.set_num_threads`` for this process (executors set it in
-        their workers).
+    torch_threads : torch threads of the learner (default: ``env_procs``, the run's cores);
+        collection and evaluation run the actor on one (:class:`~tactopt.training.loop.PhaseThreads`).
     callbacks : :class:`TrainingCallback` hooks; one that raises aborts the run (recorded as
         failed, resumable).
     tensorboard : write TensorBoard scalars under ``artifacts_dir/tb``.
     steal : claim the run even if another live worker holds it.
     stepper : what steps the envs: ``batched`` (:mod:`tactopt.envs.batched`, default) or
         ``gym`` (the Gymnasium-Robotics envs); does not change results.
+    device : the learner's device, ``auto`` (CUDA when present), ``cpu`` or ``cuda[:N]``
+        (:mod:`tactopt.training.device`); not in the run key. Refused (a ``DeviceError``)
+        before the run is claimed when this machine lacks it.
 
     Returns
     -------
@@ -190,6 +202,7 @@ def train_spec(
     RunBusy if a live worker holds the run; whatever the training raised (after recording
     the run as failed).
     """
+    dev = resolve_device(device)
     done = claim_run(store, spec, steal=steal)
     if done is not None:
         return done
@@ -203,6 +216,7 @@ def train_spec(
             CallbackList(callbacks),
             tensorboard,
             stepper=stepper,
+            device=dev,
         )
     except BaseException as e:
         record_failure(store, spec.key)
@@ -216,7 +230,15 @@ def train_spec(
 
 
 def _train(
-    spec, store, out: Path, env_procs, torch_threads, cb: CallbackList, tensorboard: bool, stepper="batched"
+    spec,
+    store,
+    out: Path,
+    env_procs,
+    torch_threads,
+    cb: CallbackList,
+    tensorboard: bool,
+    stepper="batched",
+    device=None,
 ):
     params = spec.params
     if params.get("algo") != ALGO:
@@ -228,8 +250,7 @@ def _train(
         )
     budget = Budget.from_dict(params["budget"])
     args = DDPGHerArgs(**params["args"])
-    if torch_threads:
-        torch.set_num_threads(int(torch_threads))
+    threads = PhaseThreads(collect=1, learn=int(torch_threads or env_procs or 1))
     out.mkdir(parents=True, exist_ok=True)
     ckpt_path = out / CHECKPOINT
     for stale in out.glob(f".{CHECKPOINT}.*.tmp"):  # a save cut short by a kill; we hold the claim
@@ -265,6 +286,7 @@ def _train(
             masked_channels=masked_channels(params),
             replacement=budget.replacement,
             n_bool=bool_entries(params, pool.obs_dim),
+            device=device or "cpu",
         )
         agent = new_agent()
 
@@ -291,7 +313,7 @@ def _train(
             else None
         )
         loop = TrainingLoop(
-            spec, budget, pool, agent, streams, start_epoch, env_steps, grad_steps, wall_before
+            spec, budget, pool, agent, streams, start_epoch, env_steps, grad_steps, wall_before, threads
         )
         try:
             # the store first (a checkpoint is trusted only with its epochs logged), then
