@@ -29,10 +29,11 @@ load falls on all of them alike). ``--sb3`` adds SB3 DDPG + HerReplayBuffer like
 (``bench_sb3_fair.py``'s settings and caveats; its learner on all cores, its envs on
 ``SubprocVecEnv`` processes, one per core) to the same alternation.
 
-``--baseline-commit REV`` times the same cycle with the code of commit ``REV`` (a temporary
-``git worktree``; its ``bench_sb3_fair.Ours``, the loop's cycle, on its default of one torch
-thread) in a subprocess after the alternation: the old commit against the new in one run,
-though not interleaved with it.
+``--baseline-commit REV`` adds the same cycle with the code of commit ``REV`` to the
+alternation: a subprocess running from a temporary ``git worktree`` of ``REV`` times its
+``bench_sb3_fair.Ours`` (the loop's cycle, on that commit's default of one torch thread for
+the whole process) one cycle at a time, when asked, so old and new commits take turns on
+the same cores in one run.
 
 The machine may be shared: the load average is recorded before and after every part.
 """
@@ -150,45 +151,50 @@ def learner_part(loop: TrainingLoop, cores: int, reps: int, log) -> list[dict]:
 
 
 BASELINE = """
-import json, sys, time, statistics, torch
+import json, sys, torch
 sys.path.insert(0, "benchmarks")
 torch.set_num_threads(1)  # the old default: RunOptions.torch_threads = 1 for the whole process
 from bench_sb3_fair import Ours
 o = Ours(sys.argv[1], sys.argv[2], int(sys.argv[3]), 1_000_000)
-o.cycle()
-rows = [o.cycle() for _ in range(int(sys.argv[4]))]
-print(json.dumps([{"collect_s": c, "learn_s": t, "cycle_s": c + t} for c, t in rows]))
+o.cycle()  # warm-up
+print("ready", flush=True)
+for _ in sys.stdin:  # one cycle per line asked
+    c, t = o.cycle()
+    print(json.dumps({"collect_s": c, "learn_s": t}), flush=True)
 """
 
 
-def baseline(rev: str, task: str, config: str, cores: int, cycles: int, log) -> dict:
-    """The paper cycle timed with commit ``rev``'s code in a subprocess (a temporary worktree)."""
-    sha = subprocess.check_output(["git", "rev-parse", rev], text=True).strip()
-    with tempfile.TemporaryDirectory() as d:
-        wt = Path(d) / "baseline"
-        subprocess.check_call(["git", "worktree", "add", "--detach", "-q", str(wt), sha])
-        try:
-            env = {**os.environ, "PYTHONPATH": str(wt / "src")}
-            out = subprocess.check_output(
-                [sys.executable, "-c", BASELINE, task, config, str(cores), str(cycles)],
-                cwd=wt,
-                env=env,
-                text=True,
-            )
-        finally:
-            subprocess.call(["git", "worktree", "remove", "--force", str(wt)])
-    rows = json.loads(out.strip().splitlines()[-1])
-    for r in rows:
-        log(
-            f"baseline {sha[:8]}: collect {r['collect_s']:.2f} s, learn {r['learn_s']:.2f} s, cycle {r['cycle_s']:.2f} s"
+class Baseline:
+    """Commit ``rev``'s paper cycle in a subprocess (from a temporary worktree), one per call."""
+
+    def __init__(self, rev: str, task: str, config: str, cores: int):
+        self.sha = subprocess.check_output(["git", "rev-parse", rev], text=True).strip()
+        self.tmp = tempfile.TemporaryDirectory()
+        self.wt = Path(self.tmp.name) / "baseline"
+        subprocess.check_call(["git", "worktree", "add", "--detach", "-q", str(self.wt), self.sha])
+        env = {**os.environ, "PYTHONPATH": str(self.wt / "src")}
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", BASELINE, task, config, str(cores)],
+            cwd=self.wt,
+            env=env,
+            text=True,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
         )
-    return {
-        "commit": sha,
-        "torch_threads": 1,
-        "cycles": rows,
-        **{k: statistics.median(r[k] for r in rows) for k in ("collect_s", "learn_s", "cycle_s")},
-        "loadavg": _meta.loadavg(),
-    }
+        if self.proc.stdout.readline().strip() != "ready":
+            raise RuntimeError(f"the baseline at {self.sha[:8]} did not start")
+
+    def cycle(self) -> tuple[float, float]:
+        self.proc.stdin.write("\n")
+        self.proc.stdin.flush()
+        r = json.loads(self.proc.stdout.readline())
+        return r["collect_s"], r["learn_s"]
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait(timeout=60)
+        subprocess.call(["git", "worktree", "remove", "--force", str(self.wt)])
+        self.tmp.cleanup()
 
 
 def main(argv=None):
@@ -248,12 +254,15 @@ def main(argv=None):
         torch.set_num_threads(cores)
         sb3 = SB3(a.task, a.config, cores, agent.gamma, 1_000_000)
         sb3.cycle()  # warm-up
-    rows = {p: [] for p in (*POLICIES, *(["sb3"] if sb3 else []))}
+    base = Baseline(a.baseline_commit, a.task, a.config, cores) if a.baseline_commit else None
+    rows = {p: [] for p in (*POLICIES, *(["sb3"] if sb3 else []), *(["baseline"] if base else []))}
     for i in range(a.cycles):
         for p in rows:
             if p == "sb3":
                 with torch_threads(cores):
                     c, t = sb3.cycle()
+            elif p == "baseline":
+                c, t = base.cycle()
             else:
                 t0 = time.perf_counter()
                 loops[p].collect()
@@ -264,6 +273,9 @@ def main(argv=None):
             log(f"cycle {i} {p:5s}: collect {c:.2f} s, learn {t:.2f} s, cycle {c + t:.2f} s")
     if sb3:
         sb3.close()
+    if base:
+        base.close()
+        res["baseline_commit"] = base.sha
     pool.close()
     res["loadavg"]["end"] = _meta.loadavg()
     med = {
@@ -275,10 +287,6 @@ def main(argv=None):
     res["phase_speedup_means"] = "median cycle of each policy / median cycle of `phase` (>1: phase is faster)"
     full = [r for r in res["learner"] if r["batch"] == 3072 and r["torch_threads"] == cores]
     res["ratio_to_limit_3072_all_threads"] = full[0]["ratio_to_limit"]
-    if a.baseline_commit:
-        res["baseline"] = baseline(a.baseline_commit, a.task, a.config, cores, a.cycles, log)
-        res["baseline_over_phase"] = res["baseline"]["cycle_s"] / med["phase"]["cycle_s"]
-        res["loadavg"]["end"] = _meta.loadavg()
     res["machine"]["loadavg_after"] = res["loadavg"]["end"]
     _meta.write_json(a.out, res)
     log("\npolicy  collect s  learn s  cycle s  vs phase")
@@ -286,11 +294,6 @@ def main(argv=None):
         m = med[p]
         log(
             f"{p:6s} {m['collect_s']:9.2f} {m['learn_s']:8.2f} {m['cycle_s']:8.2f} {res['phase_speedup'][p]:8.2f}x"
-        )
-    if a.baseline_commit:
-        b = res["baseline"]
-        log(
-            f"{b['commit'][:8]} {b['collect_s']:7.2f} {b['learn_s']:8.2f} {b['cycle_s']:8.2f} {res['baseline_over_phase']:8.2f}x"
         )
     log(f"wrote {a.out}")
 
