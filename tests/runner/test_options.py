@@ -168,3 +168,11 @@ def test_a_plan_resolves_configurations_for_its_tasks_hand():
     assert plan.configs[0].hand == "allegro" and plan.specs()[0].params["hand"] == "allegro"
     with pytest.raises(PlanError, match="different hands"):
         Plan(("allegro-cube", "block"), ("A0",), (0,), "smoke")
+
+
+def test_omp_num_threads_caps_the_learners_default_threads(tmp_path, monkeypatch):
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    assert RunOptions(env_procs=2).resolved(str(tmp_path), 1).torch_threads == 1
+    assert RunOptions(env_procs=2, torch_threads=2).resolved(str(tmp_path), 1).torch_threads == 2  # explicit wins
+    monkeypatch.setenv("OMP_NUM_THREADS", "junk")
+    assert RunOptions(env_procs=2).resolved(str(tmp_path), 1).torch_threads == 2

@@ -45,6 +45,13 @@ class Executor(str, enum.Enum):
             raise InputError(f"unknown executor {value!r}; choose one of {[e.value for e in cls]}") from None
 
 
+def omp_threads() -> int | None:
+    """``OMP_NUM_THREADS`` when it is set to a positive integer (the standard knob a user of a
+    shared machine sets to 1), else None."""
+    v = os.environ.get("OMP_NUM_THREADS", "").strip()
+    return int(v) if v.isdigit() and int(v) > 0 else None
+
+
 def _positive_int_or_none(name: str, value) -> None:
     if value is None:
         return
@@ -74,7 +81,8 @@ class RunOptions:
         Processes (or threads) stepping each run's envs. Default: the cores divided among the
         jobs (:func:`~tactopt.runner.train_one`: all cores).
     torch_threads : int, optional
-        Torch threads of each run's learner; default: the run's cores (``env_procs``).
+        Torch threads of each run's learner; default: the run's cores (``env_procs``), at
+        most ``OMP_NUM_THREADS`` where that is set.
         Collection and evaluation run the actor on one thread either way
         (:class:`~tactopt.training.loop.PhaseThreads`). With more threads than free cores,
         OpenMP threads wait on each other at every barrier: a batch of 512 took 242 ms with 2
@@ -206,7 +214,7 @@ class RunOptions:
             artifacts_root=str(artifacts_root),
             jobs=jobs,
             env_procs=env_procs,
-            torch_threads=self.torch_threads or env_procs,
+            torch_threads=self.torch_threads or min(env_procs, omp_threads() or env_procs),
             progress=None,
             callbacks=(),
             hand_specs=tuple(dict.fromkeys([*self.hand_specs, *spec_hand_files()])),
