@@ -7,6 +7,8 @@ Run from the repository root, in resumable parts (each part reads what the store
     .venv/bin/python benchmarks/bench_cube_learning.py train --task leap-cube --store results/hands.db
     # 2. the curves and final success of both, and the untrained baselines, into the JSON
     .venv/bin/python benchmarks/bench_cube_learning.py summary --store results/hands.db
+    # a second seed: the same three commands with --seed 1 (its summary goes beside the
+    # first seed's, under "summary_seed"; "by_seed" lists every seed's verdict per hand)
 
 ``train`` trains the spec ``tactopt train --task T --config A17 --seed S --budget B`` makes
 (through :func:`tactopt.runner.train_one`), so a run the CLI already trained into the store has
@@ -233,9 +235,13 @@ def part_summary(a) -> None:
     }
     with _locked(a.out):
         d = _read(a.out)
-        for h, e in hands.items():
-            _supersede(d, "summary", h, e)
-        d["summary"] = summary
+        if a.seed == 0:  # the first seed's summary, where the file always kept it
+            for h, e in hands.items():
+                _supersede(d, "summary", h, e)
+            d["summary"] = summary
+        else:  # further seeds beside it, one summary each
+            d.setdefault("summary_seed", {})[str(a.seed)] = summary
+        d["by_seed"] = _by_seed(d)
         _write(a.out, d)
     short = {
         h: {k: e.get(k) for k in ("state", "final_success", "eval_success_mean")}
@@ -245,6 +251,24 @@ def part_summary(a) -> None:
         for h, e in hands.items()
     }
     print(json.dumps(short, indent=1))
+
+
+def _by_seed(d: dict) -> dict:
+    """Per hand, per seed: final success, the better baseline and whether it learns."""
+    out: dict = {}
+    summaries = [d.get("summary", {}), *d.get("summary_seed", {}).values()]
+    for summ in summaries:
+        for h, e in summ.get("hands", {}).items():
+            learns = e.get("learns") or {}
+            out.setdefault(h, {})[str(e.get("seed"))] = {
+                "key": e.get("key"),
+                "final_success": e.get("final_success"),
+                "baseline": learns.get("baseline"),
+                "difference": learns.get("difference"),
+                "se_difference": learns.get("se_difference"),
+                "learns": learns.get("learns"),
+            }
+    return out
 
 
 def _fail(msg: str) -> None:

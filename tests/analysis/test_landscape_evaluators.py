@@ -128,7 +128,9 @@ def test_rl_evaluator_uses_runner_api(store, monkeypatch):
     def make_spec(task, config, seed, budget):
         return RunSpec(task=task, config=config, seed=seed, budget=budget, evaluator="rl")
 
-    def run_specs(specs, st, executor="pool", jobs=None, address=None, progress=True):
+    def run_specs(
+        specs, st, executor="pool", jobs=None, address=None, progress=True, device="auto", runs_per_gpu=1
+    ):
         calls.append(len(specs))
         out = []
         for sp in specs:

@@ -173,6 +173,8 @@ def test_a_plan_resolves_configurations_for_its_tasks_hand():
 def test_omp_num_threads_caps_the_learners_default_threads(tmp_path, monkeypatch):
     monkeypatch.setenv("OMP_NUM_THREADS", "1")
     assert RunOptions(env_procs=2).resolved(str(tmp_path), 1).torch_threads == 1
-    assert RunOptions(env_procs=2, torch_threads=2).resolved(str(tmp_path), 1).torch_threads == 2  # explicit wins
+    assert (
+        RunOptions(env_procs=2, torch_threads=2).resolved(str(tmp_path), 1).torch_threads == 2
+    )  # explicit wins
     monkeypatch.setenv("OMP_NUM_THREADS", "junk")
     assert RunOptions(env_procs=2).resolved(str(tmp_path), 1).torch_threads == 2
