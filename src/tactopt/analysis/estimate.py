@@ -545,8 +545,10 @@ def study_time(
 ) -> StudyTime:
     """Core-hours and wall hours of ``plan`` with ``jobs`` runs at once, and on ``workers`` machines.
 
-    Each run takes one core (the pool executor's ``env_procs = cores / jobs`` and one torch
-    thread); its time is :meth:`Calibration.run_seconds`. ``workers``: a projection at
+    Each run takes one core (the pool executor's ``env_procs = cores / jobs``, and as many
+    learner threads); its time is :meth:`Calibration.run_seconds`. A batch of fewer runs than
+    cores gives each run more cores (``PhaseThreads``), which this model does not count: its
+    wall time is then an upper bound. ``workers``: a projection at
     ``workers x jobs`` runs at once, this machine's throughput each, no scheduling overhead.
     """
     run_s = cal.run_seconds(plan.run)
