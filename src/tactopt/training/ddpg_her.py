@@ -37,7 +37,8 @@ by default. ``bf16=True`` turns on bfloat16 autocast for the forward/backward pa
 weights, Adam state, losses, the critic's output layer and the TD target stay float32, since
 bf16 resolves only 0.25 at |Q| ~ 40; ``tests/training/test_ddpg_her.py`` checks both against
 the float32 learner): on a CPU with AMX it was measured 2.7x
-faster at batch 3072, on a CPU without it (AVX2 only) 8-11x *slower*
+faster at batch 3072, on one with AVX512-BF16 but no AMX 3.7x faster
+(``learner_precision_avx512.json``), on one with AVX2 only 8-11x *slower*
 (``benchmarks/results/learner_precision.json``); its effect on learning is not measured
 (``benchmarks/bench_precision_learning.py`` does it, in resumable parts; ``docs/training.md``).
 """
