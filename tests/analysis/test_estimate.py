@@ -292,7 +292,7 @@ def test_the_estimate_is_a_stable_json_dict(tmp_path):
         "projection: 3 x this machine's measured throughput, assumes no scheduling overhead"
     )
     assert "amortized_validation.json" in d["detectable"]["noise_source"]
-    assert "does not exist yet" in d["budget_curve"]
+    assert E.CURVE_FILE in d["budget_curve"]  # the committed curve, or that it does not exist yet
     # the paper's A92-A0 gap on block (A0 at 67.3 % of A92) at A92 success 0.4
     assert d["detectable"]["paper"][1]["delta"] == pytest.approx(0.4 * (1 - 0.673))
 
@@ -321,8 +321,24 @@ def test_without_any_seed_noise_the_mde_is_said_to_be_a_lower_bound(tmp_path):
 
 def test_the_budget_curve_line(tmp_path):
     assert "does not exist yet" in E.budget_curve("quick", tmp_path)
+    gap = {"diff": 0.02, "se_paired_episodes": 0.03, "seed_level_se": 0.05, "seeds": [0, 1]}
     (tmp_path / E.CURVE_FILE).write_text(
-        json.dumps({"checkpoints": [{"env_steps": 200_000}, {"env_steps": 1_600_000}]})
+        json.dumps({"curve": [{"env_steps": 100_000}, {"env_steps": 300_000, "A92_minus_A0": gap}]})
     )
-    assert "nearest checkpoint is 200,000" in E.budget_curve("quick", tmp_path)
-    assert "beyond the measured curve" in E.budget_curve("paper", tmp_path)
+    line = E.budget_curve("quick", tmp_path)  # 400k: past the last point
+    assert "reaches 300,000" in line and "+0.020 (se 0.050, 2 seed(s))" in line
+    assert "extrapolated" in line
+    gap2 = {**gap, "diff": -0.01}
+    (tmp_path / E.CURVE_FILE).write_text(
+        json.dumps(
+            {
+                "curve": [
+                    {"env_steps": 300_000, "A92_minus_A0": gap},
+                    {"env_steps": 450_000, "A92_minus_A0": gap2},
+                ]
+            }
+        )
+    )
+    assert "measured A92 - A0 at 450,000 env steps: -0.010" in E.budget_curve("quick", tmp_path)
+    (tmp_path / E.CURVE_FILE).write_text(json.dumps({"curve": [{"env_steps": 100_000}]}))
+    assert "no A92-A0 point yet" in E.budget_curve("quick", tmp_path)

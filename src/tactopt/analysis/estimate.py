@@ -1010,7 +1010,12 @@ def detectable_effect(
 
 
 def budget_curve(budget: str, results_dir: Path = RESULTS_DIR) -> str:
-    """Where ``budget``'s training steps lie against the measured A92-A0 curve, in one line."""
+    """Where ``budget``'s training steps lie against the measured A92-A0 curve, in one line.
+
+    The curve is ``benchmarks/bench_touch_vs_budget.py``'s: rows of ``env_steps`` with the
+    paired ``A92_minus_A0`` difference (its standard error over episodes and, with 2+ seeds,
+    over seeds) where both configurations have a snapshot.
+    """
     path = Path(results_dir) / CURVE_FILE
     steps = get_budget(budget).train_env_steps()
     if not path.exists():
@@ -1020,18 +1025,25 @@ def budget_curve(budget: str, results_dir: Path = RESULTS_DIR) -> str:
         )
     try:
         d = json.loads(path.read_text())
-        points = sorted(int(p["env_steps"]) for p in d.get("checkpoints", []))
+        rows = {int(r["env_steps"]): r["A92_minus_A0"] for r in d.get("curve", []) if "A92_minus_A0" in r}
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return f"benchmarks/results/{CURVE_FILE} could not be read"
-    if not points:
-        return f"benchmarks/results/{CURVE_FILE} holds no checkpoints yet"
-    if steps > points[-1]:
+    if not rows:
+        return f"benchmarks/results/{CURVE_FILE} holds no A92-A0 point yet"
+    last = max(rows)
+    near = min(rows, key=lambda x: abs(x - steps))
+    g = rows[near]
+    se = [x for x in (g.get("se_paired_episodes"), g.get("seed_level_se")) if x is not None]
+    gap = (
+        f"measured A92 - A0 at {near:,} env steps: {g['diff']:+.3f}"
+        f" (se {max(se):.3f}, {len(g.get('seeds', []))} seed(s))"
+    )
+    if steps > last:
         return (
-            f"{steps:,} env steps lie beyond the measured curve (benchmarks/results/{CURVE_FILE} "
-            f"reaches {points[-1]:,}): the gap at this budget is extrapolated, not measured"
+            f"{steps:,} env steps lie beyond the measured curve (benchmarks/results/{CURVE_FILE}"
+            f" reaches {last:,}; {gap}): the gap at this budget is extrapolated, not measured"
         )
-    near = min(points, key=lambda x: abs(x - steps))
-    return f"{steps:,} env steps: the measured curve's nearest checkpoint is {near:,} (benchmarks/results/{CURVE_FILE})"
+    return f"{steps:,} env steps: {gap} (benchmarks/results/{CURVE_FILE})"
 
 
 # -- the whole estimate ----------------------------------------------------------------------
