@@ -127,12 +127,17 @@ class TrainingLoop:
     def epoch(self) -> dict[str, float]:
         """One epoch: ``cycles`` x (collect, learn ``batches``, update targets), then the test
         episodes; returns its metrics (the store's and TensorBoard's names)."""
-        b = self.budget
         losses, train_success = [], []
         t_epoch = time.perf_counter()
-        for _ in range(b.cycles):
+        for _ in range(self.budget.cycles):
             train_success.append(self.collect())
             losses += self.learn_cycle()
+        return self.end_epoch(t_epoch, train_success, losses)
+
+    def end_epoch(self, t_epoch: float, train_success: list[float], losses: list[dict]) -> dict[str, float]:
+        """An epoch's test episodes, then its metrics, after its cycles (which started at
+        ``t_epoch``, a ``time.perf_counter()``) collected ``train_success`` and learnt ``losses``."""
+        b = self.budget
         test = evaluate_policy(
             self._greedy,
             seeds=reset_seeds(self.streams.test, b.test_episodes),

@@ -240,33 +240,82 @@ def _train(
     stepper="batched",
     device=None,
 ):
-    params = spec.params
-    if params.get("algo") != ALGO:
-        raise ValueError(f"run {spec.key}: params['algo'] is {params.get('algo')!r}, expected {ALGO!r}")
-    if params.get("learner", 1) != LEARNER_VERSION:  # runs before the version was recorded: 1
-        raise ValueError(
-            f"run {spec.key} was started by learner version {params.get('learner', 1)}; this tactopt"
-            f" trains version {LEARNER_VERSION} and does not resume it (start a new run)"
-        )
-    budget = Budget.from_dict(params["budget"])
-    args = DDPGHerArgs(**params["args"])
-    threads = PhaseThreads(collect=1, learn=int(torch_threads or env_procs or 1))
-    out.mkdir(parents=True, exist_ok=True)
-    ckpt_path = out / CHECKPOINT
-    for stale in out.glob(f".{CHECKPOINT}.*.tmp"):  # a save cut short by a kill; we hold the claim
-        stale.unlink(missing_ok=True)
-    streams = Streams.from_seed(int(spec.seed))
+    with RunSession(spec, store, out, env_procs, torch_threads, cb, tensorboard, stepper, device) as run:
+        return run.finish(run.loop.learn(run.callbacks()))
 
-    pool = make_vec_env(
-        spec.task,
-        env_config(spec),
-        n_envs=budget.episodes_per_cycle,
-        procs=env_procs,
-        touch=params.get("touch", "boolean"),
-        max_episode_steps=budget.max_episode_steps,
-        stepper=stepper,
-    )
-    try:
+
+class RunSession:
+    """One claimed run's training, from its spec to its result: ``with RunSession(...) as run``
+    builds the env pool, the agent and the :class:`TrainingLoop` (resumed from the
+    checkpoint), ``run.callbacks()`` are the loop's callbacks (the store, TensorBoard, the
+    checkpoint, then the user's), ``run.finish(eval_successes)`` saves the policy and returns
+    the result and artifacts. Leaving closes the pool and the TensorBoard writer.
+
+    :func:`train_spec` trains one; :func:`tactopt.training.batched.train_specs_batched` runs
+    several sessions' loops in lockstep with one learner.
+    """
+
+    def __init__(
+        self,
+        spec,
+        store,
+        out: Path,
+        env_procs,
+        torch_threads,
+        cb: CallbackList,
+        tensorboard: bool,
+        stepper="batched",
+        device=None,
+    ):
+        self.spec, self.store, self.out, self.cb = spec, store, Path(out), cb
+        self.env_procs, self.torch_threads, self.tensorboard = env_procs, torch_threads, tensorboard
+        self.stepper, self.device = stepper, device
+        self.pool = self.tb = None
+
+    def __enter__(self) -> RunSession:
+        try:
+            self._build()
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        try:
+            if self.tb is not None:
+                self.tb.close()
+        finally:
+            if self.pool is not None:
+                self.pool.close()
+
+    def _build(self) -> None:
+        spec, store, out = self.spec, self.store, self.out
+        params = spec.params
+        if params.get("algo") != ALGO:
+            raise ValueError(f"run {spec.key}: params['algo'] is {params.get('algo')!r}, expected {ALGO!r}")
+        if params.get("learner", 1) != LEARNER_VERSION:  # runs before the version was recorded: 1
+            raise ValueError(
+                f"run {spec.key} was started by learner version {params.get('learner', 1)}; this tactopt"
+                f" trains version {LEARNER_VERSION} and does not resume it (start a new run)"
+            )
+        budget = Budget.from_dict(params["budget"])
+        args = DDPGHerArgs(**params["args"])
+        threads = PhaseThreads(collect=1, learn=int(self.torch_threads or self.env_procs or 1))
+        out.mkdir(parents=True, exist_ok=True)
+        self.ckpt_path = ckpt_path = out / CHECKPOINT
+        for stale in out.glob(f".{CHECKPOINT}.*.tmp"):  # a save cut short by a kill; we hold the claim
+            stale.unlink(missing_ok=True)
+        streams = Streams.from_seed(int(spec.seed))
+
+        self.pool = pool = make_vec_env(
+            spec.task,
+            env_config(spec),
+            n_envs=budget.episodes_per_cycle,
+            procs=self.env_procs,
+            touch=params.get("touch", "boolean"),
+            max_episode_steps=budget.max_episode_steps,
+            stepper=self.stepper,
+        )
         T = pool.horizon
         steps_per_cycle = budget.episodes_per_cycle * T
         buffer_size = min(budget.buffer_size, budget.epochs * budget.cycles * steps_per_cycle)
@@ -286,7 +335,7 @@ def _train(
             masked_channels=masked_channels(params),
             replacement=budget.replacement,
             n_bool=bool_entries(params, pool.obs_dim),
-            device=device or "cpu",
+            device=self.device or "cpu",
         )
         agent = new_agent()
 
@@ -305,51 +354,50 @@ def _train(
             env_steps, grad_steps, wall_before = ck["env_steps"], ck["grad_steps"], ck["wall_time"]
             log.info("run %s: resuming after epoch %d from %s", spec.key, ck["epoch"], ckpt_path)
         store.truncate_epochs(spec.key, after=start_epoch - 1)
-        cb.on_run_start(spec.key, start_epoch, budget.epochs)
+        self.cb.on_run_start(spec.key, start_epoch, budget.epochs)
 
-        tb = (
-            TensorBoardScalars(out / "tb", purge_step=env_steps + 1 if ck is not None else 0)
-            if tensorboard
-            else None
-        )
-        loop = TrainingLoop(
+        if self.tensorboard:
+            self.tb = TensorBoardScalars(out / "tb", purge_step=env_steps + 1 if ck is not None else 0)
+        self.loop = TrainingLoop(
             spec, budget, pool, agent, streams, start_epoch, env_steps, grad_steps, wall_before, threads
         )
-        try:
-            # the store first (a checkpoint is trusted only with its epochs logged), then
-            # TensorBoard, the checkpoint, and the user's callbacks
-            eval_successes = loop.learn(
-                CallbackList(
-                    [LogToStore(store), *([tb] if tb else []), SaveCheckpoint(ckpt_path, loop), *cb.callbacks]
-                )
-            )
-        finally:
-            if tb is not None:
-                tb.close()
+
+    def callbacks(self) -> CallbackList:
+        """The store first (a checkpoint is trusted only with its epochs logged), then
+        TensorBoard, the checkpoint, and the user's callbacks."""
+        return CallbackList(
+            [
+                LogToStore(self.store),
+                *([self.tb] if self.tb else []),
+                SaveCheckpoint(self.ckpt_path, self.loop),
+                *self.cb.callbacks,
+            ]
+        )
+
+    def finish(self, eval_successes: list[float]) -> tuple[dict, dict]:
+        """The run's result and artifacts after its final evaluation; the policy file saved."""
+        loop, out, budget = self.loop, self.out, self.loop.budget
         wall = loop.wall_time()
-        env_steps, grad_steps = loop.env_steps, loop.grad_steps
-        last = store.epochs(spec.key)
+        last = self.store.epochs(self.spec.key)
         result = {
             "final_success": float(np.mean(eval_successes)),
             "eval_successes": eval_successes,
             "eval_episodes": int(budget.eval_episodes),
-            "env_steps": int(env_steps),
-            "grad_steps": int(grad_steps),
+            "env_steps": int(loop.env_steps),
+            "grad_steps": int(loop.grad_steps),
             "wall_time_s": float(wall),
             "epochs": int(budget.epochs),
             "last_test_success": float(last[-1]["test_success"]) if last else None,
-            "horizon": int(T),
+            "horizon": int(self.pool.horizon),
         }
         # the policy alone (actor + normalisers), loadable with weights_only=True
-        policy = save_policy(agent, spec, out / POLICY_FILE)
+        policy = save_policy(loop.agent, self.spec, out / POLICY_FILE)
         artifacts = {
-            "checkpoint": str(ckpt_path),
+            "checkpoint": str(self.ckpt_path),
             "policy": str(policy),
-            **({"tensorboard": str(out / "tb")} if tensorboard else {}),
+            **({"tensorboard": str(out / "tb")} if self.tensorboard else {}),
         }
         return result, artifacts
-    finally:
-        pool.close()
 
 
 def summarize(metrics: Mapping[str, Any]) -> str:
