@@ -151,3 +151,33 @@ def test_a_batched_study_refuses_runs_of_another_task_or_budget(tmp_path):
         with pytest.raises(InputError, match="batched study trains runs of one"):
             train_specs_batched([make_spec("block-rotate-z", "A21", 0, "smoke"), other], st, tmp_path / "x")
     assert st.runs() == []  # refused before anything was written
+
+
+def test_the_batched_executor_trains_a_plan_as_one_job(tmp_path, monkeypatch, capsys):
+    import tactopt.training.batched as B
+    from tactopt.cli import main
+    from tactopt.store import open_store
+
+    groups, real = [], B.train_specs_batched
+
+    def spy(specs, *a, **kw):
+        groups.append(sorted((s.config, s.seed) for s in specs))
+        return real(specs, *a, **kw)
+
+    monkeypatch.setattr(B, "train_specs_batched", spy)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "plan.toml").write_text(
+        'tasks = ["block-rotate-z"]\nconfigs = ["A21", "A0"]\nseeds = [0, 1]\nbudget = "smoke"\n'
+    )
+    assert main(["run", "plan.toml", "--executor", "batched", "--store", "s.db"]) == 0
+    st = open_store(tmp_path / "s.db")
+    recs = st.runs()
+    assert len(recs) == 4 and {r.state.value for r in recs} == {"complete"}
+    assert groups == [[("A0", 0), ("A0", 1), ("A21", 0), ("A21", 1)]]  # one batched job
+
+
+def test_the_batched_executor_refuses_the_gym_stepper():
+    from tactopt.runner import RunOptions, RunOptionsError
+
+    with pytest.raises(RunOptionsError, match="batched stepper"):
+        RunOptions(executor="batched", stepper="gym")

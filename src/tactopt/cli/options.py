@@ -79,7 +79,7 @@ class EvaluatorKind(str, enum.Enum):
 TASK_HELP = "see `tactopt tasks`"
 BUDGET_HELP = "smoke, demo, quick or paper"
 STRATEGY_HELP = "plackett_burman (the default), uncertainty, random, d_optimal, a_optimal, budget"
-EXECUTOR_HELP = "inline, pool or ray"
+EXECUTOR_HELP = "inline, pool, ray or batched"
 #: `--retrains` of `pipeline` (issue 13 items 4 and 6; tactopt.analysis.retrain; what it does:
 #: docs/cli.md#pipeline); `demo`'s says the same in the demo's terms.
 RETRAINS_HELP = "bias-correcting retrains (amortized), each one full training run per seed"

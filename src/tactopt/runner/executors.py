@@ -30,7 +30,7 @@ from contextlib import suppress
 from pathlib import Path
 
 from tactopt.errors import STORAGE_EXIT, StorageError
-from tactopt.runner.jobs import job_kind, run_job
+from tactopt.runner.jobs import JobKind, job_kind, run_job
 from tactopt.runner.options import Executor, RunOptions, RunOptionsError, options_from
 from tactopt.runner.progress import JobStatus, ProgressCallback, RichProgress, job_status
 from tactopt.store import RunRecord, RunSpec, RunState, Store, artifacts
@@ -293,8 +293,50 @@ def _cause_message(e: BaseException) -> str:
     return str(cause if isinstance(cause, StorageError) else e).strip().splitlines()[-1]
 
 
+class BatchedExecutor(ExecutorBackend):
+    """This process: the training runs of each (task, budget, hyperparameters) as one batched
+    job (:func:`~tactopt.training.batched.train_specs_batched`), groups one after another;
+    evaluation jobs one at a time as ``inline`` runs them. A group that fails is recorded as
+    failed, run by run (each resumes from its checkpoint), and the next group goes on."""
+
+    kind = Executor.BATCHED
+
+    def run(self, todo, store, options, poll=_no_poll, callbacks=()):
+        if callbacks:
+            raise RunOptionsError("run option callbacks: the batched executor takes none (runs share epochs)")
+        from tactopt.training.batched import train_specs_batched
+
+        groups: dict[tuple, list[RunSpec]] = {}
+        for spec in todo:
+            if job_kind(spec) is JobKind.TRAIN:
+                p = spec.params
+                key = (spec.task, repr(p.get("budget")), repr(p.get("args")), repr(p.get("touch")))
+                groups.setdefault(key, []).append(spec)
+            else:
+                run_job(spec.to_dict(), store, options)
+                poll()
+        for group in groups.values():
+            try:
+                train_specs_batched(
+                    group,
+                    store,
+                    options.artifacts_root,
+                    env_procs=options.env_procs or 1,
+                    torch_threads=options.torch_threads,
+                    tensorboard=options.tensorboard,
+                    steal=options.steal,
+                    stepper=options.stepper.value,
+                    device=options.device,
+                )
+            except StorageError:
+                raise
+            except Exception:  # recorded as failed by train_specs_batched; the next group goes on
+                log.warning("a batched group of %d runs failed", len(group), exc_info=True)
+            poll()
+
+
 _BACKENDS: dict[Executor, type[ExecutorBackend]] = {
-    b.kind: b for b in (InlineExecutor, PoolExecutor, RayExecutor)
+    b.kind: b for b in (InlineExecutor, PoolExecutor, RayExecutor, BatchedExecutor)
 }
 
 

@@ -31,11 +31,13 @@ class RunOptionsError(InputError):
 
 
 class Executor(str, enum.Enum):
-    """Where runs execute: this process, local spawned processes, or a Ray cluster."""
+    """Where runs execute: this process, local spawned processes, a Ray cluster, or this
+    process with the runs of one task and budget trained as one batched job."""
 
     INLINE = "inline"
     POOL = "pool"
     RAY = "ray"
+    BATCHED = "batched"
 
     @classmethod
     def parse(cls, value: Executor | str) -> Executor:
@@ -71,7 +73,8 @@ class RunOptions:
         (:mod:`tactopt.store.artifacts`).
     executor : Executor or str
         ``inline`` (this process, one run at a time), ``pool`` (local spawned processes, the
-        default) or ``ray``. :func:`~tactopt.runner.train_one` always trains in this process.
+        default), ``ray``, or ``batched`` (this process: the runs of each task and budget
+        trained in lockstep with one stacked learner, :mod:`tactopt.training.batched`). :func:`~tactopt.runner.train_one` always trains in this process.
     jobs : int, optional
         Runs at once (pool: processes; Ray with a local instance: its CPUs). Default: the
         machine's cores, at most the number of runs to do; ``inline`` runs one.
@@ -158,6 +161,10 @@ class RunOptions:
         except DeviceError as e:
             raise RunOptionsError(f"run option device: {e}") from None
         object.__setattr__(self, "device", device)
+        if self.executor is Executor.BATCHED and self.stepper is not Stepper.BATCHED:
+            raise RunOptionsError(
+                "run option stepper: the batched executor needs the batched stepper (stepper='batched')"
+            )
         if self.artifacts_root is not None and not isinstance(self.artifacts_root, (str, Path)):
             raise RunOptionsError(
                 f"run option artifacts_root must be a path or None, got {self.artifacts_root!r}"
@@ -206,7 +213,8 @@ class RunOptions:
         process) are dropped, so the copy pickles to a pool or Ray worker.
         """
         cores = os.cpu_count() or 1
-        jobs = 1 if self.executor is Executor.INLINE else max(1, self.jobs or min(cores, max(1, n_todo)))
+        one = self.executor in (Executor.INLINE, Executor.BATCHED)  # one process, every core
+        jobs = 1 if one else max(1, self.jobs or min(cores, max(1, n_todo)))
         if self.executor is Executor.POOL:  # no more at once than the GPUs hold
             jobs = min(jobs, GpuSlots(self.device, self.runs_per_gpu).capacity or jobs)
         env_procs = self.env_procs or max(1, cores // jobs)
