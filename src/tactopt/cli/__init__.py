@@ -163,7 +163,6 @@ DEMO = dict(
     landscape=0,
     cost_file=None,
     cost_exponent=1.0,
-    executor="pool",
     amortized={"base": "A21", "mask_dist": "keep-p", "episodes": 100, "source": None},
     stage1="A21,A0",
     retrains=0,  # `demo --retrains K`: none by default, so the demo keeps its hour
@@ -205,7 +204,7 @@ def demo(
     episodes (fidelity "amortized"). Resumable (rerun to continue)."""
     _pipeline(
         **{**DEMO, "seeds": str(seed), "retrains": retrains, "task": task, "verify_tasks": task},
-        jobs=jobs,
+        runs={"jobs": jobs},
         store=store,
         report=out_dir,
         present=_print_demo_summary,

@@ -266,6 +266,15 @@ def _cost_model(cost_file: Path | None, cost_exponent: float, hand=None):
 
 
 #: The amortized evaluator's options where a caller gives none (the `pipeline` defaults).
+#: How the rl and amortized evaluators' runs execute (`pipeline`'s options; `demo` keeps these).
+RUN_DEFAULTS = {
+    "executor": "pool",
+    "jobs": None,
+    "address": None,
+    "device": "auto",
+    "runs_per_gpu": 1,
+    "transfer_episodes": 1000,
+}
 AMORTIZED_DEFAULTS = {"base": "A21", "mask_dist": "keep-p", "episodes": 100, "source": None}
 #: `PipelineConfig` fields whose `pipeline` option is not ``--`` + the field's name.
 _CONFIG_OPTION = {"stage1_configs": "--stage1", "verify_baselines": "--stage1"}
@@ -417,24 +426,21 @@ def _transfer_pairs(text: str) -> tuple[tuple[str, str], ...]:
     return tuple(pairs)
 
 
-def _check_evaluator_options(
-    kind: EvaluatorKind,
-    executor: str,
-    transfer_episodes: int,
-    amortized: dict,
-    device: str = "auto",
-    runs_per_gpu: int = 1,
-):
-    """What the evaluators check only once they run: checked here, before the store is opened."""
+def _check_evaluator_options(kind: EvaluatorKind, runs: dict, amortized: dict):
+    """What the evaluators check only once they run: checked here, before the store is opened.
+
+    ``runs``: how runs execute (:data:`RUN_DEFAULTS`' keys)."""
     from tactopt.runner import Executor, RunOptions
 
+    runs = {**RUN_DEFAULTS, **runs}
+    transfer_episodes, executor = runs["transfer_episodes"], runs["executor"]
     if transfer_episodes % 50:
         raise UsageError(
             f"--transfer-episodes {transfer_episodes}: use a multiple of 50 (the t-tests' 50 blocks)"
         )
     Executor.parse(executor)
     if kind is not EvaluatorKind.synthetic:  # e.g. --device cuda on a machine without one
-        RunOptions(executor=executor, device=device, runs_per_gpu=runs_per_gpu)
+        RunOptions(executor=executor, device=runs["device"], runs_per_gpu=runs["runs_per_gpu"])
     if kind is EvaluatorKind.amortized:
         from tactopt.conditioning import ConditionedConfig, MaskDistribution
         from tactopt.configs import resolve

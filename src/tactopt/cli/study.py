@@ -28,6 +28,7 @@ from tactopt.cli.options import (
     MAX_RUNS_BUDGET,
     METHOD_HELP,
     RETRAINS_HELP,
+    RUN_DEFAULTS,
     STRATEGY_HELP,
     TASK_HELP,
     DeviceOpt,
@@ -179,15 +180,17 @@ def pipeline(
         batch_size=batch_size,
         verify_tasks=verify_tasks,
         transfer=transfer,
-        transfer_episodes=transfer_episodes,
         landscape=landscape,
         cost_file=cost_file,
         cost_exponent=cost_exponent,
-        executor=executor,
-        address=address,
-        jobs=jobs,
-        device=device,
-        runs_per_gpu=runs_per_gpu,
+        runs=dict(
+            executor=executor,
+            address=address,
+            jobs=jobs,
+            device=device,
+            runs_per_gpu=runs_per_gpu,
+            transfer_episodes=transfer_episodes,
+        ),
         store=store,
         report=report,
         amortized={"base": base, "mask_dist": mask_dist, "episodes": amortized_episodes, "source": source},
@@ -205,12 +208,7 @@ def _pipeline(
     evaluator,
     store,
     report,
-    jobs,
-    executor="pool",
-    address=None,
-    device="auto",
-    runs_per_gpu=1,
-    transfer_episodes=1000,
+    runs=None,
     amortized=None,
     cost_file=None,
     cost_exponent=1.0,
@@ -220,8 +218,9 @@ def _pipeline(
     """`pipeline` and `demo`: the options parsed once, the study run, its result presented
     (by ``present(result, store)``; default the pipeline's full summary).
 
-    ``study`` holds the options of :func:`_pipeline_config`. Everything is checked before
-    the store is opened, so bad input writes nothing.
+    ``study`` holds the options of :func:`_pipeline_config`, ``runs`` how runs execute
+    (:data:`RUN_DEFAULTS`). Everything is checked before the store is opened, so bad input
+    writes nothing.
     """
     import time
 
@@ -233,20 +232,12 @@ def _pipeline(
     cost_model = _cost_model(cost_file, cost_exponent, hand)
     config = _pipeline_config(kind, cost_model=cost_model, hand=hand, **study)
     _check_retrains_base(config.retrains, amortized["base"])
-    _check_evaluator_options(kind, executor, transfer_episodes, amortized, device, runs_per_gpu)
+    rl = {**RUN_DEFAULTS, **(runs or {}), "progress": True}
+    _check_evaluator_options(kind, rl, amortized)
     if report is not None:
         _check_output(report, "--report folder", folder=True)
-    rl = dict(
-        executor=executor,
-        jobs=jobs,
-        progress=True,
-        transfer_episodes=transfer_episodes,
-        address=address,
-        device=device,
-        runs_per_gpu=runs_per_gpu,
-    )
     st, ev, config = _pipeline_evaluator(kind, config, store, rl, amortized)
-    _print_estimate_line(config, executor, jobs, amortized["episodes"], transfer_episodes)
+    _print_estimate_line(config, rl, amortized["episodes"])
     t0 = time.time()
     with _pipeline_progress(kind) as progress:
         run = run_study(st, config, ev, progress)
@@ -260,7 +251,7 @@ def _pipeline(
     return run
 
 
-def _print_estimate_line(config, executor, jobs, amortized_episodes: int, transfer_episodes: int) -> None:
+def _print_estimate_line(config, rl: dict, amortized_episodes: int) -> None:
     """`tactopt estimate` in one line on stderr; hours only with this machine's calibration cached."""
     from tactopt.analysis.estimate import estimate_study, load_calibration, summary_line
 
@@ -269,10 +260,10 @@ def _print_estimate_line(config, executor, jobs, amortized_episodes: int, transf
             config,
             calibration=load_calibration(),  # never calibrates: the study does not wait for it
             calibration_cached=True,
-            executor=executor,
-            jobs=jobs,
+            executor=rl["executor"],
+            jobs=rl["jobs"],
             amortized_episodes=amortized_episodes,
-            transfer_episodes=transfer_episodes,
+            transfer_episodes=rl["transfer_episodes"],
         )
     except Exception:  # advice only: it never stops the study it describes
         logging.getLogger(__name__).warning("no estimate", exc_info=True)
@@ -301,7 +292,7 @@ def _pipeline_evaluator(kind: EvaluatorKind, config, store: str, rl: dict, amort
     ev = make_evaluator("rl", st, **rl)
     if kind is EvaluatorKind.amortized:
         # configurations outside the base (stage 1's A92..A29) and transfers are retrained
-        opts = {k: rl[k] for k in ("executor", "jobs", "progress", "address", "device", "runs_per_gpu")}
+        opts = {k: v for k, v in rl.items() if k != "transfer_episodes"}
         params = {k: amortized[k] for k in ("base", "mask_dist", "episodes", "source")}
         ev = make_evaluator("amortized", st, **params, fallback=ev, **opts)
         if ev.source is not None:
@@ -395,7 +386,7 @@ def estimate(
         hand=h,
     )
     _check_retrains_base(config.retrains, amortized["base"])
-    _check_evaluator_options(kind, executor, transfer_episodes, amortized)
+    _check_evaluator_options(kind, dict(executor=executor, transfer_episodes=transfer_episodes), amortized)
     st = None
     if store is not None:
         st = _open_existing_store(store)
