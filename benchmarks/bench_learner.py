@@ -219,7 +219,7 @@ def main(argv=None):
         "task": a.task,
         "config": a.config,
         "cores": cores,
-        "thread_settings": {p: vars(policy_threads(p, cores)) for p in POLICIES},
+        "policies": {p: vars(policy_threads(p, cores)) for p in POLICIES},
         "protocol": {
             "episodes_per_cycle": paper.episodes_per_cycle,
             "batches_per_cycle": paper.batches,
