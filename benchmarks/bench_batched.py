@@ -181,8 +181,9 @@ def main(argv=None):
     log = lambda msg: print(msg, flush=True)  # noqa: E731  (a script: printing is its job)
     out = Path(a.out)
     res = json.loads(out.read_text()) if out.exists() else {"benchmark": __doc__.splitlines()[0]}
+    head = _meta.header()  # before the part: its load average is the start's
     part = speed(a, log) if a.what == "speed" else drift(a, log)
-    res[a.what] = {**_meta.header(), "configs": a.configs, **part, "loadavg_end": _meta.loadavg()}
+    res[a.what] = {**head, "configs": a.configs, **part, "loadavg_end": _meta.loadavg()}
     _meta.write_json(out, res)
     log(f"wrote {out}")
 
