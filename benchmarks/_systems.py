@@ -32,6 +32,22 @@ def pool_agent(pool, args: DDPGHerArgs, *, batch_size: int, buffer_size: int, se
     )
 
 
+def paper_agent(pool, seed: int = 0, **kwargs) -> DDPGHer:
+    """:func:`pool_agent` at the paper protocol's learner: Baselines' arguments, batch 12 x
+    256, a 1M replay, Boolean touch entries stored as bits (as a paper run stores them)."""
+    from tactopt.sensors.shadow import NON_TOUCH_OBS_DIM
+
+    return pool_agent(
+        pool,
+        DDPGHerArgs(),
+        batch_size=DDPGHerArgs().batch_size * 12,
+        buffer_size=1_000_000,
+        seed=seed,
+        n_bool=pool.obs_dim - NON_TOUCH_OBS_DIM,
+        **kwargs,
+    )
+
+
 def sb3_ddpg_her(venv, *, seed: int, **kwargs):
     """SB3 DDPG + HER on ``venv`` at tactopt's settings where SB3 has them.
 

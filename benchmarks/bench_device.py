@@ -29,10 +29,9 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _meta  # noqa: E402  (benchmarks/ is not a package)
-from _systems import pool_agent  # noqa: E402
+from _systems import paper_agent  # noqa: E402
 
-from tactopt.sensors.shadow import NON_TOUCH_OBS_DIM  # noqa: E402
-from tactopt.training import DDPGHerArgs, get_budget  # noqa: E402
+from tactopt.training import get_budget  # noqa: E402
 from tactopt.training.evaluate import make_vec_env, torch_threads  # noqa: E402
 from tactopt.training.loop import PhaseThreads, Streams, TrainingLoop  # noqa: E402
 
@@ -44,15 +43,7 @@ def sync(device: torch.device) -> None:
 
 def bench(device: torch.device, pool, cores: int, cycles: int, reps: int, log) -> dict:
     paper = get_budget("paper")
-    agent = pool_agent(
-        pool,
-        DDPGHerArgs(),
-        batch_size=DDPGHerArgs().batch_size * paper.workers,
-        buffer_size=1_000_000,
-        seed=0,
-        n_bool=pool.obs_dim - NON_TOUCH_OBS_DIM,
-        device=device,
-    )
+    agent = paper_agent(pool, device=device)
     loop = TrainingLoop(None, paper, pool, agent, Streams.from_seed(0), threads=PhaseThreads.for_cores(cores))
     loop.collect(), loop.learn_cycle()  # warm-up (CUDA context, allocator, kernels)
     sync(device)

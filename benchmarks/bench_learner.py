@@ -56,9 +56,8 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _meta  # noqa: E402  (benchmarks/ is not a package)
-from _systems import pool_agent  # noqa: E402
+from _systems import paper_agent  # noqa: E402
 
-from tactopt.sensors.shadow import NON_TOUCH_OBS_DIM  # noqa: E402
 from tactopt.training import DDPGHerArgs, get_budget  # noqa: E402
 from tactopt.training.evaluate import make_vec_env, torch_threads  # noqa: E402
 from tactopt.training.loop import PhaseThreads, Streams, TrainingLoop  # noqa: E402
@@ -229,14 +228,7 @@ def main(argv=None):
         "loadavg": {},
     }
     pool = make_vec_env(a.task, a.config, n_envs=paper.episodes_per_cycle, procs=cores)
-    agent = pool_agent(
-        pool,
-        DDPGHerArgs(),
-        batch_size=DDPGHerArgs().batch_size * paper.workers,
-        buffer_size=1_000_000,
-        seed=0,
-        n_bool=pool.obs_dim - NON_TOUCH_OBS_DIM,
-    )
+    agent = paper_agent(pool)
     loops = {
         p: TrainingLoop(None, paper, pool, agent, Streams.from_seed(0), threads=policy_threads(p, cores))
         for p in POLICIES

@@ -229,18 +229,10 @@ def train_spec(
     return rec
 
 
-def _train(
-    spec,
-    store,
-    out: Path,
-    env_procs,
-    torch_threads,
-    cb: CallbackList,
-    tensorboard: bool,
-    stepper="batched",
-    device=None,
-):
-    with RunSession(spec, store, out, env_procs, torch_threads, cb, tensorboard, stepper, device) as run:
+def _train(*args, **kwargs) -> tuple[dict, dict]:
+    """One run's training, ``RunSession``'s arguments; its result and artifacts (a seam the
+    tests replace to kill a worker mid-run)."""
+    with RunSession(*args, **kwargs) as run:
         return run.finish(run.loop.learn(run.callbacks()))
 
 
