@@ -74,7 +74,8 @@ class RunOptions:
     executor : Executor or str
         ``inline`` (this process, one run at a time), ``pool`` (local spawned processes, the
         default), ``ray``, or ``batched`` (this process: the runs of each task and budget
-        trained in lockstep with one stacked learner, :mod:`tactopt.training.batched`). :func:`~tactopt.runner.train_one` always trains in this process.
+        trained in lockstep with one stacked learner, :mod:`tactopt.training.batched`).
+        :func:`~tactopt.runner.train_one` always trains in this process.
     jobs : int, optional
         Runs at once (pool: processes; Ray with a local instance: its CPUs). Default: the
         machine's cores, at most the number of runs to do; ``inline`` runs one.
@@ -207,9 +208,9 @@ class RunOptions:
     def resolved(self, artifacts_root: str, n_todo: int) -> RunOptions:
         """The copy the workers get: defaults filled in for ``n_todo`` runs on this machine.
 
-        ``jobs`` (1 for ``inline``), ``env_procs`` (the cores shared among the jobs),
-        ``torch_threads`` (default: ``env_procs``) and the claimed ``artifacts_root`` are set, the spec files of the spec hands registered here
-        are added to ``hand_specs``; ``progress`` and ``callbacks`` (which live in this
+        ``jobs`` (1 for ``inline`` and ``batched``), ``env_procs`` (the cores shared among the
+        jobs), ``torch_threads`` (default: ``env_procs``) and the claimed ``artifacts_root``
+        are set, the spec files of the spec hands registered here are added to ``hand_specs``; ``progress`` and ``callbacks`` (which live in this
         process) are dropped, so the copy pickles to a pool or Ray worker.
         """
         cores = os.cpu_count() or 1
