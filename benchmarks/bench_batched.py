@@ -5,6 +5,7 @@ Run from the repository root::
 
     .venv/bin/python benchmarks/bench_batched.py speed --out benchmarks/results/batched.json
     .venv/bin/python benchmarks/bench_batched.py drift --epochs 4 --out benchmarks/results/batched.json
+    .venv/bin/python benchmarks/bench_batched.py drift-learner --steps 1000 --out benchmarks/results/batched.json
 
 ``speed``: K learners (``--configs``, default A92, A62, A21, A0 of ``block-rotate-z``: four
 observation widths) with filled replay buffers; one cycle's learning (40 optimisation steps)
@@ -22,7 +23,12 @@ computation except for the summation order of batched matrix products, so they a
 float32's last bits at first; a difference in one action changes an episode, after which
 they are two runs of the same distribution.
 
-Both parts record the command line, commit and load average (:mod:`benchmarks._meta`).
+``drift-learner``: the learner without envs, on fixed buffers of random-action episodes: the
+runs' updates apart on 1 torch thread against batched, and, as the reference for what float
+reassociation alone does, apart on 1 thread against apart on 2; the actors' root mean square
+weight difference at steps 1, 10, 100, 300 and ``--steps``.
+
+Every part records the command line, commit and load average (:mod:`benchmarks._meta`).
 """
 
 from __future__ import annotations
@@ -166,23 +172,78 @@ def drift(a, log) -> dict:
     }
 
 
+def _rms(a, b) -> float:
+    d = torch.cat([(p - q).flatten() for p, q in zip(a.actor.parameters(), b.actor.parameters())])
+    return float(d.square().mean().sqrt())
+
+
+def drift_learner(a, log) -> dict:
+    """The learner alone, no envs: K runs' updates on fixed buffers, apart (1 thread) against
+    batched, and, as the reference for float reassociation, apart on 1 thread against apart
+    on 2; the actors' root-mean-square weight difference after each checkpoint step."""
+    import copy
+
+    pools = [make_vec_env(TASK, c, n_envs=4, procs=1) for c in a.configs]
+    try:
+        base = [
+            pool_agent(p, DDPGHerArgs(), batch_size=512, buffer_size=100_000, seed=i)
+            for i, p in enumerate(pools)
+        ]
+        rng = np.random.default_rng(0)
+        for p, ag in zip(pools, base):
+            for _ in range(3):
+                eps = p.rollout(
+                    lambda o, g, n=p.act_dim, r=rng: r.uniform(-1, 1, (len(o), n)).astype(np.float32),
+                    rng.integers(2**31, size=4),
+                )
+                ag.store_episodes(eps.o, eps.ag, eps.g, eps.u)
+    finally:
+        for p in pools:
+            p.close()
+    one, two, bat = ([copy.deepcopy(x) for x in base] for _ in range(3))
+    learner = BatchedLearner(bat)
+    marks, rows, step = sorted({1, 10, 100, 300, a.steps}), [], 0
+    for m in marks:
+        while step < m:
+            with torch_threads(1):
+                for x in one:
+                    x.train_batch()
+                learner.train_batch()
+            with torch_threads(2):
+                for x in two:
+                    x.train_batch()
+            step += 1
+        learner.sync()
+        row = {
+            "step": m,
+            "batched_vs_apart_rms": [_rms(x, y) for x, y in zip(one, bat)],
+            "threads2_vs_threads1_rms": [_rms(x, y) for x, y in zip(one, two)],
+        }
+        rows.append(row)
+        log(
+            f"step {m}: batched vs apart {row['batched_vs_apart_rms']}, 2 vs 1 threads {row['threads2_vs_threads1_rms']}"
+        )
+    return {"drift_learner": {"batch": 512, "no_target_updates": True, "rows": rows}}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("what", choices=["speed", "drift"])
+    ap.add_argument("what", choices=["speed", "drift", "drift-learner"])
     ap.add_argument("--configs", nargs="+", default=["A92", "A62", "A21", "A0"])
     ap.add_argument("--reps", type=int, default=5, help="speed: timed cycles of each")
     ap.add_argument("--batches", type=int, default=40, help="speed: optimisation steps a cycle")
     ap.add_argument("--epochs", type=int, default=4, help="drift: quick-shape epochs")
+    ap.add_argument("--steps", type=int, default=1000, help="drift-learner: optimisation steps")
     ap.add_argument("--out", default="benchmarks/results/batched.json")
     a = ap.parse_args(argv)
-    for name in ("reps", "batches", "epochs"):
+    for name in ("reps", "batches", "epochs", "steps"):
         if getattr(a, name) < 1:
             ap.exit(2, f"error: --{name} must be >= 1, got {getattr(a, name)}\n")
     log = lambda msg: print(msg, flush=True)  # noqa: E731  (a script: printing is its job)
     out = Path(a.out)
     res = json.loads(out.read_text()) if out.exists() else {"benchmark": __doc__.splitlines()[0]}
     head = _meta.header()  # before the part: its load average is the start's
-    part = speed(a, log) if a.what == "speed" else drift(a, log)
+    part = {"speed": speed, "drift": drift, "drift-learner": drift_learner}[a.what](a, log)
     res[a.what] = {**head, "configs": a.configs, **part, "loadavg_end": _meta.loadavg()}
     _meta.write_json(out, res)
     log(f"wrote {out}")
