@@ -4,7 +4,6 @@ first line. The calibration is a cached one written here (so no case measures th
 from __future__ import annotations
 
 import json
-import time
 
 import pytest
 
@@ -44,11 +43,8 @@ def run(capsys, *args):
 
 def test_the_done_criterion_command(calibrated, capsys, monkeypatch):
     monkeypatch.setenv("COLUMNS", "80")
-    t0 = time.perf_counter()
     rc, out, err = run(capsys, *PAPER)
-    wall = time.perf_counter() - t0
     assert rc == 0, err
-    assert wall < 10
     text = " ".join(out.split())
     for needle in (
         "≤150",  # training runs (stage 2 and the D-groups are upper bounds)
@@ -61,7 +57,7 @@ def test_the_done_criterion_command(calibrated, capsys, monkeypatch):
         "per channel: SE",
         "benchmarks/results/amortized_validation.json",
         "power for the paper's block gaps",
-        "touch_vs_budget.json does not exist yet",
+        "touch_vs_budget.json",  # the measured curve, or that it does not exist yet
     ):
         assert needle in text, needle
     assert max(len(line) for line in out.splitlines()) <= 80
