@@ -90,8 +90,9 @@ class TrainingLoop:
     Resumed from a checkpoint, ``start_epoch``, ``env_steps``, ``grad_steps`` and
     ``wall_before`` are the checkpoint's (and the agent and streams were loaded from it).
     ``threads``: torch threads per phase (:class:`PhaseThreads`; default: one while collecting
-    and testing, torch's setting while learning). Thread counts do not enter the run key; they change float32 sums in their last
-    bits, so a run is reproduced bit for bit only on the same machine and threads.
+    and testing, torch's setting while learning). Thread counts do not enter the run key (on
+    this project's machine 1 and 2 threads gave bit-identical learners, ``batched.json``;
+    other math libraries may split sums differently).
     """
 
     def __init__(
