@@ -14,6 +14,7 @@ import pytest
 
 from tactopt.analysis.amortized import EPISODE_SEED, AmortizedEvaluator, amortized_spec
 from tactopt.runner import (
+    BatchedExecutor,
     Executor,
     InlineExecutor,
     JobKind,
@@ -126,7 +127,10 @@ class TestExecutorContract:
         assert train.key == ref_train.key and evaluate.key == ref_eval.key
         assert {f: train.result[f] for f in TRAIN_FIELDS} == {f: ref_train.result[f] for f in TRAIN_FIELDS}
         got = [{f: e[f] for f in EPOCH_FIELDS} for e in store.epochs(train.key)]
-        assert got == [{f: e[f] for f in EPOCH_FIELDS} for e in ref_store.epochs(train.key)]
+        want = [{f: e[f] for f in EPOCH_FIELDS} for e in ref_store.epochs(train.key)]
+        if name == Executor.BATCHED.value:  # stacked products sum in another order: losses to 1e-6
+            want = [{f: pytest.approx(v, rel=1e-6) if "loss" in f else v for f, v in e.items()} for e in want]
+        assert got == want
         assert {f: evaluate.result[f] for f in EVAL_FIELDS} == {f: ref_eval.result[f] for f in EVAL_FIELDS}
 
 
@@ -144,7 +148,12 @@ def test_the_evaluate_job_equals_the_amortized_evaluator(source, tmp_path, tmp_p
 
 
 def test_backends_are_chosen_from_the_enum():
-    assert [type(backend_for(e)) for e in Executor] == [InlineExecutor, PoolExecutor, RayExecutor]
+    assert [type(backend_for(e)) for e in Executor] == [
+        InlineExecutor,
+        PoolExecutor,
+        RayExecutor,
+        BatchedExecutor,
+    ]
     assert type(backend_for("pool")) is PoolExecutor
 
 

@@ -154,17 +154,17 @@ def test_a_batched_study_refuses_runs_of_another_task_or_budget(tmp_path):
 
 
 def test_the_batched_executor_trains_a_plan_as_one_job(tmp_path, monkeypatch, capsys):
-    import tactopt.training.batched as B
+    import tactopt.runner.executors as X
     from tactopt.cli import main
     from tactopt.store import open_store
 
-    groups, real = [], B.train_specs_batched
+    groups, real = [], X.train_specs_batched
 
     def spy(specs, *a, **kw):
         groups.append(sorted((s.config, s.seed) for s in specs))
         return real(specs, *a, **kw)
 
-    monkeypatch.setattr(B, "train_specs_batched", spy)
+    monkeypatch.setattr(X, "train_specs_batched", spy)
     monkeypatch.chdir(tmp_path)
     (tmp_path / "plan.toml").write_text(
         'tasks = ["block-rotate-z"]\nconfigs = ["A21", "A0"]\nseeds = [0, 1]\nbudget = "smoke"\n'

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from tactopt.configs import Config
 from tactopt.runner.executors import (
+    BatchedExecutor,
     ExecutorBackend,
     InlineExecutor,
     JobOptions,
@@ -36,6 +37,7 @@ from tactopt.training import Budget, DDPGHerArgs
 __all__ = [
     "Executor",
     "ExecutorBackend",
+    "BatchedExecutor",
     "InlineExecutor",
     "JobKind",
     "JobOptions",

@@ -35,6 +35,7 @@ from tactopt.runner.options import Executor, RunOptions, RunOptionsError, option
 from tactopt.runner.progress import JobStatus, ProgressCallback, RichProgress, job_status
 from tactopt.store import RunRecord, RunSpec, RunState, Store, artifacts
 from tactopt.training import TrainingCallback
+from tactopt.training.batched import train_specs_batched
 from tactopt.training.device import GpuSlots
 
 log = logging.getLogger(__name__)
@@ -304,8 +305,6 @@ class BatchedExecutor(ExecutorBackend):
     def run(self, todo, store, options, poll=_no_poll, callbacks=()):
         if callbacks:
             raise RunOptionsError("run option callbacks: the batched executor takes none (runs share epochs)")
-        from tactopt.training.batched import train_specs_batched
-
         groups: dict[tuple, list[RunSpec]] = {}
         for spec in todo:
             if job_kind(spec) is JobKind.TRAIN:
