@@ -49,16 +49,34 @@ def _first_linear(net: nn.Module) -> nn.Linear:
     return net.net[0]
 
 
+FIRST = "net.0.weight"  # the one parameter whose columns are the (padded) inputs
+
+
+def pad_columns(t: torch.Tensor, n_og: int, n_max: int) -> torch.Tensor:
+    """``t`` (a first layer's weights, or their Adam moments) with ``n_max - n_og`` zero
+    columns inserted after its first ``n_og`` (a run's own ``o, g``; a critic's action
+    columns follow them)."""
+    if n_og == n_max:
+        return t
+    pad = torch.zeros(t.shape[0], n_max - n_og, dtype=t.dtype, device=t.device)
+    return torch.cat([t[:, :n_og], pad, t[:, n_og:]], dim=1)
+
+
+def unpad_columns(t: torch.Tensor, n_og: int, n_max: int) -> torch.Tensor:
+    """:func:`pad_columns` undone."""
+    if n_og == n_max:
+        return t
+    return torch.cat([t[:, :n_og], t[:, n_max:]], dim=1)
+
+
 def _padded(net: nn.Module, n_og: int, n_max: int) -> nn.Module:
-    """A copy of ``net`` whose first layer takes ``n_max`` inputs where it took ``n_og``: zero
-    columns inserted after its own ``o, g`` columns (a critic's action columns follow them)."""
+    """A copy of ``net`` whose first layer takes ``n_max`` inputs where it took ``n_og``."""
     out = copy.deepcopy(net)
     lin = _first_linear(out)
-    w = lin.weight.detach()
-    pad = torch.zeros(w.shape[0], n_max - n_og, dtype=w.dtype, device=w.device)
-    new = nn.Linear(w.shape[1] + n_max - n_og, w.shape[0], device=w.device, dtype=w.dtype)
+    w = pad_columns(lin.weight.detach(), n_og, n_max)
+    new = nn.Linear(w.shape[1], w.shape[0], device=w.device, dtype=w.dtype)
     with torch.no_grad():
-        new.weight.copy_(torch.cat([w[:, :n_og], pad, w[:, n_og:]], dim=1))
+        new.weight.copy_(w)
         new.bias.copy_(lin.bias.detach())
     out.net[0] = new
     return out
@@ -109,18 +127,11 @@ class BatchedLearner:
 
     # -- stacking --------------------------------------------------------------------------
 
-    def _pad_columns(self, t: torch.Tensor, k: int, is_first: bool) -> torch.Tensor:
-        if not is_first or self.n_og[k] == self.n_max:
-            return t
-        n = self.n_og[k]
-        pad = torch.zeros(t.shape[0], self.n_max - n, dtype=t.dtype, device=t.device)
-        return torch.cat([t[:, :n], pad, t[:, n:]], dim=1)
+    def _pad(self, t: torch.Tensor, k: int, name: str) -> torch.Tensor:
+        return pad_columns(t, self.n_og[k], self.n_max) if name == FIRST else t
 
-    def _unpad_columns(self, t: torch.Tensor, k: int, is_first: bool) -> torch.Tensor:
-        if not is_first or self.n_og[k] == self.n_max:
-            return t
-        n, extra = self.n_og[k], self.n_max - self.n_og[k]
-        return torch.cat([t[:, :n], t[:, n + extra :]], dim=1)
+    def _unpad(self, t: torch.Tensor, k: int, name: str) -> torch.Tensor:
+        return unpad_columns(t, self.n_og[k], self.n_max) if name == FIRST else t
 
     def _load_adam(self, which: str) -> None:
         """The agents' Adam state (a resumed run's), stacked and padded like the weights."""
@@ -130,12 +141,11 @@ class BatchedLearner:
         if not all(o.state for _, o in own):
             return  # fresh optimisers: nothing to carry over
         for name, sp in stacked.items():
-            first = name == "net.0.weight"
             states = [o.state[dict(net.named_parameters())[name]] for net, o in own]
             opt.state[sp] = {
                 "step": states[0]["step"].clone(),
                 **{
-                    k: torch.stack([self._pad_columns(s[k], i, first) for i, s in enumerate(states)]).clone()
+                    k: torch.stack([self._pad(s[k], i, name) for i, s in enumerate(states)]).clone()
                     for k in ("exp_avg", "exp_avg_sq")
                 },
             }
@@ -153,14 +163,13 @@ class BatchedLearner:
                     net = getattr(a, which)
                     own_opt = getattr(a, f"{which}_opt", None) if opt is not None else None
                     for name, p in net.named_parameters():
-                        first = name == "net.0.weight"
-                        p.copy_(self._unpad_columns(stacked[name][k], k, first))
+                        p.copy_(self._unpad(stacked[name][k], k, name))
                         if own_opt is not None and stacked[name] in opt.state:
                             st = opt.state[stacked[name]]
                             own_opt.state[p] = {
                                 "step": st["step"].clone(),
                                 **{
-                                    key: self._unpad_columns(st[key][k], k, first).clone()
+                                    key: self._unpad(st[key][k], k, name).clone()
                                     for key in ("exp_avg", "exp_avg_sq")
                                 },
                             }
