@@ -55,6 +55,23 @@ from tactopt.training.evaluate import make_vec_env, torch_threads  # noqa: E402
 TASK = "block-rotate-z"
 
 
+def filled_agents(pools, batch: int) -> list:
+    """A learner per pool (seed = its index) holding 3 cycles' episodes of random actions."""
+    agents = [
+        pool_agent(p, DDPGHerArgs(), batch_size=batch, buffer_size=100_000, seed=i)
+        for i, p in enumerate(pools)
+    ]
+    rng = np.random.default_rng(0)
+    for p, ag in zip(pools, agents):
+        for _ in range(3):
+            eps = p.rollout(
+                lambda o, g, n=p.act_dim, r=rng: r.uniform(-1, 1, (len(o), n)).astype(np.float32),
+                rng.integers(2**31, size=4),
+            )
+            ag.store_episodes(eps.o, eps.ag, eps.g, eps.u)
+    return agents
+
+
 def speed(a, log) -> dict:
     import os
 
@@ -63,18 +80,7 @@ def speed(a, log) -> dict:
     pools = [make_vec_env(TASK, c, n_envs=4, procs=1) for c in a.configs]
     try:
         for batch in (512, 3072):
-            agents = [
-                pool_agent(p, DDPGHerArgs(), batch_size=batch, buffer_size=100_000, seed=i)
-                for i, p in enumerate(pools)
-            ]
-            rng = np.random.default_rng(0)
-            for p, ag in zip(pools, agents):  # 3 cycles' episodes of random actions
-                for _ in range(3):
-                    eps = p.rollout(
-                        lambda o, g, n=p.act_dim, r=rng: r.uniform(-1, 1, (len(o), n)).astype(np.float32),
-                        rng.integers(2**31, size=4),
-                    )
-                    ag.store_episodes(eps.o, eps.ag, eps.g, eps.u)
+            agents = filled_agents(pools, batch)
             learner = BatchedLearner(agents)
             sep, bat = [], []
             with torch_threads(cores):
@@ -185,18 +191,7 @@ def drift_learner(a, log) -> dict:
 
     pools = [make_vec_env(TASK, c, n_envs=4, procs=1) for c in a.configs]
     try:
-        base = [
-            pool_agent(p, DDPGHerArgs(), batch_size=512, buffer_size=100_000, seed=i)
-            for i, p in enumerate(pools)
-        ]
-        rng = np.random.default_rng(0)
-        for p, ag in zip(pools, base):
-            for _ in range(3):
-                eps = p.rollout(
-                    lambda o, g, n=p.act_dim, r=rng: r.uniform(-1, 1, (len(o), n)).astype(np.float32),
-                    rng.integers(2**31, size=4),
-                )
-                ag.store_episodes(eps.o, eps.ag, eps.g, eps.u)
+        base = filled_agents(pools, 512)
     finally:
         for p in pools:
             p.close()
