@@ -11,7 +11,9 @@ a time on ``--cores`` (default 1, so the machine's other core stays free), then 
 the new snapshots and rewrites ``benchmarks/results/touch_vs_budget.json``. A part stopped
 half-way loses nothing: a run resumes from its last epoch's checkpoint (the run is recorded
 as failed with ``stopped after epoch N`` between parts, which is how a run is paused), a
-snapshot not yet evaluated is evaluated by the next call.
+snapshot not yet evaluated is evaluated by the next call. Parts over disjoint ``--runs`` may
+run at once, one a core (``--runs A92:0,A0:0`` beside ``--runs A92:1,A0:1``): each merges
+its runs into the file under a lock, keeping the other's runs and parts.
 
 The runs: ``block-rotate-z`` (the demo's task: it learns fastest, so a gap, if one opens,
 opens within this machine's reach first; the paper's main task ``block`` learns slower), the
@@ -34,6 +36,7 @@ honest measure of seed noise, and it is printed beside it.
 from __future__ import annotations
 
 import argparse
+import fcntl
 import json
 import sys
 import time
@@ -243,28 +246,32 @@ def main(argv=None):
     store = open_store(a.store)
     snaps = Path(a.store + ".snapshots")
     old = json.loads(Path(a.out).read_text()) if Path(a.out).exists() else {}
-    parts = old.get("parts", [])
     head = _meta.header(a.cores)
     if a.what == "part":
         t0 = time.time()
         train_part(store, runs, bud, a.epochs, a.every, a.cores, snaps, log)
-        parts.append({**head, "epochs": a.epochs, "wall_s": time.time() - t0})
+        part = {**head, "epochs": a.epochs, "runs": a.runs, "wall_s": time.time() - t0}
     runs_out = evaluate_snapshots(store, runs, bud, snaps, a.episodes, old.get("runs", {}), log)
-    rows = curve(runs_out, a.episodes)
-    res = {
-        "benchmark": "touch effect against the budget: A92 and A0 snapshots on common episode seeds",
-        **head,
-        "task": TASK,
-        "budget": bud.to_dict(),
-        "snapshot_every_env_steps": a.every,
-        "eval_episodes": a.episodes,
-        "episode_seeds": f"0..{a.episodes - 1}, the same for every snapshot",
-        "parts": parts,
-        "curve": rows,
-        "statement": statement(rows),
-        "runs": runs_out,
-    }
-    _meta.write_json(a.out, res)
+    with open(a.store + ".lock", "w") as lock:  # parts over other runs may write at the same time
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        old = json.loads(Path(a.out).read_text()) if Path(a.out).exists() else {}
+        parts = old.get("parts", []) + ([part] if a.what == "part" else [])
+        runs_out = {**old.get("runs", {}), **runs_out}
+        rows = curve(runs_out, a.episodes)
+        res = {
+            "benchmark": "touch effect against the budget: A92 and A0 snapshots on common episode seeds",
+            **head,
+            "task": TASK,
+            "budget": bud.to_dict(),
+            "snapshot_every_env_steps": a.every,
+            "eval_episodes": a.episodes,
+            "episode_seeds": f"0..{a.episodes - 1}, the same for every snapshot",
+            "parts": parts,
+            "curve": rows,
+            "statement": statement(rows),
+            "runs": runs_out,
+        }
+        _meta.write_json(a.out, res)
     for r in rows:
         cells = "  ".join(f"{c} {v['success']:.3f}" for c, v in r["configs"].items())
         d = r.get("A92_minus_A0")
