@@ -9,7 +9,7 @@ Run from the repository root::
    only on the episode length, the episodes and the network, which are those of every
    budget.
 2. Evaluates ``--configs`` random subsets of A21 on it with ``--episodes`` episodes each
-   (:class:`tactopt.analysis.amortized.AmortizedEvaluator`, one env process), timing this
+   (:class:`tactopt.analysis.evaluators.amortized.AmortizedEvaluator`, one env process), timing this
    process's CPU time and wall time.
 3. Baseline, in the same run: one retraining of one configuration at ``--baseline-budget``
    (the ``rl`` evaluator's cost of one configuration and seed), CPU time of this process.
@@ -50,7 +50,7 @@ def main(argv=None):
 
     import torch
 
-    from tactopt.analysis.amortized import AmortizedEvaluator
+    from tactopt.analysis.evaluators.amortized import AmortizedEvaluator
     from tactopt.configs import mask_to_config
     from tactopt.runner import train_one
     from tactopt.store import open_store

@@ -138,8 +138,8 @@ def _curve(st, spec) -> dict:
 
 
 def part_evaluate(a) -> None:
-    from tactopt.analysis.amortized import AmortizedEvaluator
     from tactopt.analysis.evaluators import EvalRequest
+    from tactopt.analysis.evaluators.amortized import AmortizedEvaluator
     from tactopt.analysis.pipeline import run_pipeline
     from tactopt.cli import DEMO
     from tactopt.configs import subset

@@ -96,24 +96,9 @@ HEAVY = {
 KNOWN: dict[tuple[str, str], str] = {
     # -- cycles dodged inside a function ------------------------------------------------
     # -- imports inside a function that save nothing: move them to the top ----------------
-    (
-        "tactopt.analysis.amortized",
-        "tactopt.runner",
-    ): "loaded via runner.jobs. TODO(owner of analysis/amortized.py)",
-    (
-        "tactopt.analysis.amortized",
-        "tactopt.training",
-    ): "loaded via runner.jobs. TODO(owner of analysis/amortized.py)",
     ("tactopt.analysis.crossrobot", "tactopt.envs.tasks"): "loaded via the analysis package. TODO(hands)",
     ("tactopt.analysis.crossrobot", "tactopt.runner.specs"): (
         "nothing heavy beyond what the analysis package loads. TODO(hands)"
-    ),
-    ("tactopt.analysis.evaluators", "tactopt.runner"): (
-        "nothing heavy beyond what the analysis package loads (torch, via analysis.study -> "
-        "training.budget -> the training package). TODO(owner of analysis/evaluators.py)"
-    ),
-    ("tactopt.analysis.evaluators", "tactopt.training.transfer"): (
-        "as analysis.evaluators -> runner. TODO(owner of analysis/evaluators.py)"
     ),
     ("tactopt.analysis.designs", "tactopt.analysis.surrogate"): (
         "loaded by the tactopt.analysis package. TODO(designs)"

@@ -75,7 +75,7 @@ _LAZY: dict[str, str] = {
     "PipelineResult": "tactopt.analysis.result",
     "run_pipeline": "tactopt.analysis.pipeline",
     "SyntheticEvaluator": "tactopt.analysis.evaluators",
-    "make_evaluator": "tactopt.analysis.factory",
+    "make_evaluator": "tactopt.analysis.evaluators",
     "SyntheticLandscape": "tactopt.analysis.landscape",
     # ask/tell strategies
     "STRATEGIES": "tactopt.analysis.strategies",

@@ -3,14 +3,13 @@
 import numpy as np
 import pytest
 
-from tactopt.analysis.amortized import (
+from tactopt.analysis.evaluators import EvalRequest, make_evaluator
+from tactopt.analysis.evaluators.amortized import (
     EPISODE_SEED,
     AmortizedEvaluator,
     SourceRunError,
     amortized_spec,
 )
-from tactopt.analysis.evaluators import EvalRequest
-from tactopt.analysis.factory import make_evaluator
 from tactopt.conditioning import MaskDistributionError, presence
 from tactopt.configs import resolve
 from tactopt.envs import make_env

@@ -11,7 +11,7 @@ import sys
 import pytest
 
 import tactopt.cli as cli
-from tactopt.analysis.amortized import AmortizedEvaluator
+from tactopt.analysis.evaluators.amortized import AmortizedEvaluator
 from tactopt.errors import EvaluationError
 from tactopt.store import RunState, SQLiteStore
 

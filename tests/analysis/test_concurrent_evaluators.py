@@ -11,8 +11,8 @@ import sys
 
 import pytest
 
-from tactopt.analysis import evaluators
 from tactopt.analysis.evaluators import EvalRequest, EvaluationError, SyntheticEvaluator
+from tactopt.analysis.evaluators import synthetic as evaluators
 from tactopt.analysis.landscape import SyntheticLandscape
 from tactopt.store import RunState, SQLiteStore
 

@@ -6,7 +6,7 @@ from scipy import stats as st
 from scipy.stats import spearmanr
 from sklearn.linear_model import Lasso
 
-from tactopt.analysis.costgap import BudgetError, CostModel, check_budget, cost_gap
+from tactopt.analysis.costgap import CostModel, SensorBudgetError, check_budget, cost_gap
 from tactopt.analysis.designs import plackett_burman
 from tactopt.analysis.importance import (
     LassoImportance,
@@ -188,7 +188,7 @@ def test_cost_model_and_gap_by_hand(tmp_path):
     assert cg.recommend(3)["config"] == "A21[Thumb1,Thumb2,Thumb3]"
     json.dumps(cg.to_dict())
     for bad in (-1, 22, 2.5, True, "3"):
-        with pytest.raises(BudgetError):
+        with pytest.raises(SensorBudgetError):
             cg.recommend(bad)
     assert check_budget(0) == 0
     (tmp_path / "c.toml").write_text("exponent = 1.5\n[costs]\nPalm = 3.0\ndefault = 2.0\n")

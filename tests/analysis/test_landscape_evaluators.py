@@ -1,6 +1,4 @@
 import json
-import sys
-import types
 
 import numpy as np
 import pytest
@@ -10,8 +8,8 @@ from tactopt.analysis.evaluators import (
     EvaluationError,
     RLEvaluator,
     SyntheticEvaluator,
+    make_evaluator,
 )
-from tactopt.analysis.factory import make_evaluator
 from tactopt.analysis.landscape import SyntheticLandscape, TaskProfile
 from tactopt.configs import A21_CHANNELS
 from tactopt.store import RunRecord, RunSpec, RunState
@@ -101,7 +99,7 @@ def test_evaluate_config_accepts_masks(store):
 
 def test_one_canonical_name_of_a_name_or_mask_of_a_hand():
     """One function names a configuration for every evaluator: of ``hand``, else ``task``'s hand."""
-    from tactopt.analysis.evaluators import _canonical
+    from tactopt.analysis.evaluators import config_name as _canonical
     from tactopt.configs import config_to_mask, resolve
 
     m17 = config_to_mask(resolve("A17[Thumb1,Palm]", "allegro"))
@@ -141,9 +139,10 @@ def test_rl_evaluator_uses_runner_api(store, monkeypatch):
             out.append(st.get(sp.key))
         return out
 
-    fake = types.ModuleType("tactopt.runner")
-    fake.make_spec, fake.run_specs = make_spec, run_specs
-    monkeypatch.setitem(sys.modules, "tactopt.runner", fake)
+    from tactopt.analysis.evaluators import rl
+
+    monkeypatch.setattr(rl, "make_spec", make_spec)
+    monkeypatch.setattr(rl, "run_specs", run_specs)
     ev = RLEvaluator(store, executor="inline")
     (r,) = ev.evaluate([EvalRequest("A21", "block", (0, 1, 2), "quick")])
     assert calls == [3] and r.mean == pytest.approx(0.4)
@@ -151,6 +150,6 @@ def test_rl_evaluator_uses_runner_api(store, monkeypatch):
     def failing(specs, st, **kw):
         return [RunRecord(key=s.key, spec=s, state=RunState.FAILED, error="boom") for s in specs]
 
-    fake.run_specs = failing
+    monkeypatch.setattr(rl, "run_specs", failing)
     with pytest.raises(EvaluationError, match="boom"):
         ev.evaluate([EvalRequest("A0", "block", (0,), "quick")])

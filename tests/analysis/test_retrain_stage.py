@@ -15,7 +15,7 @@ from tactopt.analysis.landscape import SyntheticLandscape
 from tactopt.analysis.multifidelity import MIN_RETRAINS
 from tactopt.analysis.pipeline import run_pipeline
 from tactopt.analysis.result import PipelineResult
-from tactopt.analysis.retrain import a21_mask
+from tactopt.analysis.stages.retrain import a21_mask
 from tactopt.analysis.study import PipelineConfig, PipelineConfigError, PipelineStudy
 from tactopt.store import open_store
 

@@ -78,7 +78,7 @@ def test_missing_incomplete_or_unconditioned_source(capsys, tmp_path):
 
 
 def test_wrong_task_for_the_source_and_the_runs_table(capsys, tmp_path):
-    from tactopt.analysis.amortized import AmortizedEvaluator
+    from tactopt.analysis.evaluators.amortized import AmortizedEvaluator
 
     db = tmp_path / "s.db"
     st = SQLiteStore(db)

@@ -13,6 +13,7 @@ import pytest
 import tactopt.cli as cli
 from tactopt.analysis.pipeline import run_pipeline
 from tactopt.analysis.result import PipelineResult
+from tactopt.analysis.study import make_study_evaluator
 from tactopt.configs import A21_CHANNELS
 from tactopt.store import open_store
 
@@ -110,7 +111,7 @@ def test_importance_table_is_the_json_and_no_pipeline_footer(capsys, tmp_path):
     assert "tactopt report" not in table and "pipeline -" not in table
 
 
-FUNCTIONS = ["_pipeline", "_pipeline_config", "_pipeline_evaluator", "_check_evaluator_options", "_stage1",
+FUNCTIONS = ["_pipeline", "_pipeline_config", "_stage1",
              "_print_pipeline_summary", "_print_importance", "_importance_table", "_print_cost_gap",
              "suggest", "importance"]  # fmt: skip
 
@@ -137,8 +138,7 @@ def test_a_source_run_gives_the_study_its_seed_and_a_retraining_fallback(tmp_pat
         max_evals=24, batch_size=1, verify_tasks="block-rotate-z", landscape=0, cost_model=None,
     )  # fmt: skip
     rl = dict(executor="inline", jobs=1, progress=False, transfer_episodes=1000, address=None)
-    amortized = {**cli.AMORTIZED_DEFAULTS, "episodes": 50, "source": src.key}
-    _, ev, config = cli._pipeline_evaluator(cli.EvaluatorKind.amortized, config, str(db), rl, amortized)
+    ev, config = make_study_evaluator(config, open_store(db), rl, {"episodes": 50, "source": src.key})
     assert config.seeds == (7,) and ev.source.key == src.key
     assert isinstance(ev.fallback, RLEvaluator) and ev.fallback.executor == "inline"
     assert [r.key for r in open_store(db).runs()] == [src.key]  # nothing else written

@@ -34,7 +34,7 @@ CLI = "import sys; from tactopt.cli import main; sys.exit(main(sys.argv[1:]))"
 #: one after another (each is stored as its own run); print how many were computed.
 EVALUATE = """
 import sys
-from tactopt.analysis.amortized import AmortizedEvaluator
+from tactopt.analysis.evaluators.amortized import AmortizedEvaluator
 from tactopt.analysis.evaluators import EvalRequest
 from tactopt.store import open_store
 store = open_store(sys.argv[1])

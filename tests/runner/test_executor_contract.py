@@ -12,7 +12,7 @@ wall time is mostly waiting for the cores, while the pool's processes and Ray's 
 import numpy as np
 import pytest
 
-from tactopt.analysis.amortized import EPISODE_SEED, AmortizedEvaluator, amortized_spec
+from tactopt.analysis.evaluators.amortized import EPISODE_SEED, AmortizedEvaluator, amortized_spec
 from tactopt.runner import (
     BatchedExecutor,
     Executor,

@@ -8,7 +8,7 @@ synthetic known-answer family) -> :mod:`~tactopt.analysis.evaluators` ->
 :mod:`~tactopt.analysis.pipeline`.
 """
 
-from tactopt.analysis.costgap import BudgetError, CostGap, CostModel, cost_gap
+from tactopt.analysis.costgap import CostGap, CostModel, SensorBudgetError, cost_gap
 from tactopt.analysis.csvio import RunsCSVError, read_runs_csv
 from tactopt.analysis.evaluators import (
     EVALUATORS,
@@ -19,8 +19,8 @@ from tactopt.analysis.evaluators import (
     SeedResult,
     SyntheticEvaluator,
     evaluate_config,
+    make_evaluator,
 )
-from tactopt.analysis.factory import make_evaluator
 from tactopt.analysis.importance import LassoImportance, verification_groups
 from tactopt.analysis.landscape import SyntheticLandscape
 from tactopt.analysis.pipeline import PipelineResult, importance_from_csv, run_pipeline, suggest_from_csv
@@ -31,7 +31,7 @@ from tactopt.analysis.study import PipelineConfig, PipelineStudy, StudyRun, run_
 from tactopt.analysis.surrogate import GPSurrogate
 
 __all__ = [
-    "BudgetError",
+    "SensorBudgetError",
     "CostGap",
     "CostModel",
     "cost_gap",

@@ -51,8 +51,11 @@ from tactopt.hands import get_hand
 NORMALIZATIONS = ("minmax", "max")
 
 
-class BudgetError(InputError):
-    """A sensor budget outside 0..21 (or not an integer)."""
+class SensorBudgetError(InputError):
+    """A sensor budget (how many channels a deployed hand has) outside 0..n, or not an integer.
+
+    Not :class:`tactopt.training.budget.BudgetError`, the training budget (env steps a run).
+    """
 
 
 class CostModelError(InputError):
@@ -71,9 +74,9 @@ def check_budget(budget, n_channels: int = N_A21) -> int:
     """Validate a sensor budget: an integer in ``[0, 21]`` (``[0, n]`` on an n-channel hand)."""
     n = int(n_channels)
     if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)):
-        raise BudgetError(f"sensor budget must be an integer in [0, {n}], got {budget!r}")
+        raise SensorBudgetError(f"sensor budget must be an integer in [0, {n}], got {budget!r}")
     if not 0 <= int(budget) <= n:
-        raise BudgetError(f"sensor budget {budget} is impossible: A{n} has {n} channels, choose 0..{n}")
+        raise SensorBudgetError(f"sensor budget {budget} is impossible: A{n} has {n} channels, choose 0..{n}")
     return int(budget)
 
 
@@ -234,7 +237,7 @@ class CostGap:
 
         Raises
         ------
-        BudgetError
+        SensorBudgetError
             If ``budget`` is not an integer in ``[0, 21]``.
         """
         b = check_budget(budget, len(self.budgets) - 1)

@@ -2,7 +2,7 @@
 
 Two fidelities of "the success of configuration ``x``":
 
-* **low** (amortized, :mod:`tactopt.analysis.amortized`): one configuration-conditioned
+* **low** (amortized, :mod:`tactopt.analysis.evaluators.amortized`): one configuration-conditioned
   policy evaluated with exactly ``x``'s channels. A few evaluation episodes per
   configuration, so hundreds of configurations are affordable, but biased: it measures how
   much a policy trained on every subset gains from ``x``'s channels, not what a policy
@@ -50,7 +50,7 @@ it on synthetic two-fidelity landscapes (``benchmarks/results/multifidelity.json
 Registry (:data:`RETRAIN_STRATEGIES`)
 -------------------------------------
 The pipeline's retrain stage (``tactopt pipeline --evaluator amortized --retrains K``,
-:mod:`tactopt.analysis.retrain`) builds its strategy by name with
+:mod:`tactopt.analysis.stages.retrain`) builds its strategy by name with
 :func:`make_retrain_strategy`. It is deliberately not in
 :data:`tactopt.analysis.strategies.STRATEGIES`: that registry holds the strategies that run
 on told values alone (stage 2's ``--strategy``, ``suggest`` on a runs CSV, the protocol tests

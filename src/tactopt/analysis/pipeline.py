@@ -186,7 +186,7 @@ def run_pipeline(
     retrains : int
         Amortized evaluator only: after stage 2, this many configurations chosen by the
         multi-fidelity strategy are retrained by the evaluator's fallback (result
-        ``multifidelity``, :mod:`tactopt.analysis.retrain`); 0 (default) for none.
+        ``multifidelity``, :mod:`tactopt.analysis.stages.retrain`); 0 (default) for none.
 
     Returns
     -------

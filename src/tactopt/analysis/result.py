@@ -10,7 +10,7 @@ Schema versions
     Every section whose numbers come from an evaluator says their *fidelity*
     (:class:`Fidelity`): ``retrained`` (a policy trained per configuration, the paper's
     protocol), ``amortized`` (one configuration-conditioned policy evaluated under each
-    configuration, :mod:`tactopt.analysis.amortized`) or ``synthetic`` (the known-answer
+    configuration, :mod:`tactopt.analysis.evaluators.amortized`) or ``synthetic`` (the known-answer
     landscape). A section mixing two says both, e.g. ``amortized+retrained`` (the amortized
     evaluator retrains configurations outside its base). ``cross_robot`` is new.
     ``multifidelity`` (optional, :class:`MultiFidelity`): written only by a study with
@@ -64,7 +64,7 @@ class Fidelity(enum.StrEnum):
 
 
 #: ``Importance.groups_from`` / ``CostGapResult.scale`` when D1..D6 and the guide come from
-#: the multi-fidelity model (:mod:`tactopt.analysis.retrain`) rather than the amortized Lasso.
+#: the multi-fidelity model (:mod:`tactopt.analysis.stages.retrain`) rather than the amortized Lasso.
 BIAS_CORRECTED = "bias-corrected"
 
 

@@ -27,25 +27,25 @@ from tactopt.analysis import paper as paper_method
 from tactopt.analysis.costgap import CostGap, CostModel
 from tactopt.analysis.crossrobot import FOUR_FINGER_CHANNELS, hand_task
 from tactopt.analysis.designs import b_design
-from tactopt.analysis.evaluators import EVALUATORS, SYNTHETIC_EPOCHS, Evaluator
-from tactopt.analysis.factory import make_evaluator
+from tactopt.analysis.evaluators import EVALUATORS, SYNTHETIC_EPOCHS, Evaluator, make_evaluator
 from tactopt.analysis.importance import LassoImportance
 from tactopt.analysis.landscape import SyntheticLandscape
 from tactopt.analysis.multifidelity import MIN_LOW_CONFIGS
 from tactopt.analysis.result import PipelineResult, Provenance, _dump
-from tactopt.analysis.retrain import Retraining, n_amortized_configs
 from tactopt.analysis.stages import (
     CoarsePruning,
     CostGapStage,
     CrossRobotStage,
     ImportanceStage,
     ProgressFn,
+    Retraining,
     Sampling,
     Statistics,
     StudyContext,
     Transfer,
     Verification,
     hand_comparisons,
+    n_amortized_configs,
 )
 from tactopt.analysis.strategies import (
     DEFAULT_STRATEGY,
@@ -55,11 +55,13 @@ from tactopt.analysis.strategies import (
     make_strategy,
     runs_plan,
 )
-from tactopt.configs import ConfigError, canonical_name
+from tactopt.conditioning import ConditionedConfig, MaskDistribution
+from tactopt.configs import ConfigError, canonical_name, resolve
 from tactopt.envs.tasks import task_hand
 from tactopt.errors import InputError
 from tactopt.hands import get_hand
 from tactopt.method import Method, parse_method
+from tactopt.runner import Executor, RunOptions
 from tactopt.store import Store
 from tactopt.training.budget import BUDGETS
 from tactopt.version import __version__
@@ -119,7 +121,7 @@ class PipelineConfig:
     #: D1 and D6 mapped from the Shadow Hand's ranking on its cube task (needs a training evaluator)
     cross_robot: tuple[str, ...] = ()
     #: full retrains chosen by the multi-fidelity strategy after stage 2 (amortized evaluator
-    #: only, :mod:`tactopt.analysis.retrain`); 0: none
+    #: only, :mod:`tactopt.analysis.stages.retrain`); 0: none
     retrains: int = 0
     #: the robot (:mod:`tactopt.hands`): every configuration is a subset of its base channels.
     #: Another hand than the Shadow has no coarse configurations: its stage 1 and baselines
@@ -439,6 +441,92 @@ def make_pipeline_evaluator(cfg: PipelineConfig, store: Store, landscape=None) -
     return make_evaluator(cfg.evaluator, store, **params)
 
 
+#: How the rl and amortized evaluators' runs execute, where a caller gives none (the
+#: `pipeline` command's defaults; its options have these names with dashes).
+RUN_DEFAULTS: Mapping[str, Any] = {
+    "executor": "pool",
+    "jobs": None,
+    "address": None,
+    "device": "auto",
+    "runs_per_gpu": 1,
+    "transfer_episodes": 1000,
+}
+#: The amortized evaluator's settings where a caller gives none (``amortized_`` + ``episodes``
+#: is the command's ``--amortized-episodes``).
+AMORTIZED_DEFAULTS: Mapping[str, Any] = {
+    "base": "A21",
+    "mask_dist": "keep-p",
+    "episodes": 100,
+    "source": None,
+}
+
+
+def check_retrains_base(retrains: int, base: str) -> None:
+    """The bias-corrected model is over A21's 21 channels: its amortized data need base A21."""
+    if retrains and canonical_name(base) != "A21":
+        raise PipelineConfigError(
+            "retrains",
+            f"{retrains} needs the conditioned base A21 (got {base!r}); the bias-corrected "
+            "model estimates all 21 channels of A21",
+        )
+
+
+def check_evaluator_options(
+    config: PipelineConfig, runs: Mapping | None = None, amortized: Mapping | None = None
+):
+    """What the evaluators check only once they run, checked before a store is written.
+
+    ``runs``: how runs execute (:data:`RUN_DEFAULTS`' keys); ``amortized``: the amortized
+    evaluator's settings (:data:`AMORTIZED_DEFAULTS`' keys). Errors name the field
+    (``transfer_episodes``, ``amortized_episodes``, ``retrains``) or the value.
+    """
+    runs = {**RUN_DEFAULTS, **(runs or {})}
+    amortized = {**AMORTIZED_DEFAULTS, **(amortized or {})}
+    check_retrains_base(config.retrains, amortized["base"])
+    if runs["transfer_episodes"] % 50:
+        raise PipelineConfigError(
+            "transfer_episodes",
+            f"{runs['transfer_episodes']}: use a multiple of 50 (the t-tests' 50 blocks)",
+        )
+    Executor.parse(runs["executor"])
+    if config.evaluator != "synthetic":  # e.g. device cuda on a machine without one
+        RunOptions(executor=runs["executor"], device=runs["device"], runs_per_gpu=runs["runs_per_gpu"])
+    if config.evaluator == "amortized":
+        if amortized["episodes"] % 50:
+            raise PipelineConfigError(
+                "amortized_episodes",
+                f"{amortized['episodes']}: use a multiple of 50 (the t-tests' 50 blocks)",
+            )
+        # an unsamplable distribution (or a list entry outside the base) fails here
+        ConditionedConfig(resolve(amortized["base"]), MaskDistribution.parse(amortized["mask_dist"]))
+
+
+def make_study_evaluator(
+    config: PipelineConfig, store: Store, runs: Mapping | None = None, amortized: Mapping | None = None
+) -> tuple[Evaluator, PipelineConfig]:
+    """The evaluator of a checked ``config`` (from the one factory), and the config it runs.
+
+    ``synthetic``: :func:`make_pipeline_evaluator`. ``rl``: real training, executed as
+    ``runs`` says. ``amortized``: one conditioned policy (``amortized``'s settings), with the
+    ``rl`` evaluator as its retraining fallback for configurations outside the base (stage
+    1's A92..A29) and for transfers; with a ``source`` run the config takes that run's seed.
+    """
+    if config.evaluator == "synthetic":
+        return make_pipeline_evaluator(config, store), config
+    runs = {**RUN_DEFAULTS, **(runs or {})}
+    amortized = {**AMORTIZED_DEFAULTS, **(amortized or {})}
+    ev = make_evaluator("rl", store, **runs)
+    if config.evaluator == "amortized":
+        opts = {k: v for k, v in runs.items() if k != "transfer_episodes"}
+        params = {k: amortized[k] for k in ("base", "mask_dist", "episodes", "source")}
+        ev = make_evaluator("amortized", store, **params, fallback=ev, **opts)
+        if ev.source is not None:
+            ev.check([], config.task)
+            check_retrains_base(config.retrains, ev.base.name)
+            config = dataclasses.replace(config, seeds=(int(ev.source.spec.seed),))
+    return ev, config
+
+
 def study_strategy(c: PipelineConfig) -> Strategy:
     """Stage 2's strategy of ``c``, fresh: what the study asks with (and the estimate plans).
 
@@ -572,7 +660,7 @@ class PipelineStudy:
             self._enter("retrain")
         retrained = st["retrain"].run(ctx, s1, sampling.results)
         # the bias-corrected effects, once there are enough retrains to fix the scale between
-        # the fidelities, choose D1..D6 and draw the guide (tactopt.analysis.retrain)
+        # the fidelities, choose D1..D6 and draw the guide (tactopt.analysis.stages.retrain)
         corrected = retrained.model if retrained is not None and retrained.section.used else None
         self._enter("importance")
         imp = st["importance"].run(ctx, s1, sampling, corrected)

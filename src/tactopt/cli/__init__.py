@@ -45,7 +45,6 @@ from tactopt.cli.options import (  # noqa: F401 (re-exported: tactopt.cli.X)
     _CONFIG_OPTION,
     _OPENED,
     _PAPER_STAGE2,
-    AMORTIZED_DEFAULTS,
     BUDGET_HELP,
     DEFAULT_STORE,
     EXECUTOR_HELP,
@@ -65,9 +64,7 @@ from tactopt.cli.options import (  # noqa: F401 (re-exported: tactopt.cli.X)
     ReadStoreOpt,
     StoreOpt,
     UsageError,
-    _check_evaluator_options,
     _check_output,
-    _check_retrains_base,
     _cost_model,
     _csv_hand,
     _evaluator_kind,
@@ -120,7 +117,6 @@ from tactopt.cli.present import (  # noqa: F401 (re-exported: tactopt.cli.X)
 )
 from tactopt.cli.study import (  # noqa: F401 (re-exported: tactopt.cli.X)
     _pipeline,
-    _pipeline_evaluator,
     _pipeline_progress,
     _print_estimate_line,
     estimate,

@@ -5,10 +5,10 @@ options) before anything is written. Every error here is a :class:`UsageError` n
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import typer
 from rich.console import Console
@@ -19,10 +19,6 @@ from tactopt.errors import (
 )
 from tactopt.method import Method
 from tactopt.version import __version__
-
-if TYPE_CHECKING:  # numpy-backed: not imported for `--help`
-    pass
-
 
 #: leaves a help column of about 23 characters, the plain one 44 or more. Each command's help is
 #: a one-line summary, a short paragraph and a last line pointing to its section of docs/cli.md,
@@ -80,7 +76,7 @@ TASK_HELP = "see `tactopt tasks`"
 BUDGET_HELP = "smoke, demo, quick or paper"
 STRATEGY_HELP = "plackett_burman (the default), uncertainty, random, d_optimal, a_optimal, budget"
 EXECUTOR_HELP = "inline, pool, ray or batched"
-#: `--retrains` of `pipeline` (issue 13 items 4 and 6; tactopt.analysis.retrain; what it does:
+#: `--retrains` of `pipeline` (issue 13 items 4 and 6; tactopt.analysis.stages.retrain; what it does:
 #: docs/cli.md#pipeline); `demo`'s says the same in the demo's terms.
 RETRAINS_HELP = "bias-correcting retrains (amortized), each one full training run per seed"
 #: Caps on counts that otherwise make a command run for hours: 2^21 configurations exist,
@@ -265,30 +261,8 @@ def _cost_model(cost_file: Path | None, cost_exponent: float, hand=None):
     return CostModel(exponent=cost_exponent)
 
 
-#: The amortized evaluator's options where a caller gives none (the `pipeline` defaults).
-#: How the rl and amortized evaluators' runs execute (`pipeline`'s options; `demo` keeps these).
-RUN_DEFAULTS = {
-    "executor": "pool",
-    "jobs": None,
-    "address": None,
-    "device": "auto",
-    "runs_per_gpu": 1,
-    "transfer_episodes": 1000,
-}
-AMORTIZED_DEFAULTS = {"base": "A21", "mask_dist": "keep-p", "episodes": 100, "source": None}
 #: `PipelineConfig` fields whose `pipeline` option is not ``--`` + the field's name.
 _CONFIG_OPTION = {"stage1_configs": "--stage1", "verify_baselines": "--stage1"}
-
-
-def _check_retrains_base(retrains: int, base: str) -> None:
-    """The bias-corrected model is over A21's 21 channels: its amortized data need base A21."""
-    from tactopt.configs import canonical_name
-
-    if retrains and canonical_name(base) != "A21":
-        raise UsageError(
-            f"--retrains {retrains}: needs the conditioned base A21 (got {base!r}); the bias-corrected "
-            "model estimates all 21 channels of A21"
-        )
 
 
 def _evaluator_kind(text: str) -> EvaluatorKind:
@@ -358,6 +332,17 @@ def _option_error(e) -> UsageError:
     return UsageError(option + str(e)[len(e.field) :])
 
 
+@contextlib.contextmanager
+def _as_options():
+    """The library's field-named errors (``PipelineConfigError``) as errors naming the option."""
+    try:
+        yield
+    except InputError as e:
+        if getattr(e, "field", None) is None:
+            raise
+        raise _option_error(e) from None
+
+
 def _refuse_for_paper(method: Method, why: str, **given) -> None:
     """`--method paper` fixes its stage 2 (Sec. IV-B): an option that would change it is refused."""
     if method is not Method.paper:
@@ -424,30 +409,3 @@ def _transfer_pairs(text: str) -> tuple[tuple[str, str], ...]:
             raise UsageError(f"--transfer {item!r}: write SOURCE:TARGET, e.g. block:pentagonal-prism")
         pairs.append((src.strip(), tgt.strip()))
     return tuple(pairs)
-
-
-def _check_evaluator_options(kind: EvaluatorKind, runs: dict, amortized: dict):
-    """What the evaluators check only once they run: checked here, before the store is opened.
-
-    ``runs``: how runs execute (:data:`RUN_DEFAULTS`' keys)."""
-    from tactopt.runner import Executor, RunOptions
-
-    runs = {**RUN_DEFAULTS, **runs}
-    transfer_episodes, executor = runs["transfer_episodes"], runs["executor"]
-    if transfer_episodes % 50:
-        raise UsageError(
-            f"--transfer-episodes {transfer_episodes}: use a multiple of 50 (the t-tests' 50 blocks)"
-        )
-    Executor.parse(executor)
-    if kind is not EvaluatorKind.synthetic:  # e.g. --device cuda on a machine without one
-        RunOptions(executor=executor, device=runs["device"], runs_per_gpu=runs["runs_per_gpu"])
-    if kind is EvaluatorKind.amortized:
-        from tactopt.conditioning import ConditionedConfig, MaskDistribution
-        from tactopt.configs import resolve
-
-        if amortized["episodes"] % 50:
-            raise UsageError(
-                f"--amortized-episodes {amortized['episodes']}: use a multiple of 50 (the t-tests' 50 blocks)"
-            )
-        # an unsamplable distribution (or a list entry outside the base) fails here
-        ConditionedConfig(resolve(amortized["base"]), MaskDistribution.parse(amortized["mask_dist"]))

@@ -7,20 +7,11 @@ import dataclasses
 import json
 import logging
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import typer
 from rich.table import Table
 
-from tactopt.errors import (
-    TactoptError,
-)
-from tactopt.method import Method
-
-if TYPE_CHECKING:  # numpy-backed: not imported for `--help`
-    pass
 from tactopt.cli.options import (
-    AMORTIZED_DEFAULTS,
     BUDGET_HELP,
     EXECUTOR_HELP,
     MAX_BATCH,
@@ -28,7 +19,6 @@ from tactopt.cli.options import (
     MAX_RUNS_BUDGET,
     METHOD_HELP,
     RETRAINS_HELP,
-    RUN_DEFAULTS,
     STRATEGY_HELP,
     TASK_HELP,
     DeviceOpt,
@@ -37,9 +27,8 @@ from tactopt.cli.options import (
     ReadStoreOpt,
     RunsPerGpuOpt,
     StoreOpt,
-    _check_evaluator_options,
+    _as_options,
     _check_output,
-    _check_retrains_base,
     _cost_model,
     _evaluator_kind,
     _hand,
@@ -59,6 +48,10 @@ from tactopt.cli.present import (
     _print_signal,
     _stage_progress,
 )
+from tactopt.errors import (
+    TactoptError,
+)
+from tactopt.method import Method
 
 
 @app.command(epilog="details (each option): docs/cli.md#pipeline")
@@ -218,29 +211,34 @@ def _pipeline(
     """`pipeline` and `demo`: the options parsed once, the study run, its result presented
     (by ``present(result, store)``; default the pipeline's full summary).
 
-    ``study`` holds the options of :func:`_pipeline_config`, ``runs`` how runs execute
-    (:data:`RUN_DEFAULTS`). Everything is checked before the store is opened, so bad input
-    writes nothing.
+    ``study`` holds the options of :func:`_pipeline_config`, ``runs`` how runs execute and
+    ``amortized`` the amortized evaluator's settings (the keys of ``RUN_DEFAULTS`` and
+    ``AMORTIZED_DEFAULTS`` in :mod:`tactopt.analysis.study`, which checks and assembles
+    them). Everything is checked before the store is opened, so bad input writes nothing.
     """
     import time
 
-    from tactopt.analysis.study import run_study
+    from tactopt.analysis import study as lib
 
     kind = _evaluator_kind(evaluator)
-    amortized = {**AMORTIZED_DEFAULTS, **(amortized or {})}
+    amortized = {**lib.AMORTIZED_DEFAULTS, **(amortized or {})}
     hand = _hand(study.pop("hand", None))  # resolved once: a hand spec file is read once
-    cost_model = _cost_model(cost_file, cost_exponent, hand)
-    config = _pipeline_config(kind, cost_model=cost_model, hand=hand, **study)
-    _check_retrains_base(config.retrains, amortized["base"])
-    rl = {**RUN_DEFAULTS, **(runs or {}), "progress": True}
-    _check_evaluator_options(kind, rl, amortized)
-    if report is not None:
-        _check_output(report, "--report folder", folder=True)
-    st, ev, config = _pipeline_evaluator(kind, config, store, rl, amortized)
+    config = _pipeline_config(
+        kind, cost_model=_cost_model(cost_file, cost_exponent, hand), hand=hand, **study
+    )
+    rl = {**lib.RUN_DEFAULTS, **(runs or {}), "progress": True}
+    with _as_options():
+        lib.check_evaluator_options(config, rl, amortized)
+        if report is not None:
+            _check_output(report, "--report folder", folder=True)
+        # a source run must exist, be complete and conditioned: read before anything is written
+        source = kind is EvaluatorKind.amortized and amortized["source"]
+        st = _open_existing_store(store) if source else _open_store(store)
+        ev, config = lib.make_study_evaluator(config, st, rl, amortized)
     _print_estimate_line(config, rl, amortized["episodes"])
     t0 = time.time()
     with _pipeline_progress(kind) as progress:
-        run = run_study(st, config, ev, progress)
+        run = lib.run_study(st, config, ev, progress)
     (present or _print_pipeline_summary)(run.result, store)
     out.print(f"wall time: {time.time() - t0:.0f} s")
     if report is not None:
@@ -269,37 +267,6 @@ def _print_estimate_line(config, rl: dict, amortized_episodes: int) -> None:
         logging.getLogger(__name__).warning("no estimate", exc_info=True)
         return
     err.print(summary_line(est), highlight=False, soft_wrap=True)
-
-
-def _pipeline_evaluator(kind: EvaluatorKind, config, store: str, rl: dict, amortized: dict):
-    """The store and the evaluator (from the one factory) of a checked config; and the config.
-
-    With ``--source`` the config takes that conditioned run's seed.
-    """
-    from dataclasses import replace
-
-    from tactopt.analysis.factory import make_evaluator
-    from tactopt.analysis.study import make_pipeline_evaluator
-
-    if kind is EvaluatorKind.synthetic:
-        # another hand: a generated n-channel landscape (SYNTHETIC, seeded by --landscape)
-        st = _open_store(store)
-        return st, make_pipeline_evaluator(config, st), config
-    source = amortized["source"] if kind is EvaluatorKind.amortized else None
-    # a source run must exist, be complete and conditioned: read before anything is written
-    st = _open_existing_store(store) if source else _open_store(store)
-    # run_specs draws a live table of each batch's jobs; stage changes print as lines
-    ev = make_evaluator("rl", st, **rl)
-    if kind is EvaluatorKind.amortized:
-        # configurations outside the base (stage 1's A92..A29) and transfers are retrained
-        opts = {k: v for k, v in rl.items() if k != "transfer_episodes"}
-        params = {k: amortized[k] for k in ("base", "mask_dist", "episodes", "source")}
-        ev = make_evaluator("amortized", st, **params, fallback=ev, **opts)
-        if ev.source is not None:
-            ev.check([], config.task)
-            _check_retrains_base(config.retrains, ev.base.name)
-            config = replace(config, seeds=(int(ev.source.spec.seed),))
-    return st, ev, config
 
 
 def _pipeline_progress(kind: EvaluatorKind):
@@ -362,9 +329,9 @@ def estimate(
     (cached); and the smallest A92-A0 difference and per-channel effect its seeds and
     episodes can separate (95%, 80% power)."""
     from tactopt.analysis.estimate import cached_calibration, check_store, estimate_study
+    from tactopt.analysis.study import check_evaluator_options
 
     kind = _evaluator_kind(evaluator)
-    amortized = {**AMORTIZED_DEFAULTS, "episodes": amortized_episodes}
     h = _hand(hand)
     config = _pipeline_config(
         kind,
@@ -385,8 +352,12 @@ def estimate(
         retrains=retrains,
         hand=h,
     )
-    _check_retrains_base(config.retrains, amortized["base"])
-    _check_evaluator_options(kind, dict(executor=executor, transfer_episodes=transfer_episodes), amortized)
+    with _as_options():
+        check_evaluator_options(
+            config,
+            dict(executor=executor, transfer_episodes=transfer_episodes),
+            {"episodes": amortized_episodes},
+        )
     st = None
     if store is not None:
         st = _open_existing_store(store)

@@ -369,7 +369,7 @@ def run_specs(
     Parameters
     ----------
     specs : run specs of either job kind (:func:`tactopt.runner.make_spec` for training,
-        :func:`tactopt.analysis.amortized.amortized_spec` for an amortized evaluation);
+        :func:`tactopt.analysis.evaluators.amortized.amortized_spec` for an amortized evaluation);
         duplicates run once.
     store : the results store every worker writes to.
     options : :class:`RunOptions` (executor, jobs, progress, artifacts ...; default

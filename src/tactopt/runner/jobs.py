@@ -7,7 +7,7 @@ changes):
 * ``train`` (``evaluator = "rl"``): DDPG+HER training, :func:`tactopt.training.train_spec`;
 * ``evaluate`` (``evaluator = "amortized"``): the amortized evaluation of one configuration on
   a configuration-conditioned source run's policy, :func:`evaluate_spec` (issue 13). Its spec
-  is built by :func:`tactopt.analysis.amortized.amortized_spec`; its params hold
+  is built by :func:`tactopt.analysis.evaluators.amortized.amortized_spec`; its params hold
   ``source_key``, ``base``, ``episodes`` and ``episode_seed``.
 
 Both write into the same store, and both record a job that raises as ``failed`` with its
@@ -151,7 +151,7 @@ def evaluate_spec(
 
     Parameters
     ----------
-    spec : an amortized evaluation spec (:func:`tactopt.analysis.amortized.amortized_spec`).
+    spec : an amortized evaluation spec (:func:`tactopt.analysis.evaluators.amortized.amortized_spec`).
     store : holds the source run; the result is written there.
     policy : the source's greedy actor, already loaded (``load_policy(checkpoint)``), to
         share between evaluations; default: loaded from the source's checkpoint.

@@ -52,7 +52,7 @@ from tactopt.analysis.result import (
     RetrainRow,
     combine_fidelity,
 )
-from tactopt.analysis.stages import Stage, StudyContext
+from tactopt.analysis.stages.base import Stage, StudyContext
 from tactopt.configs import A21_CHANNELS, ConfigError, config_to_mask, mask_to_config, mask_to_string, resolve
 from tactopt.errors import InputError
 

@@ -26,17 +26,17 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 
-from tactopt.analysis.evaluators import (
+from tactopt.analysis.evaluators.base import (
     ConfigResult,
     EvalRequest,
-    EvaluationError,
     Evaluator,
     SeedResult,
-    _canonical,
+    config_name,
 )
 from tactopt.conditioning import ConditionedConfig, MaskDistribution, presence
 from tactopt.configs import resolve
-from tactopt.errors import InputError
+from tactopt.errors import EvaluationError, InputError
+from tactopt.runner import make_spec, run_specs
 
 # SourceRunError and check_source live in the runner, whose `evaluate` jobs check the source
 # too; imported here for this module's users
@@ -49,6 +49,7 @@ from tactopt.runner.jobs import (  # noqa: F401
 from tactopt.runner.options import RunOptions
 from tactopt.store import RunRecord, RunSpec, RunState, Store
 from tactopt.store.workers import worker_is_dead
+from tactopt.training import load_policy
 
 log = logging.getLogger(__name__)
 
@@ -202,7 +203,7 @@ class AmortizedEvaluator:
         if source_task is not None:
             return False
         try:
-            presence(self.base, _canonical(config))
+            presence(self.base, config_name(config))
         except InputError:
             return False
         return True
@@ -215,7 +216,7 @@ class AmortizedEvaluator:
         """
         for c in configs:
             if self.fallback is None:
-                presence(self.base, _canonical(c))  # raises, naming the configuration
+                presence(self.base, config_name(c))  # raises, naming the configuration
         if self.source is not None and task is not None and task != self.source.spec.task:
             raise InputError(
                 f"task {task!r}: source run {self.source.key} was trained on {self.source.spec.task!r}"
@@ -224,8 +225,6 @@ class AmortizedEvaluator:
     # -- sources ---------------------------------------------------------------------------
 
     def _source_spec(self, task: str, seed: int, budget: str) -> RunSpec:
-        from tactopt.runner import make_spec
-
         # the resolved base and distribution, not their names: nothing is parsed again
         return make_spec(task, self.base, int(seed), budget, conditioning=self.mask_dist)
 
@@ -233,8 +232,6 @@ class AmortizedEvaluator:
         """The complete conditioned run of each (task, seed, budget), trained where missing."""
         if self.source is not None:
             return {w: self.source for w in wanted}
-        from tactopt.runner import run_specs
-
         specs = {w: self._source_spec(*w) for w in sorted(wanted)}
         todo = [
             s
@@ -272,8 +269,6 @@ class AmortizedEvaluator:
         (the other process's result is read back, nothing is trained twice).
         """
         import time
-
-        from tactopt.runner import run_specs
 
         told: set[str] = set()
         seen: dict[str, tuple[int, float]] = {}  # key -> (epochs recorded, when that changed)
@@ -317,8 +312,6 @@ class AmortizedEvaluator:
 
     def _policy(self, source: RunRecord):
         if source.key not in self._policies:
-            from tactopt.training import load_policy
-
             self._policies[source.key] = load_policy(source.artifacts["checkpoint"])
         return self._policies[source.key]
 
@@ -351,7 +344,7 @@ class AmortizedEvaluator:
         in this process, with this evaluator's loaded policy and env pool kept between
         configurations.
         """
-        name = _canonical(config)
+        name = config_name(config)
         presence(self.base, name)  # a subset of the base, or an InputError naming it
         spec = amortized_spec(source, name, self.episodes, self.episode_seed)
         rec = self.store.get(spec.key)
@@ -374,7 +367,7 @@ class AmortizedEvaluator:
                 raise InputError(
                     f"the amortized evaluator has no zero-shot transfer ({r.source_task} -> {r.task})"
                 )
-            presence(self.base, _canonical(r.config))  # raises, naming the configuration
+            presence(self.base, config_name(r.config))  # raises, naming the configuration
         for i in amort:
             self.check([requests[i].config], requests[i].task)
 
@@ -403,7 +396,7 @@ class AmortizedEvaluator:
                         key=rec.key,
                     )
                 )
-            done[i] = ConfigResult(_canonical(r.config), r.task, r.budget, tuple(per))
+            done[i] = ConfigResult(config_name(r.config), r.task, r.budget, tuple(per))
         if other:
             for i, res in zip(other, self.fallback.evaluate([requests[i] for i in other])):
                 done[i] = res

@@ -1,0 +1,119 @@
+"""What every evaluator shares: the request and result types, the :class:`Evaluator` protocol, and reading a configuration by name or mask."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from tactopt.configs import mask_to_config, resolve
+from tactopt.envs.tasks import task_hand
+from tactopt.hands import Hand
+
+#: Keys of the runs this process is computing now (a run it holds but is not computing was
+#: left by an evaluation stopped by a storage fault, and is taken over by the next claim).
+COMPUTING: set[str] = set()
+
+
+@dataclass(frozen=True)
+class EvalRequest:
+    """Evaluate ``config`` (canonical name) on ``task`` with ``seeds`` at ``budget``.
+
+    With ``source_task``, the policies are trained on ``source_task`` and deployed on
+    ``task`` without training (zero-shot transfer, Sec. V-B).
+    """
+
+    config: str
+    task: str
+    seeds: tuple[int, ...]
+    budget: str
+    source_task: str | None = None
+
+
+@dataclass(frozen=True)
+class SeedResult:
+    """One training run: its final success and the post-convergence evaluation epochs."""
+
+    config: str
+    task: str
+    seed: int
+    final_success: float
+    eval_successes: tuple[float, ...]
+    key: str = ""
+
+
+@dataclass(frozen=True)
+class ConfigResult:
+    """All seeds of one configuration on one task."""
+
+    config: str
+    task: str
+    budget: str
+    per_seed: tuple[SeedResult, ...] = field(default_factory=tuple)
+
+    @property
+    def successes(self) -> np.ndarray:
+        return np.array([r.final_success for r in self.per_seed])
+
+    @property
+    def mean(self) -> float:
+        """Mean final success over seeds (the ``S`` of Eq. 1)."""
+        return float(self.successes.mean())
+
+    @property
+    def eval_matrix(self) -> np.ndarray:
+        """Seeds x evaluation epochs."""
+        return np.array([r.eval_successes for r in self.per_seed], dtype=float)
+
+
+class Evaluator(Protocol):
+    """What the pipeline needs from a backend."""
+
+    name: str
+    synthetic: bool
+
+    def evaluate(self, requests: Sequence[EvalRequest]) -> list[ConfigResult]: ...
+
+
+def config_name(config, task: str | None = None, hand: str | Hand | None = None) -> str:
+    """Canonical name of a configuration given by name or mask.
+
+    It is read as ``hand``'s; without one, as ``task``'s hand's (``task`` given), else the
+    Shadow Hand's (an A21 mask).
+    """
+    if hand is None and task is not None:
+        # the hand's own names: "A17[Thumb1,...]" is an Allegro/LEAP config (cross-robot runs)
+        hand = task_hand(task)
+    if isinstance(config, str):
+        return resolve(config, hand=hand).name
+    return mask_to_config(config, hand).name
+
+
+def seed_result(rec) -> SeedResult:
+    res = rec.result or {}
+    return SeedResult(
+        config=rec.spec.config,
+        task=rec.spec.task,
+        seed=int(rec.spec.seed),
+        final_success=float(res["final_success"]),
+        eval_successes=tuple(float(v) for v in res.get("eval_successes", [res["final_success"]])),
+        key=rec.key,
+    )
+
+
+def evaluate_config(
+    evaluator: Evaluator, config, task: str, seeds: Sequence[int], budget: str
+) -> ConfigResult:
+    """Evaluate configuration ``config`` (name or A21 mask) on ``task`` with ``seeds`` at ``budget``.
+
+    An evaluator with a ``hand`` (the synthetic one of another hand) reads ``config`` as that hand's.
+    """
+    name = config_name(config, hand=getattr(evaluator, "hand", None))
+    (res,) = evaluator.evaluate([EvalRequest(name, task, tuple(int(s) for s in seeds), budget)])
+    return res
+
+
+#: Evaluator names accepted by :func:`make_evaluator`.
+EVALUATORS = ("synthetic", "rl", "amortized")

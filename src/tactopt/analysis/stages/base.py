@@ -1,0 +1,94 @@
+"""What every stage shares: the study's context (store, evaluator, hand, progress), the ``Stage`` base type, and the fidelity a configuration was measured at."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from tactopt.analysis.evaluators import ConfigResult, EvalRequest, Evaluator
+from tactopt.analysis.landscape import COARSE_CHANNELS
+from tactopt.analysis.result import Fidelity
+from tactopt.configs import resolve
+from tactopt.hands import get_hand
+from tactopt.store import Store
+
+ProgressFn = Callable[[str, dict], None]
+
+
+def n_channels(name: str, hand: str = "shadow") -> int:
+    if hand == "shadow" and name in COARSE_CHANNELS:
+        return COARSE_CHANNELS[name]
+    return resolve(name, hand).n_channels
+
+
+def base_of(hand: str) -> str:
+    """The hand's all-channel configuration: ``A21`` (Shadow), ``A17`` (four fingers)."""
+    return get_hand(hand).base_config
+
+
+def fidelity_of(ev: Evaluator, config: str, source_task: str | None = None) -> str:
+    """The fidelity of ``ev``'s numbers for one request (see :class:`Fidelity`)."""
+    if getattr(ev, "synthetic", False):
+        return Fidelity.synthetic
+    amortizable = getattr(ev, "amortizable", None)
+    if amortizable is not None and amortizable(config, source_task):
+        return Fidelity.amortized  # the amortized evaluator retrains the rest (its fallback)
+    return Fidelity.retrained
+
+
+@dataclass
+class StudyContext:
+    """What every stage needs: the store, the evaluator, the seeds and budget, progress."""
+
+    store: Store
+    evaluator: Evaluator
+    seeds: tuple[int, ...]
+    budget: str
+    pipeline_id: str
+    progress: ProgressFn | None = None
+    checkpoint: Callable[[], None] = lambda: None  # persists every stage's state_dict
+    n_evaluations: int = 0
+    #: the robot: configurations are resolved and masks taken over its base channels
+    hand: str = "shadow"
+
+    def emit(self, event: str, **info) -> None:
+        if self.progress is not None:
+            self.progress(event, info)
+
+    def evaluate(
+        self,
+        configs: Sequence[str],
+        task: str,
+        source_task: str | None = None,
+        seeds: Sequence[Sequence[int]] | None = None,
+    ) -> list[ConfigResult]:
+        """Evaluate ``configs`` on ``task``; ``seeds``: per configuration (default the study's)."""
+        per = [self.seeds] * len(configs) if seeds is None else [tuple(int(x) for x in s) for s in seeds]
+        reqs = [EvalRequest(c, task, tuple(sd), self.budget, source_task) for c, sd in zip(configs, per)]
+        res = self.evaluator.evaluate(reqs)
+        self.n_evaluations += len(res)
+        for r in res:
+            self.emit("evaluated", config=r.config, task=task, mean=r.mean)
+        return res
+
+    def fidelity(self, config: str, source_task: str | None = None) -> str:
+        return fidelity_of(self.evaluator, config, source_task)
+
+
+class Stage:
+    """A step of the study; ``state_dict`` holds what the store cannot give back on resume."""
+
+    name = "stage"
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:  # noqa: B027  (stateless by default)
+        pass
+
+
+def run_fidelity(evaluator: str) -> str:
+    """The fidelity of a stored run, from its evaluator name."""
+    return {"synthetic": Fidelity.synthetic, "amortized": Fidelity.amortized}.get(
+        evaluator, Fidelity.retrained
+    )
