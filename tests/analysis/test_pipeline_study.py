@@ -284,3 +284,32 @@ def test_each_row_says_its_fidelity(store):
     by = {(s.task, s.comparison): s.fidelity for s in r.stats}
     assert by["block", "A92 vs A21"] == "amortized+retrained" and by["block", "D1 vs D6"] == "amortized"
     assert r.cost_gap.fidelity == "amortized"
+
+
+def test_the_python_api_builds_and_checks_the_evaluators_as_the_cli_does(tmp_path):
+    """An amortized study from Python gets the rl retraining fallback with the same run
+    options, and a bad option is refused by the library, naming its field, as on the CLI."""
+    from tactopt.analysis.evaluators import AmortizedEvaluator, RLEvaluator
+    from tactopt.analysis.study import PipelineConfig, PipelineConfigError, make_pipeline_evaluator
+    from tactopt.store import open_store
+
+    st = open_store(tmp_path / "s.db")
+    params = {"executor": "inline", "jobs": 1, "episodes": 50, "transfer_episodes": 100}
+    cfg = PipelineConfig(
+        task="block-rotate-z", budget="smoke", evaluator="amortized", evaluator_params=params
+    )
+    ev = make_pipeline_evaluator(cfg, st)
+    assert isinstance(ev, AmortizedEvaluator) and ev.episodes == 50
+    assert isinstance(ev.fallback, RLEvaluator) and ev.fallback.executor == "inline"
+    assert ev.fallback.transfer_episodes == 100
+    for bad, field in [
+        ({"transfer_episodes": 75}, "transfer_episodes"),
+        ({"episodes": 60}, "amortized_episodes"),
+    ]:
+        cfg = PipelineConfig(
+            task="block-rotate-z", budget="smoke", evaluator="amortized", evaluator_params=bad
+        )
+        with pytest.raises(PipelineConfigError) as e:
+            make_pipeline_evaluator(cfg, st)
+        assert e.value.field == field and "multiple of 50" in str(e.value)
+    assert list(st.runs()) == []  # nothing written

@@ -425,7 +425,11 @@ def make_pipeline_evaluator(cfg: PipelineConfig, store: Store, landscape=None) -
     """The evaluator named by ``cfg.evaluator``, built by the one factory (:func:`make_evaluator`).
 
     The synthetic one gets ``landscape`` (a :class:`SyntheticLandscape`), else the landscape
-    of seed ``cfg.landscape``.
+    of seed ``cfg.landscape``. The rl and amortized ones get ``cfg.evaluator_params``, checked
+    first (:func:`check_evaluator_options`: its keys are those of :data:`RUN_DEFAULTS` and
+    :data:`AMORTIZED_DEFAULTS`, plus the evaluators' own); an amortized one without a
+    ``fallback`` gets the rl evaluator with the same run options as its retraining
+    fallback, for configurations outside its base (stage 1's A92..A29) and transfers.
     """
     params = dict(cfg.evaluator_params)
     if cfg.evaluator not in EVALUATORS:
@@ -438,6 +442,12 @@ def make_pipeline_evaluator(cfg: PipelineConfig, store: Store, landscape=None) -
         params["landscape"] = landscape
         if cfg.hand != "shadow":
             params["hand"] = cfg.hand
+        return make_evaluator(cfg.evaluator, store, **params)
+    runs = {k: params[k] for k in (*RUN_DEFAULTS, "progress") if k in params}
+    check_evaluator_options(cfg, runs, {k: params[k] for k in AMORTIZED_DEFAULTS if k in params})
+    if cfg.evaluator == "amortized" and "fallback" not in params:
+        params["fallback"] = make_evaluator("rl", store, **runs)
+        params.pop("transfer_episodes", None)  # the fallback's: it answers the transfers
     return make_evaluator(cfg.evaluator, store, **params)
 
 
@@ -513,17 +523,14 @@ def make_study_evaluator(
     """
     if config.evaluator == "synthetic":
         return make_pipeline_evaluator(config, store), config
-    runs = {**RUN_DEFAULTS, **(runs or {})}
-    amortized = {**AMORTIZED_DEFAULTS, **(amortized or {})}
-    ev = make_evaluator("rl", store, **runs)
+    params = {**RUN_DEFAULTS, **(runs or {})}
     if config.evaluator == "amortized":
-        opts = {k: v for k, v in runs.items() if k != "transfer_episodes"}
-        params = {k: amortized[k] for k in ("base", "mask_dist", "episodes", "source")}
-        ev = make_evaluator("amortized", store, **params, fallback=ev, **opts)
-        if ev.source is not None:
-            ev.check([], config.task)
-            check_retrains_base(config.retrains, ev.base.name)
-            config = dataclasses.replace(config, seeds=(int(ev.source.spec.seed),))
+        params.update({**AMORTIZED_DEFAULTS, **(amortized or {})})
+    ev = make_pipeline_evaluator(dataclasses.replace(config, evaluator_params=params), store)
+    if getattr(ev, "source", None) is not None:
+        ev.check([], config.task)
+        check_retrains_base(config.retrains, ev.base.name)
+        config = dataclasses.replace(config, seeds=(int(ev.source.spec.seed),))
     return ev, config
 
 

@@ -6,6 +6,7 @@ import contextlib
 import dataclasses
 import json
 import logging
+import time
 from pathlib import Path
 
 import typer
@@ -216,8 +217,6 @@ def _pipeline(
     ``AMORTIZED_DEFAULTS`` in :mod:`tactopt.analysis.study`, which checks and assembles
     them). Everything is checked before the store is opened, so bad input writes nothing.
     """
-    import time
-
     from tactopt.analysis import study as lib
 
     kind = _evaluator_kind(evaluator)
