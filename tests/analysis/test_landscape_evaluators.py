@@ -139,10 +139,10 @@ def test_rl_evaluator_uses_runner_api(store, monkeypatch):
             out.append(st.get(sp.key))
         return out
 
-    from tactopt.analysis.evaluators import rl
+    import tactopt.runner
 
-    monkeypatch.setattr(rl, "make_spec", make_spec)
-    monkeypatch.setattr(rl, "run_specs", run_specs)
+    monkeypatch.setattr(tactopt.runner, "make_spec", make_spec)
+    monkeypatch.setattr(tactopt.runner, "run_specs", run_specs)
     ev = RLEvaluator(store, executor="inline")
     (r,) = ev.evaluate([EvalRequest("A21", "block", (0, 1, 2), "quick")])
     assert calls == [3] and r.mean == pytest.approx(0.4)
@@ -150,6 +150,6 @@ def test_rl_evaluator_uses_runner_api(store, monkeypatch):
     def failing(specs, st, **kw):
         return [RunRecord(key=s.key, spec=s, state=RunState.FAILED, error="boom") for s in specs]
 
-    monkeypatch.setattr(rl, "run_specs", failing)
+    monkeypatch.setattr(tactopt.runner, "run_specs", failing)
     with pytest.raises(EvaluationError, match="boom"):
         ev.evaluate([EvalRequest("A0", "block", (0,), "quick")])

@@ -140,6 +140,33 @@ def test_a_batched_study_equals_its_runs_trained_alone(tmp_path):
     assert [r.result for r in again] == [r.result for r in recs_b]
 
 
+def test_a_run_resumed_from_a_later_epoch_joins_the_batch_there(tmp_path):
+    """A21 stopped after epoch 0 and A0 not started, trained as one batched job: A0 trains
+    epoch 0 alone in the batch, A21 joins at epoch 1 with its weights and Adam state; both
+    end as they do trained alone (the same epochs and results, losses to float tolerance)."""
+    from tactopt.runner import make_spec
+    from tactopt.store import open_store
+    from tactopt.training import StopAfterEpoch, train_spec
+    from tactopt.training.batched import train_specs_batched
+
+    specs = [make_spec("block-rotate-z", c, 0, "smoke") for c in ("A21", "A0")]
+    alone, together = open_store(tmp_path / "a.db"), open_store(tmp_path / "b.db")
+    kw = dict(env_procs=1, torch_threads=1, tensorboard=False)
+    recs_a = [train_spec(s, alone, tmp_path / "a" / s.key, **kw) for s in specs]
+    with pytest.raises(Exception, match="stopped after epoch 0"):
+        train_spec(specs[0], together, tmp_path / "b" / specs[0].key, callbacks=[StopAfterEpoch(0)], **kw)
+    assert len(together.epochs(specs[0].key)) == 1
+    recs_b = train_specs_batched(specs, together, tmp_path / "b", **kw)
+    for s, ra, rb in zip(specs, recs_a, recs_b):
+        assert rb.state.value == "complete"
+        ea, eb = alone.epochs(s.key), together.epochs(s.key)
+        assert [e["test_success"] for e in ea] == [e["test_success"] for e in eb]
+        assert [e["env_steps"] for e in ea] == [e["env_steps"] for e in eb]
+        for k in ("critic_loss", "actor_loss", "q"):
+            assert [e[k] for e in eb] == pytest.approx([e[k] for e in ea], rel=1e-4, abs=1e-5)
+        assert rb.result["eval_successes"] == ra.result["eval_successes"]
+
+
 def test_a_batched_study_refuses_runs_of_another_task_or_budget(tmp_path):
     from tactopt.errors import InputError
     from tactopt.runner import make_spec

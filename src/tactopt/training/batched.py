@@ -250,33 +250,39 @@ def learn_batched(loops: Sequence[TrainingLoop], callbacks: Sequence[CallbackLis
     episodes, then one :class:`BatchedLearner` takes all their optimisation steps; each epoch
     ends with each run's test episodes and callbacks; then each run's final evaluation.
 
-    The loops must start at the same epoch of the same budget. A run's ``epoch_time`` is the
-    whole batch's epoch (the runs share its cycles)."""
+    The loops must share a budget; they may resume from different epochs. The batch starts
+    with the runs furthest behind, and a run joins it at the epoch it resumes from, when the
+    runs in the batch have reached it: all of them have then taken the same number of
+    optimisation steps, so one Adam step count (its bias correction) serves them all, and
+    the new batch takes over each agent's weights, targets and Adam state exactly. A run's
+    ``epoch_time`` is the whole batch's epoch (the runs share its cycles)."""
     if not loops:
         return []
     b = loops[0].budget
-    starts = {lp.start_epoch for lp in loops}
-    if len(starts) > 1 or any(lp.budget != b for lp in loops):
-        raise ValueError(
-            f"runs learn together only from the same epoch of the same budget; they start at {sorted(starts)}"
-        )
-    learner = BatchedLearner([lp.agent for lp in loops])
-    for epoch in range(loops[0].start_epoch, b.epochs):
+    if any(lp.budget != b for lp in loops):
+        raise ValueError("runs learn together only with the same budget")
+    active: list[int] = []
+    learner = None
+    for epoch in range(min(lp.start_epoch for lp in loops), b.epochs):
+        joined = [i for i, lp in enumerate(loops) if lp.start_epoch <= epoch]
+        if joined != active:  # runs resumed from this epoch join the batch
+            active, learner = joined, BatchedLearner([loops[i].agent for i in joined])
         t0 = time.perf_counter()
-        success = [[] for _ in loops]
-        losses = [[] for _ in loops]
+        success = {i: [] for i in active}
+        losses = {i: [] for i in active}
         for _ in range(b.cycles):
-            for i, lp in enumerate(loops):
-                success[i].append(lp.collect())
+            for i in active:
+                success[i].append(loops[i].collect())
             with torch_threads(loops[0].threads.learn):
                 for _ in range(b.batches):
-                    for i, d in enumerate(learner.train_batch()):
+                    for i, d in zip(active, learner.train_batch()):
                         losses[i].append(d)
                 learner.update_targets()
             learner.sync()  # each agent acts, and is checkpointed, with its own weights
-            for lp in loops:
-                lp.grad_steps += b.batches
-        for i, lp in enumerate(loops):
+            for i in active:
+                loops[i].grad_steps += b.batches
+        for i in active:
+            lp = loops[i]
             metrics = lp.end_epoch(t0, success[i], losses[i])
             log.info(
                 "run %s epoch %d: test_success %.3f (batched)", lp.spec.key, epoch, metrics["test_success"]
@@ -305,7 +311,8 @@ def train_specs_batched(
     as one batched job and return their records, in order.
 
     Complete runs are returned untouched; the others are claimed, resumed from their
-    checkpoints (all from the same epoch) and trained in lockstep (:func:`learn_batched`),
+    checkpoints (each joins the batch at the epoch it resumes from) and trained in lockstep
+    (:func:`learn_batched`),
     each into its own folder ``artifacts_root/<key>``, with its own epochs, checkpoint and
     policy file, exactly as :func:`~tactopt.training.run.train_spec` would leave it. If the
     batch fails, every claimed run is recorded as failed and resumes from its checkpoint.

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import tactopt.runner as runner  # its module attributes: a test or a plug-in may replace run_specs
 from tactopt.analysis.evaluators.base import ConfigResult, EvalRequest, config_name, seed_result
 from tactopt.errors import EvaluationError
-from tactopt.runner import make_spec, run_specs
 from tactopt.store import RunState, Store
 from tactopt.training.transfer import run_zero_shot
 
@@ -61,9 +61,9 @@ class RLEvaluator:
         for r in requests:
             for s in r.seeds:
                 t = r.source_task or r.task
-                sp = make_spec(t, config_name(r.config, t), int(s), r.budget)
+                sp = runner.make_spec(t, config_name(r.config, t), int(s), r.budget)
                 specs[sp.key] = sp
-        records = run_specs(
+        records = runner.run_specs(
             list(specs.values()),
             self.store,
             executor=self.executor,
@@ -80,7 +80,7 @@ class RLEvaluator:
             per = []
             for s in r.seeds:
                 rec = self.store.get(
-                    make_spec(
+                    runner.make_spec(
                         r.source_task or r.task,
                         config_name(r.config, r.source_task or r.task),
                         int(s),
