@@ -26,6 +26,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 
+import tactopt.runner as runner  # its module attributes: a test or a plug-in may replace run_specs
 from tactopt.analysis.evaluators.base import (
     ConfigResult,
     EvalRequest,
@@ -36,7 +37,6 @@ from tactopt.analysis.evaluators.base import (
 from tactopt.conditioning import ConditionedConfig, MaskDistribution, presence
 from tactopt.configs import resolve
 from tactopt.errors import EvaluationError, InputError
-from tactopt.runner import make_spec, run_specs
 
 # SourceRunError and check_source live in the runner, whose `evaluate` jobs check the source
 # too; imported here for this module's users
@@ -226,7 +226,7 @@ class AmortizedEvaluator:
 
     def _source_spec(self, task: str, seed: int, budget: str) -> RunSpec:
         # the resolved base and distribution, not their names: nothing is parsed again
-        return make_spec(task, self.base, int(seed), budget, conditioning=self.mask_dist)
+        return runner.make_spec(task, self.base, int(seed), budget, conditioning=self.mask_dist)
 
     def _sources(self, wanted: set[tuple[str, int, str]]) -> dict[tuple[str, int, str], RunRecord]:
         """The complete conditioned run of each (task, seed, budget), trained where missing."""
@@ -239,7 +239,7 @@ class AmortizedEvaluator:
             if (r := self.store.get(s.key)) is None or r.state is not RunState.COMPLETE
         ]
         if todo:
-            run_specs(
+            runner.run_specs(
                 todo,
                 self.store,
                 self.run_options,
@@ -280,7 +280,7 @@ class AmortizedEvaluator:
                 return
             dead = [s for s in busy if worker_is_dead(self.store.get(s.key).worker)]
             if dead:  # its holder ended meanwhile: train it here, from its checkpoint
-                run_specs(
+                runner.run_specs(
                     dead,
                     self.store,
                     self.run_options,
