@@ -64,13 +64,14 @@ class Sampling(Stage):
         results: list[ConfigResult] = []
         done: list[dict] = []
 
-        def told(entry: dict, r: ConfigResult) -> None:
-            mask = config_to_mask(resolve(r.config, hand))
+        def told(entry: dict, r: ConfigResult, mask=None) -> None:
+            if mask is None:  # a replayed entry: its configuration's name, read once
+                mask = config_to_mask(resolve(r.config, hand))
             if budget is not None and isinstance(strat, BudgetStrategy):
                 strat.tell(mask, r.mean, n_runs=len(r.per_seed))  # the runs behind the value
             else:
                 strat.tell(mask, r.mean)
-            rows.append(_design_row(entry["label"], r, len(rows), ctx.fidelity(r.config), hand))
+            rows.append(_design_row(entry["label"], r, mask, len(rows), ctx.fidelity(r.config), hand))
             results.append(r)
             done.append(dict(entry))
 
@@ -91,8 +92,8 @@ class Sampling(Stage):
                 break
             self.design = [dict(e) for e in done] + entries
             ctx.checkpoint()  # before evaluating: resume re-asks nothing
-            for e, r in zip(entries, evaluate(entries)):
-                told(e, r)
+            for m, e, r in zip(masks, entries, evaluate(entries)):  # the asked mask, not re-read
+                told(e, r, m)
         return SamplingOutput(rows, results, self._active_learning(results))
 
     def _tell_stage1(self, strat: Strategy, stage1: Sequence[ConfigResult], hand: str = "shadow") -> None:
@@ -140,8 +141,7 @@ class Sampling(Stage):
         )
 
 
-def _design_row(label: str, r: ConfigResult, order: int, fidelity: str, hand: str = "shadow") -> DesignRow:
-    m = config_to_mask(resolve(r.config, hand))
+def _design_row(label: str, r: ConfigResult, m, order: int, fidelity: str, hand: str = "shadow") -> DesignRow:
     return DesignRow(
         label=label,
         config=r.config,
