@@ -1,4 +1,6 @@
-"""What every evaluator shares: the request and result types, the :class:`Evaluator` protocol, and reading a configuration by name or mask."""
+"""What every evaluator shares: the request and result types, the :class:`Evaluator` protocol,
+and reading a configuration by name or mask.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""The RL evaluator: each configuration trained for real (DDPG+HER through :func:`tactopt.runner.run_specs`), one run a seed."""
+"""The RL evaluator: each configuration trained for real (DDPG+HER through
+:func:`tactopt.runner.run_specs`), one run a seed.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""The SYNTHETIC evaluator: configurations scored on a known-answer landscape (:mod:`tactopt.analysis.landscape`), recorded in the store like real runs."""
+"""The SYNTHETIC evaluator: configurations scored on a known-answer landscape
+(:mod:`tactopt.analysis.landscape`), recorded in the store like real runs.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""What every stage shares: the study's context (store, evaluator, hand, progress), the ``Stage`` base type, and the fidelity a configuration was measured at."""
+"""What every stage shares: the study's context (store, evaluator, hand, progress), the
+``Stage`` base type, and the fidelity a configuration was measured at.
+"""
 
 from __future__ import annotations
 

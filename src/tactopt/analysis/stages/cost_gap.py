@@ -1,4 +1,6 @@
-"""Stage ``cost_gap`` (Sec. VI-G): the performance-cost gap per sensor budget, gated by the signal verdict."""
+"""Stage ``cost_gap`` (Sec. VI-G): the performance-cost gap per sensor budget, gated by the
+signal verdict.
+"""
 
 from __future__ import annotations
 

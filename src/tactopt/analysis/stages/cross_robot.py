@@ -1,4 +1,6 @@
-"""Stage ``cross_robot`` (Sec. V-C): the Shadow Hand's ranking carried to the four-fingered hands (A17, D1, D6, A0 of each), and the runs the report's Fig. 7 reads."""
+"""Stage ``cross_robot`` (Sec. V-C): the Shadow Hand's ranking carried to the four-fingered
+hands (A17, D1, D6, A0 of each), and the runs the report's Fig. 7 reads.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Stage ``design``, sampling (Sec. IV-B): the strategy's initial design and acquisitions over the subsets of A21."""
+"""Stage ``design``, sampling (Sec. IV-B): the strategy's initial design and acquisitions over
+the subsets of A21.
+"""
 
 from __future__ import annotations
 

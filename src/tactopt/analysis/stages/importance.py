@@ -1,4 +1,6 @@
-"""Stage ``importance`` (Sec. IV-C, Eq. 4): Lasso on every A21 subset measured, and the D1..D6 groups it gives."""
+"""Stage ``importance`` (Sec. IV-C, Eq. 4): Lasso on every A21 subset measured, and the D1..D6
+groups it gives.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Stage ``stage1``, coarse pruning (Sec. IV-A, Eq. 1): A92, A62, A39, A29, A21, A0 and ``P = S / S_max``."""
+"""Stage ``stage1``, coarse pruning (Sec. IV-A, Eq. 1): A92, A62, A39, A29, A21, A0 and ``P = S
+/ S_max``.
+"""
 
 from __future__ import annotations
 

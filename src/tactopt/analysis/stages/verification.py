@@ -1,4 +1,7 @@
-"""Stages ``verification`` (Sec. V-A: D1..D6 with the baselines on the verification tasks) and ``transfer`` (Sec. V-B: the same configurations trained on one task, deployed zero-shot on another)."""
+"""Stages ``verification`` (Sec. V-A: D1..D6 with the baselines on the verification tasks) and
+``transfer`` (Sec. V-B: the same configurations trained on one task, deployed zero-shot on
+another).
+"""
 
 from __future__ import annotations
 
