@@ -3,8 +3,9 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+WARP_STAMP := $(VENV)/.installed-warp
 
-.PHONY: demo test lint docs clean-venv browser render
+.PHONY: demo test lint docs clean-venv browser render warp
 
 $(STAMP): requirements.lock pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -13,6 +14,16 @@ $(STAMP): requirements.lock pyproject.toml
 	$(BIN)/pip install -q -r requirements.lock
 	$(BIN)/pip install -q --no-deps -e .
 	@touch $(STAMP)
+
+# The optional MuJoCo Warp stepper (pyproject's `warp` extra, pinned as tested): `make test`
+# installs it so the Warp-vs-C equality test runs; `make demo` never needs it. warp-lang is a
+# ~150 MB wheel; its kernels compile on first use (about 50 s on 2 busy cores), then are cached
+# in ~/.cache/warp. Its other dependencies (absl-py, etils) are in requirements.lock.
+$(WARP_STAMP): $(STAMP)
+	$(BIN)/pip install -q --no-deps mujoco-warp==3.11.0 warp-lang==1.20.1
+	@touch $(WARP_STAMP)
+
+warp: $(WARP_STAMP)
 
 demo: $(STAMP) render
 	$(BIN)/tactopt demo
@@ -33,7 +44,7 @@ render:
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri >/dev/null \
 	  || echo "warning: Mesa's EGL not installed; the report will say it cannot render the hand"; }
 
-test: $(STAMP) browser render
+test: $(STAMP) $(WARP_STAMP) browser render
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)

@@ -79,6 +79,8 @@ HEAVY = {
     "matplotlib": "only when a figure is drawn",
     "plotly": "only when a figure is drawn",
     "mujoco": "only when the hand model is read",
+    "mujoco_warp": "the optional warp extra; only when the Warp stepper is built",
+    "warp": "the optional warp extra (a 150 MB wheel, kernels compiled on first use)",
     "gymnasium": "only when an env is made",
     "gymnasium_robotics": "only when an env is made",
     "farama_notifications": "part of importing gymnasium_robotics quietly (tactopt._compat)",

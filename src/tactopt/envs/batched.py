@@ -43,10 +43,12 @@ ON_PALM_Z = 0.04  # ... and the reset succeeds if the object's centre stays abov
 
 
 class Stepper(str, enum.Enum):
-    """Which code steps the envs: the batched stepper (default) or Gymnasium-Robotics itself."""
+    """Which code steps the envs: the batched stepper (default), Gymnasium-Robotics itself, or
+    MuJoCo Warp (:class:`tactopt.envs.warp.WarpHandEnv`, the optional ``warp`` extra)."""
 
     BATCHED = "batched"
     GYM = "gym"
+    WARP = "warp"
 
     @classmethod
     def _missing_(cls, value):
@@ -247,6 +249,11 @@ class BatchedHandEnv:
         qpos = np.stack([d.qpos for d in self._data[:k]])
         qvel = np.stack([d.qvel for d in self._data[:k]])
         touch = np.stack([d.sensordata for d in self._data[:k]])[:, self._touch]
+        return self._observation(qpos, qvel, touch)
+
+    def _observation(self, qpos: np.ndarray, qvel: np.ndarray, touch: np.ndarray) -> dict[str, np.ndarray]:
+        """The observation dict from stacked ``qpos``, ``qvel`` and raw touch readings (rows: envs)."""
+        k = len(qpos)
         mode = self._env.touch_get_obs
         if mode == "boolean":
             touch = (touch > 0.0).astype(np.float64)
@@ -322,13 +329,22 @@ class BatchedHandEnv:
         ``(obs, reward, success)``: the observation dict as :meth:`reset` returns it, and
         per-env reward and ``is_success`` (float32 0/1).
         """
+        actions = self._clip(actions)
+        k = len(actions)
+        self._advance(list(range(k)), self._ctrl(actions), 1)
+        obs = self._observe(k)
+        return obs, *self._reward_success(obs)
+
+    def _clip(self, actions) -> np.ndarray:
+        """``actions`` checked against the batch and clipped to the action space."""
         actions = np.asarray(actions)
         k = actions.shape[0]
         if not 1 <= k <= self.n_envs or actions.shape[1:] != self.action_space.shape:
             raise ValueError(f"actions of shape {actions.shape} for a batch of {self.n_envs} envs")
-        actions = np.clip(actions, self.action_space.low, self.action_space.high)
-        self._advance(list(range(k)), self._ctrl(actions), 1)
-        obs = self._observe(k)
+        return np.clip(actions, self.action_space.low, self.action_space.high)
+
+    def _reward_success(self, obs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Per-env reward and ``is_success`` of an observation dict."""
         env = self._env
         d_pos, d_rot = goal_distance(env, obs["achieved_goal"], obs["desired_goal"])
         # MujocoManipulateEnv._is_success, then its compute_reward from the same distances
@@ -336,7 +352,7 @@ class BatchedHandEnv:
             d_rot < env.rotation_threshold
         ).astype(np.float32)
         reward = success - 1.0 if env.reward_type == "sparse" else -(10.0 * d_pos + d_rot)
-        return obs, reward, success
+        return reward, success
 
     def compute_reward(self, achieved_goal, desired_goal, info=None) -> np.ndarray:
         """The task's reward for any batch of goals (HER relabels through this)."""

@@ -1,7 +1,7 @@
 """Batched episode collection: several envs stepped together, on threads or over processes.
 
 :class:`EnvPool` holds ``n_envs`` envs of one configured task. The policy acts once for all
-envs per step. Two steppers do the stepping (:class:`tactopt.envs.batched.Stepper`):
+envs per step. Three steppers do the stepping (:class:`tactopt.envs.batched.Stepper`):
 
 * ``batched`` (default): one :class:`tactopt.envs.batched.BatchedHandEnv`, ``n_envs``
   ``MjData`` of one model, ``mj_step`` on ``procs`` threads and the rest vectorised in numpy;
@@ -12,6 +12,9 @@ envs per step. Two steppers do the stepping (:class:`tactopt.envs.batched.Steppe
 * ``gym``: the Gymnasium-Robotics envs themselves, the reference. Each process steps its slice
   of envs and sends back one message for the whole slice; the calling process steps a slice
   itself while the others step theirs, so ``procs=2`` uses one helper process and 2 cores.
+* ``warp``: :class:`tactopt.envs.warp.WarpHandEnv`, the batched stepper with its physics on
+  MuJoCo Warp (all envs as worlds of one GPU simulation; the optional ``warp`` extra).
+  Close to ``batched`` but not equal (float32; ``tests/envs/test_warp_stepper.py``).
 
 Why not ``SubprocVecEnv`` (for ``gym``): one message per env per step costs ~0.9 ms of IPC
 against ~1.4 ms of simulation, so two subprocess envs were no faster than one in-process env. A slice of
@@ -34,6 +37,8 @@ import numpy as np
 from tactopt.envs import make_env
 from tactopt.envs.batched import BatchedHandEnv, Stepper
 from tactopt.envs.tasks import task_hand
+from tactopt.envs.warp import WarpHandEnv
+from tactopt.errors import InputError
 
 Policy = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -109,7 +114,8 @@ class EnvPool:
     start_method : multiprocessing start method of the ``gym`` helpers (default ``fork``
         where available).
     stepper : ``batched`` (default) or ``gym`` (the Gymnasium-Robotics envs); the episodes
-        are the same.
+        are the same. ``warp``: MuJoCo Warp (Shadow Hand tasks, the ``warp`` extra; the
+        episodes are close, not equal).
     """
 
     def __init__(
@@ -128,11 +134,14 @@ class EnvPool:
         self.n_envs, self.procs = n_envs, min(procs, n_envs)
         self.stepper = Stepper(stepper)
         if task_hand(task).name != "shadow":  # BatchedHandEnv steps the Shadow Hand's envs only
+            if self.stepper is Stepper.WARP:
+                raise InputError(f"stepper 'warp' steps the Shadow Hand's tasks only, not {task!r}")
             self.stepper = Stepper.GYM
         self._remotes, self._procs = [], []
         self._batched = None
-        if self.stepper is Stepper.BATCHED:
-            self._batched = BatchedHandEnv(
+        if self.stepper in (Stepper.BATCHED, Stepper.WARP):
+            cls = BatchedHandEnv if self.stepper is Stepper.BATCHED else WarpHandEnv
+            self._batched = cls(
                 task, config, n_envs, threads=self.procs, touch=touch, max_episode_steps=max_episode_steps
             )
             self._local = [self._batched.reference]  # never stepped: dimensions and reward
