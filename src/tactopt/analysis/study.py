@@ -373,7 +373,7 @@ class PipelineConfig:
                 else {}
             ),
         )
-        return pipeline_id(**params)
+        return _hash_id(params)
 
 
 def _hands(names, evaluator: str) -> tuple[str, ...]:
@@ -415,8 +415,9 @@ def _ints(name: str, values) -> tuple[int, ...]:
         raise PipelineConfigError(name, f"must be integers, got {values!r}") from None
 
 
-def pipeline_id(**params) -> str:
-    """A stable id from the parameters that change the pipeline's result."""
+def _hash_id(params: Mapping) -> str:
+    """A stable id from the parameters that change the pipeline's result
+    (:meth:`PipelineConfig.pipeline_id`, the one public name)."""
     h = hashlib.sha256(json.dumps(_dump(params), sort_keys=True).encode()).hexdigest()[:12]
     return f"p-{h}"
 
@@ -753,7 +754,6 @@ __all__ = [
     "PipelineStudy",
     "StudyRun",
     "make_pipeline_evaluator",
-    "pipeline_id",
     "run_study",
     "study_strategy",
 ]
