@@ -56,7 +56,6 @@ from tactopt.analysis.study import (
     PipelineConfig,
     StudyRun,
     make_pipeline_evaluator,
-    pipeline_id,
     run_study,
 )
 from tactopt.analysis.surrogate import masks_to_ints
@@ -452,7 +451,6 @@ __all__ = [
     "PipelineResult",
     "StudyRun",
     "importance_from_csv",
-    "pipeline_id",
     "run_pipeline",
     "suggest_from_csv",
 ]
