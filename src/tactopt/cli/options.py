@@ -94,6 +94,12 @@ DEFAULT_STORE = "results/tactopt.db"
 DeviceOpt = typer.Option(
     "auto", "--device", metavar="DEV", help="Learner device: auto (CUDA if any), cpu, cuda[:N]."
 )
+StepperOpt = typer.Option(
+    "batched",
+    "--stepper",
+    metavar="NAME",
+    help="Env stepping: batched (C MuJoCo), gym or warp (MuJoCo Warp).",
+)
 RunsPerGpuOpt = typer.Option(1, "--runs-per-gpu", min=1, metavar="N", help="Runs sharing one GPU at once.")
 StoreOpt = typer.Option(
     DEFAULT_STORE, "--store", metavar="PATH", help="SQLite results store (created if missing)."

@@ -23,6 +23,7 @@ from tactopt.cli.options import (
     Format,
     ReadStoreOpt,
     RunsPerGpuOpt,
+    StepperOpt,
     StoreOpt,
     UsageError,
     _open_existing_store,
@@ -52,6 +53,7 @@ def train(
     ),
     tensorboard: bool = typer.Option(True, help="TensorBoard logs next to the checkpoints."),
     device: str = DeviceOpt,
+    stepper: str = StepperOpt,
     conditioned: bool = typer.Option(
         False,
         "--conditioned",
@@ -84,7 +86,9 @@ def train(
         task = register_cube_task(load_hand_spec(task)).name
     cfg, bud = resolve(config, hand=task_hand(task)), get_budget(budget)
     conditioning = MaskDistribution.parse(mask_dist) if conditioned else None
-    options = RunOptions(env_procs=env_procs, tensorboard=tensorboard, progress=True, device=device)
+    options = RunOptions(
+        env_procs=env_procs, tensorboard=tensorboard, progress=True, device=device, stepper=stepper
+    )
     make_spec(task, cfg, seed, bud, conditioning=conditioning)
     rec = train_one(task, cfg, seed, bud, _open_store(store), options, conditioning=conditioning)
     _print_record(rec)
@@ -108,6 +112,7 @@ def run_cmd(
     ),
     device: str = DeviceOpt,
     runs_per_gpu: int = RunsPerGpuOpt,
+    stepper: str = StepperOpt,
 ):
     """Run a plan of training runs into the store.
 
@@ -120,7 +125,13 @@ def run_cmd(
     # store is touched
     p = load_plan(plan, **({} if max_runs is None else {"max_runs": max_runs}))
     options = RunOptions(
-        executor=executor, jobs=jobs, address=address, progress=True, device=device, runs_per_gpu=runs_per_gpu
+        executor=executor,
+        jobs=jobs,
+        address=address,
+        progress=True,
+        device=device,
+        runs_per_gpu=runs_per_gpu,
+        stepper=stepper,
     )
     recs = run_plan(p, _open_store(store), options)
     states = [r.state.value for r in recs]

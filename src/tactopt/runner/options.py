@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import importlib.util
 import math
 import os
 from collections.abc import Sequence
@@ -162,9 +163,15 @@ class RunOptions:
         except DeviceError as e:
             raise RunOptionsError(f"run option device: {e}") from None
         object.__setattr__(self, "device", device)
-        if self.executor is Executor.BATCHED and self.stepper is not Stepper.BATCHED:
+        if self.executor is Executor.BATCHED and self.stepper is Stepper.GYM:
             raise RunOptionsError(
-                "run option stepper: the batched executor needs the batched stepper (stepper='batched')"
+                "run option stepper: the batched executor needs a batched stepper (stepper='batched' or 'warp')"
+            )
+        if self.stepper is Stepper.WARP and importlib.util.find_spec("mujoco_warp") is None:
+            # here, not when the env pool is built: by then a run is claimed in the store
+            raise RunOptionsError(
+                "run option stepper: 'warp' needs MuJoCo Warp, which is not installed; "
+                "pip install 'tactopt[warp]' (or make warp), or use stepper='batched'"
             )
         if self.artifacts_root is not None and not isinstance(self.artifacts_root, (str, Path)):
             raise RunOptionsError(
