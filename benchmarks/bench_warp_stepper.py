@@ -15,7 +15,8 @@ and uniform random actions: ``--steps`` control steps of
 Interleaved round by round (``--rounds``, medians), since other work may share the cores;
 each stepper's first step (Warp's kernel compile when ``~/.cache/warp`` is cold) is timed
 apart and not counted. Every figure is a CPU figure: no GPU was measured (on a GPU the Warp
-stepper replays one CUDA graph per control step, a path this script has not run). The file
+stepper replays one CUDA graph per control step; ``--devices cpu cuda`` times it where Warp
+sees a GPU, as ``benchmarks/device_check.sh`` does, and labels those rows GPU). The file
 records the command line, commit, CPU model and load average (:mod:`benchmarks._meta`).
 """
 
@@ -41,16 +42,23 @@ from tactopt.envs.warp import WarpHandEnv  # noqa: E402
 TASK = "block-rotate-z"
 
 
-def steppers(n: int) -> dict:
-    return {
+def steppers(n: int, devices) -> dict:
+    out = {
         "c_1thread": BatchedHandEnv(TASK, "A92", n_envs=n, threads=1),
         "c_2threads": BatchedHandEnv(TASK, "A92", n_envs=n, threads=2),
-        "warp_cpu": WarpHandEnv(TASK, "A92", n_envs=n, device="cpu"),
     }
+    for d in devices:  # "cpu", "cuda", "cuda:N": a Warp device
+        out[f"warp_{d.replace(':', '')}"] = WarpHandEnv(TASK, "A92", n_envs=n, device=d)
+    return out
 
 
-def measure(n: int, steps: int, rounds: int, log) -> dict:
-    envs = steppers(n)
+def device_label(name: str, env) -> str:
+    dev = getattr(env, "device", None)
+    return f"GPU ({dev.name})" if dev is not None and dev.is_cuda else "CPU"
+
+
+def measure(n: int, steps: int, rounds: int, log, devices=("cpu",)) -> dict:
+    envs = steppers(n, devices)
     rng = np.random.default_rng(0)
     seeds = rng.integers(0, 2**31 - 1, size=n)
     actions = rng.uniform(-1.0, 1.0, size=(rounds, steps, n, 20))
@@ -75,15 +83,16 @@ def measure(n: int, steps: int, rounds: int, log) -> dict:
     for name, ts in times.items():
         s = statistics.median(ts)
         out[name] = {
-            "device": "CPU",
+            "device": device_label(name, envs[name]),
             "env_steps_per_s": round(n * steps / s, 2),
             "s_per_control_step": round(s / steps, 5),
             "round_s": [round(t, 4) for t in ts],
             "first_step_s": round(first[name], 3),
         }
-    out["warp_cpu_over_c_2threads"] = round(
-        out["warp_cpu"]["env_steps_per_s"] / out["c_2threads"]["env_steps_per_s"], 4
-    )
+    for name in [k for k in out if k.startswith("warp_")]:
+        out[f"{name}_over_c_2threads"] = round(
+            out[name]["env_steps_per_s"] / out["c_2threads"]["env_steps_per_s"], 4
+        )
     return out
 
 
@@ -92,6 +101,7 @@ def main(argv=None) -> int:
     ap.add_argument("--n-envs", type=int, nargs="+", default=[24, 256])
     ap.add_argument("--steps", type=int, default=5, help="control steps timed per round")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--devices", nargs="+", default=["cpu"], help="Warp devices to time (cpu, cuda, cuda:N)")
     ap.add_argument("--out", default="benchmarks/results/warp_stepper.json")
     a = ap.parse_args(argv)
 
@@ -104,9 +114,18 @@ def main(argv=None) -> int:
         "mujoco_warp": mujoco_warp.__version__,
         "warp": warp.__version__,
     }
-    res["settings"] = {"task": TASK, "config": "A92", "steps": a.steps, "rounds": a.rounds}
-    res["gpu"] = "not measured (no GPU on this machine)"
-    res["results"] = {f"n_envs_{n}": measure(n, a.steps, a.rounds, log) for n in a.n_envs}
+    gpus = [d for d in a.devices if d.startswith("cuda")]
+    if gpus and not warp.is_cuda_available():
+        ap.exit(2, f"error: --devices {' '.join(gpus)}: Warp sees no CUDA device here\n")
+    res["settings"] = {
+        "task": TASK,
+        "config": "A92",
+        "steps": a.steps,
+        "rounds": a.rounds,
+        "devices": a.devices,
+    }
+    res["gpu"] = f"measured on {', '.join(gpus)}" if gpus else "not measured (no GPU on this machine)"
+    res["results"] = {f"n_envs_{n}": measure(n, a.steps, a.rounds, log, a.devices) for n in a.n_envs}
     res["loadavg_end"] = _meta.loadavg()
     _meta.write_json(a.out, res)
     log(f"wrote {a.out}")
