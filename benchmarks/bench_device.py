@@ -100,6 +100,8 @@ def main(argv=None):
         "cuda": f"{n_cuda} device(s)" if n_cuda else "none: torch sees no CUDA device",
         "devices": [],
     }
+    if n_cuda:  # what tactopt estimate looks for (analysis.estimate.gpu_measurement)
+        res["measured_on_gpu"] = ", ".join(torch.cuda.get_device_name(i) for i in range(n_cuda))
     pool = make_vec_env(a.task, a.config, n_envs=get_budget("paper").episodes_per_cycle, procs=cores)
     try:
         for d in devices:

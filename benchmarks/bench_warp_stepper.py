@@ -125,6 +125,8 @@ def main(argv=None) -> int:
         "devices": a.devices,
     }
     res["gpu"] = f"measured on {', '.join(gpus)}" if gpus else "not measured (no GPU on this machine)"
+    if gpus:  # what tactopt estimate looks for (analysis.estimate.gpu_measurement)
+        res["measured_on_gpu"] = ", ".join(str(warp.get_device(d).name) for d in gpus)
     res["results"] = {f"n_envs_{n}": measure(n, a.steps, a.rounds, log, a.devices) for n in a.n_envs}
     res["loadavg_end"] = _meta.loadavg()
     _meta.write_json(a.out, res)

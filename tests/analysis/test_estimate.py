@@ -342,3 +342,12 @@ def test_the_budget_curve_line(tmp_path):
     assert "measured A92 - A0 at 450,000 env steps: -0.010" in E.budget_curve("quick", tmp_path)
     (tmp_path / E.CURVE_FILE).write_text(json.dumps({"curve": [{"env_steps": 100_000}]}))
     assert "no A92-A0 point yet" in E.budget_curve("quick", tmp_path)
+
+
+def test_only_a_result_that_says_it_was_measured_on_a_gpu_counts(tmp_path):
+    """``"gpu": "not measured ..."`` (or a CPU ``device`` field) is not a GPU figure."""
+    (tmp_path / "a.json").write_text(json.dumps({"gpu": "not measured (no GPU on this machine)"}))
+    (tmp_path / "b.json").write_text(json.dumps({"machine": {"device": "cpu"}, "device": "CPU"}))
+    assert E.gpu_measurement(tmp_path) is None
+    (tmp_path / "c.json").write_text(json.dumps({"measured_on_gpu": "NVIDIA H100"}))
+    assert E.gpu_measurement(tmp_path) == {"file": "benchmarks/results/c.json", "device": "NVIDIA H100"}

@@ -591,22 +591,21 @@ def _measured_run_check(cal: Calibration, results_dir: Path) -> dict | None:
 
 
 def gpu_measurement(results_dir: Path = RESULTS_DIR) -> dict | None:
-    """A training throughput measured on a GPU in the committed results, or None.
+    """A throughput measured on a GPU in the committed results, or None.
 
-    A result counts when its ``machine`` (or top level) names a CUDA device under ``gpu`` or
-    ``device``; none of the committed results does yet.
+    A result counts when its top level has ``measured_on_gpu`` (the device's name), which the
+    scripts that time a CUDA device write when they did (``bench_device.py``,
+    ``bench_warp_stepper.py``); none of the committed results has it yet. (Reading any
+    ``gpu`` or ``device`` field took "gpu": "not measured ..." for a measurement.)
     """
     for path in sorted(Path(results_dir).glob("*.json")):
         try:
             d = json.loads(path.read_text())
         except (OSError, ValueError):
             continue
-        for where in (d, d.get("machine") if isinstance(d, dict) else None):
-            if not isinstance(where, dict):
-                continue
-            dev = where.get("gpu") or where.get("device")
-            if isinstance(dev, str) and ("cuda" in dev.lower() or "gpu" in dev.lower()):
-                return {"file": f"benchmarks/results/{path.name}", "device": dev}
+        dev = d.get("measured_on_gpu") if isinstance(d, dict) else None
+        if isinstance(dev, str) and dev:
+            return {"file": f"benchmarks/results/{path.name}", "device": dev}
     return None
 
 
