@@ -100,6 +100,16 @@ def test_runs_of_different_hyperparameters_are_refused():
         BatchedLearner([_agent(5, 0), _agent(5, 1, polyak=0.9)])
 
 
+def _same_run(alone, together, key, ra, rb) -> None:
+    """A run trained alone and batched: the same epochs, results, and losses to float tolerance."""
+    ea, eb = alone.epochs(key), together.epochs(key)
+    assert [e["test_success"] for e in ea] == [e["test_success"] for e in eb]
+    assert [e["env_steps"] for e in ea] == [e["env_steps"] for e in eb]
+    for k in ("critic_loss", "actor_loss", "q"):
+        assert [e[k] for e in eb] == pytest.approx([e[k] for e in ea], rel=1e-4, abs=1e-5)
+    assert rb.result["eval_successes"] == ra.result["eval_successes"]
+
+
 def test_a_batched_study_equals_its_runs_trained_alone(tmp_path):
     """Three smoke runs of block-rotate-z (A92, A21, A0: 92, 21 and no touch channels) on the
     real envs, trained alone and as one batched job: the same epochs, results and policies."""
@@ -119,12 +129,7 @@ def test_a_batched_study_equals_its_runs_trained_alone(tmp_path):
     )
     for s, ra, rb in zip(specs, recs_a, recs_b):
         assert rb.state.value == "complete" and rb.key == ra.key
-        ea, eb = alone.epochs(s.key), together.epochs(s.key)
-        assert [e["test_success"] for e in ea] == [e["test_success"] for e in eb]
-        assert [e["env_steps"] for e in ea] == [e["env_steps"] for e in eb]
-        for k in ("critic_loss", "actor_loss", "q"):
-            assert [e[k] for e in eb] == pytest.approx([e[k] for e in ea], rel=1e-4, abs=1e-5)
-        assert rb.result["eval_successes"] == ra.result["eval_successes"]
+        _same_run(alone, together, s.key, ra, rb)
         pa = torch.load(ra.artifacts["policy"], weights_only=True)["actor"]
         pb = torch.load(rb.artifacts["policy"], weights_only=True)["actor"]
         for name in pa:
@@ -159,12 +164,7 @@ def test_a_run_resumed_from_a_later_epoch_joins_the_batch_there(tmp_path):
     recs_b = train_specs_batched(specs, together, tmp_path / "b", **kw)
     for s, ra, rb in zip(specs, recs_a, recs_b):
         assert rb.state.value == "complete"
-        ea, eb = alone.epochs(s.key), together.epochs(s.key)
-        assert [e["test_success"] for e in ea] == [e["test_success"] for e in eb]
-        assert [e["env_steps"] for e in ea] == [e["env_steps"] for e in eb]
-        for k in ("critic_loss", "actor_loss", "q"):
-            assert [e[k] for e in eb] == pytest.approx([e[k] for e in ea], rel=1e-4, abs=1e-5)
-        assert rb.result["eval_successes"] == ra.result["eval_successes"]
+        _same_run(alone, together, s.key, ra, rb)
 
 
 def test_a_batched_study_refuses_runs_of_another_task_or_budget(tmp_path):
