@@ -105,7 +105,7 @@ def _write_csv(path, X, y, rows_per_config=1):
 
 def test_importance_from_csv_classifies_one_seed_rows_by_the_posterior(tmp_path):
     # the CLI's `tactopt importance` path: one row per configuration -> the pipeline's rule
-    from tactopt.analysis.pipeline import importance_from_csv
+    from tactopt.analysis.asktell import importance_from_csv
 
     X, y, truth = moderate_effects_one_seed(1)
     out = importance_from_csv(_write_csv(tmp_path / "runs.csv", X, y), n_bootstrap=200)
@@ -116,7 +116,7 @@ def test_importance_from_csv_classifies_one_seed_rows_by_the_posterior(tmp_path)
 
 
 def test_importance_from_csv_keeps_the_seed_interval_with_repeats(tmp_path):
-    from tactopt.analysis.pipeline import importance_from_csv
+    from tactopt.analysis.asktell import importance_from_csv
 
     X, y, g = designed_runs(3)
     out = importance_from_csv(_write_csv(tmp_path / "runs.csv", X, y, rows_per_config=3), n_bootstrap=100)

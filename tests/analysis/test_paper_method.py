@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
+from tactopt.analysis.asktell import importance_from_csv, suggest_from_csv
 from tactopt.analysis.designs import b_design
 from tactopt.analysis.paper import N_ACQUISITIONS, STD_THRESHOLD, STOP_CAP, STOP_STD, PaperStrategy
-from tactopt.analysis.pipeline import importance_from_csv, run_pipeline, suggest_from_csv
+from tactopt.analysis.pipeline import run_pipeline
 from tactopt.configs import mask_to_string
 from tactopt.errors import InputError
 

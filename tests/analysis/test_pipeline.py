@@ -3,11 +3,12 @@ import json
 import numpy as np
 import pytest
 
+from tactopt.analysis.asktell import importance_from_csv, suggest_from_csv
 from tactopt.analysis.csvio import RunsCSVError, read_runs_csv
 from tactopt.analysis.designs import paper_initial_design, plackett_burman
 from tactopt.analysis.evaluators import SyntheticEvaluator
 from tactopt.analysis.landscape import SyntheticLandscape
-from tactopt.analysis.pipeline import importance_from_csv, run_pipeline, suggest_from_csv
+from tactopt.analysis.pipeline import run_pipeline
 from tactopt.configs import A21_CHANNELS, mask_to_config, mask_to_string
 
 KW = dict(budget="smoke", n_bootstrap=20, verify_tasks=("block", "egg", "pen"))

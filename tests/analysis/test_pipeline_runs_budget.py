@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tactopt.analysis.asktell import suggest_from_csv
 from tactopt.analysis.evaluators import SyntheticEvaluator
 from tactopt.analysis.importance import LassoImportance
 from tactopt.analysis.landscape import SyntheticLandscape
-from tactopt.analysis.pipeline import run_pipeline, suggest_from_csv
+from tactopt.analysis.pipeline import run_pipeline
 from tactopt.analysis.study import PipelineConfig, PipelineConfigError
 
 KW = dict(budget="smoke", n_bootstrap=10, verify_tasks=("block",), seeds=(0, 1))

@@ -8,8 +8,8 @@ import pytest
 from sklearn.linear_model import Lasso
 
 from tactopt.analysis import csvio
+from tactopt.analysis.asktell import _observations
 from tactopt.analysis.importance import LassoImportance, _BinaryMoments, _group_rows
-from tactopt.analysis.pipeline import _observations
 from tactopt.analysis.strategies import STRATEGIES, make_strategy
 from tactopt.analysis.surrogate import masks_to_ints
 from tactopt.configs import A21_CHANNELS, config_to_mask, mask_to_config, mask_to_string, resolve

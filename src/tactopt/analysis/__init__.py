@@ -8,6 +8,7 @@ synthetic known-answer family) -> :mod:`~tactopt.analysis.evaluators` ->
 :mod:`~tactopt.analysis.pipeline`.
 """
 
+from tactopt.analysis.asktell import importance_from_csv, suggest_from_csv
 from tactopt.analysis.costgap import CostGap, CostModel, SensorBudgetError, cost_gap
 from tactopt.analysis.csvio import RunsCSVError, read_runs_csv
 from tactopt.analysis.evaluators import (
@@ -23,7 +24,7 @@ from tactopt.analysis.evaluators import (
 )
 from tactopt.analysis.importance import LassoImportance, verification_groups
 from tactopt.analysis.landscape import SyntheticLandscape
-from tactopt.analysis.pipeline import PipelineResult, importance_from_csv, run_pipeline, suggest_from_csv
+from tactopt.analysis.pipeline import PipelineResult, run_pipeline
 from tactopt.analysis.predict import Prediction, PredictModel, predict_configs
 from tactopt.analysis.stats import paired_ttest, seed_level_ttest, significance_table, stars
 from tactopt.analysis.strategies import DEFAULT_STRATEGY, STRATEGIES, Strategy, make_strategy

@@ -789,7 +789,7 @@ def multitask_importance_from_csv(
 
     ``hand``: whose configurations the rows are (default the Shadow Hand's A21 subsets).
     ``classify``: the three-way rule; by default as the single-task analysis chooses
-    (:func:`~tactopt.analysis.pipeline.importance_from_csv`): ``"posterior"`` when a
+    (:func:`~tactopt.analysis.asktell.importance_from_csv`): ``"posterior"`` when a
     (task, configuration) has one seed, where the bootstrap can only resample
     configurations, else ``"interval"`` (the seed bootstrap).
 

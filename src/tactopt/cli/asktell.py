@@ -65,7 +65,7 @@ def suggest(
     For users who train elsewhere. Output: {"suggestions": [{"config": "A21[...]", "mask":
     "0101..."}], "stop": false, ...} (with --runs-budget each suggestion also has "seeds":
     [0, ...])."""
-    from tactopt.analysis.pipeline import suggest_from_csv
+    from tactopt.analysis.asktell import suggest_from_csv
     from tactopt.analysis.strategies import DEFAULT_STRATEGY
 
     why = "B1..B10, then GP picks to C10"
@@ -116,7 +116,7 @@ def importance(
     """Tell: per-sensor Lasso importance and D-groups from a CSV.
 
     Lasso importance (Eq. 4), the three-way partition and D1..D6."""
-    from tactopt.analysis.pipeline import importance_from_csv
+    from tactopt.analysis.asktell import importance_from_csv
 
     if not runs_csv.exists():  # a directory, binary file ... are named by read_runs_csv
         raise UsageError(f"runs file {str(runs_csv)!r} does not exist")
