@@ -124,9 +124,6 @@ KNOWN: dict[tuple[str, str], str] = {
     ("tactopt.envs.wrappers", "tactopt.envs.tasks"): "loaded by the envs package. TODO(conditioning)",
     ("tactopt.report.builders", "tactopt.configs"): "imported at the top already. TODO(pipeline-study)",
     ("tactopt.report.builders", "tactopt.sensors"): "loaded via configs. TODO(pipeline-study)",
-    ("tactopt.report.builders", "tactopt.analysis.stats"): (
-        "loaded via report.data -> analysis.signal. TODO(pipeline-study)"
-    ),
     ("tactopt.runner.specs", "tactopt.conditioning"): "loaded via runner.jobs. TODO(runner)",
 }
 

@@ -146,7 +146,7 @@ def test_no_recommendation_from_all_zero_or_all_equal_results(capsys, tmp_path, 
     assert r.data["cost_gap"]["recommended_config"] is None
 
     # what `tactopt pipeline` prints at its end
-    from tactopt.cli import _print_pipeline_summary
+    from tactopt.report.text import print_pipeline_summary as _print_pipeline_summary
 
     capsys.readouterr()
     _print_pipeline_summary(r.result, str(db))

@@ -18,7 +18,8 @@ import typer
 from rich.console import Console
 
 from tactopt import __version__
-from tactopt.cli import EvaluatorKind, _runs_table, app, main
+from tactopt.cli import EvaluatorKind, app, main
+from tactopt.report.text import runs_table as _runs_table
 
 from .conftest import DIR, STORE, check_one_error, make_files, snapshot
 

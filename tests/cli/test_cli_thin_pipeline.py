@@ -15,6 +15,7 @@ from tactopt.analysis.pipeline import run_pipeline
 from tactopt.analysis.result import PipelineResult
 from tactopt.analysis.study import make_study_evaluator
 from tactopt.configs import A21_CHANNELS
+from tactopt.report import text
 from tactopt.store import open_store
 
 #: A synthetic study small enough for a test (seconds), on the CLI and in Python.
@@ -57,7 +58,7 @@ def test_summary_reads_the_typed_result(study, capsys):
     (pid,) = st.meta_keys("pipeline")
     result = PipelineResult.from_dict(st.get_meta("pipeline", pid))  # the stored JSON, typed
     capsys.readouterr()
-    cli._print_pipeline_summary(result, "s.db")
+    text.print_pipeline_summary(result, "s.db")
     out = capsys.readouterr().out
     assert f"pipeline {pid} on block at budget smoke" in out and "SYNTHETIC" in out
     assert "sensor importance" in out and all(ch in out for ch in A21_CHANNELS)
@@ -111,14 +112,14 @@ def test_importance_table_is_the_json_and_no_pipeline_footer(capsys, tmp_path):
     assert "tactopt report" not in table and "pipeline -" not in table
 
 
-FUNCTIONS = ["_pipeline", "_pipeline_config", "_stage1",
-             "_print_pipeline_summary", "_print_importance", "_importance_table", "_print_cost_gap",
-             "suggest", "importance"]  # fmt: skip
+FUNCTIONS = [(cli, "_pipeline"), (cli, "_pipeline_config"), (cli, "_stage1"), (cli, "suggest"), (cli, "importance"),
+             (text, "print_pipeline_summary"), (text, "print_importance"), (text, "importance_table"),
+             (text, "print_cost_gap")]  # fmt: skip
 
 
-@pytest.mark.parametrize("name", FUNCTIONS)
-def test_each_function_reads_in_one_screen(name):
-    (node,) = ast.parse(inspect.getsource(getattr(cli, name))).body
+@pytest.mark.parametrize("where, name", FUNCTIONS, ids=[n for _, n in FUNCTIONS])
+def test_each_function_reads_in_one_screen(where, name):
+    (node,) = ast.parse(inspect.getsource(getattr(where, name))).body
     assert node.end_lineno - node.lineno + 1 <= 50, f"{name}: split it"
 
 

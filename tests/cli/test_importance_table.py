@@ -12,7 +12,7 @@ import io
 from rich.console import Console
 
 from tactopt.analysis.result import ChannelImportance
-from tactopt.cli import _importance_table
+from tactopt.report.text import importance_table as _importance_table
 
 CH = [
     ChannelImportance("Ring2", 0.03, 1.0, "beneficial", (0.01, 0.05), 1),

@@ -14,6 +14,7 @@ from rich.console import Console
 from tactopt import cli
 from tactopt.envs import TASKS
 from tactopt.hands import hands
+from tactopt.report import text
 
 
 def _render(renderable, width: int = 80) -> list[str]:
@@ -28,7 +29,7 @@ def _task_entries():
 
 @pytest.mark.parametrize("width", [80, 120])
 def test_tasks_keep_every_name_and_env_id_whole(width):
-    lines = _render(cli._entries("tasks", _task_entries()), width)
+    lines = _render(text.listing("tasks", _task_entries()), width)
     assert max(len(ln) for ln in lines) <= width
     stripped = [ln.strip() for ln in lines]
     for name, t in TASKS.items():
@@ -39,7 +40,7 @@ def test_tasks_keep_every_name_and_env_id_whole(width):
 
 def test_a_long_list_wraps_between_items_not_inside_one():
     names = [n for n in TASKS if TASKS[n].hand == "shadow"]
-    lines = _render(cli._entries("hands", [("shadow", "d", [("tasks", ", ".join(names))])]))
+    lines = _render(text.listing("hands", [("shadow", "d", [("tasks", ", ".join(names))])]))
     words = " ".join(ln.strip() for ln in lines).replace(",", " ").split()
     assert all(n in words for n in names)  # each task name survives as one word
 

@@ -77,11 +77,12 @@ STATE_VERSION = 2
 
 
 class PipelineConfigError(InputError):
-    """An invalid pipeline setting; the message starts with the field's name."""
+    """An invalid pipeline setting; the message starts with the field's name (and the value
+    given, where ``value`` is: ``"retrains 2: needs ..."``)."""
 
-    def __init__(self, field_name: str, message: str):
+    def __init__(self, field_name: str, message: str, value=None):
         self.field = field_name
-        super().__init__(f"{field_name}: {message}")
+        super().__init__(f"{field_name}{'' if value is None else f' {value}'}: {message}")
 
 
 @dataclass(frozen=True)
@@ -477,8 +478,9 @@ def check_retrains_base(retrains: int, base: str) -> None:
     if retrains and canonical_name(base) != "A21":
         raise PipelineConfigError(
             "retrains",
-            f"{retrains} needs the conditioned base A21 (got {base!r}); the bias-corrected "
+            f"needs the conditioned base A21 (got {base!r}); the bias-corrected "
             "model estimates all 21 channels of A21",
+            value=retrains,
         )
 
 
@@ -497,7 +499,8 @@ def check_evaluator_options(
     if runs["transfer_episodes"] % 50:
         raise PipelineConfigError(
             "transfer_episodes",
-            f"{runs['transfer_episodes']}: use a multiple of 50 (the t-tests' 50 blocks)",
+            "use a multiple of 50 (the t-tests' 50 blocks)",
+            value=runs["transfer_episodes"],
         )
     Executor.parse(runs["executor"])
     if config.evaluator != "synthetic":  # e.g. device cuda on a machine without one

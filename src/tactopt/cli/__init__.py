@@ -90,31 +90,6 @@ from tactopt.cli.options import (  # noqa: F401 (re-exported: tactopt.cli.X)
     err,
     out,
 )
-from tactopt.cli.present import (  # noqa: F401 (re-exported: tactopt.cli.X)
-    _CLASS_RULE,
-    _big,
-    _count,
-    _duration,
-    _entries,
-    _f,
-    _importance_table,
-    _line_progress,
-    _num,
-    _print_cost_gap,
-    _print_csv_importance,
-    _print_demo_summary,
-    _print_estimate,
-    _print_importance,
-    _print_json,
-    _print_multifidelity,
-    _print_pipeline_summary,
-    _print_record,
-    _print_robustness,
-    _print_signal,
-    _runs_table,
-    _stage_progress,
-    _stderr,
-)
 from tactopt.cli.study import (  # noqa: F401 (re-exported: tactopt.cli.X)
     _pipeline,
     _pipeline_progress,
@@ -140,6 +115,7 @@ from tactopt.errors import (
     TactoptError,
     storage_error,
 )
+from tactopt.report.text import print_demo_summary
 
 #: What `tactopt demo` (and so `make demo`) runs (README, "Demo"): one configuration-conditioned
 #: run on block-rotate-z at the quick budget (a policy for every subset of A21, issue 13), then
@@ -203,7 +179,7 @@ def demo(
         runs={"jobs": jobs},
         store=store,
         report=out_dir,
-        present=_print_demo_summary,
+        present=print_demo_summary,
     )
 
 

@@ -30,7 +30,7 @@ from tactopt.cli.options import (
     app,
     out,
 )
-from tactopt.cli.present import _print_csv_importance, _print_json
+from tactopt.report.text import print_csv_importance, print_json
 
 
 @app.command(epilog="details: docs/cli.md#suggest")
@@ -80,7 +80,7 @@ def suggest(
     else:
         strategy = strategy or DEFAULT_STRATEGY
         res = suggest_from_csv(runs_csv, n=n, strategy=strategy, max_evals=max_evals, method=method, **kw)
-    _print_json(res)
+    print_json(res)
 
 
 class MultiTask(str, enum.Enum):
@@ -132,9 +132,9 @@ def importance(
 
         res["four_finger"] = four_finger_importance([c["coef"] for c in res["channels"]])
     if fmt is Format.json:
-        _print_json(res)
+        print_json(res)
     else:
-        _print_csv_importance(res)
+        print_csv_importance(res)
 
 
 def _multitask_importance(

@@ -28,7 +28,7 @@ from tactopt.cli.options import (
     configs_app,
     out,
 )
-from tactopt.cli.present import _entries
+from tactopt.report.text import listing
 
 
 @app.command(epilog="details: docs/cli.md#sensors")
@@ -96,7 +96,7 @@ def hands_cmd(
         print(json.dumps(rows, indent=2))
         return
     out.print(
-        _entries(
+        listing(
             "hands",
             [
                 (
@@ -240,4 +240,4 @@ def tasks():
     from tactopt.envs import TASKS
 
     entries = [(name, t.description, [("env id", t.env_id())]) for name, t in TASKS.items()]
-    out.print(_entries("tasks (env ids with boolean touch)", entries))
+    out.print(listing("tasks (env ids with boolean touch)", entries))

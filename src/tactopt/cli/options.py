@@ -11,13 +11,13 @@ import os
 from pathlib import Path
 
 import typer
-from rich.console import Console
 
 from tactopt.errors import (
     InputError,
     storage_error,
 )
 from tactopt.method import Method
+from tactopt.report.text import err, out  # noqa: F401 (the CLI's two consoles, for its modules)
 from tactopt.version import __version__
 
 #: leaves a help column of about 23 characters, the plain one 44 or more. Each command's help is
@@ -42,9 +42,6 @@ configs_app = typer.Typer(
     **HELP,
 )
 app.add_typer(configs_app, name="configs")
-
-out = Console()
-err = Console(stderr=True)
 
 
 class UsageError(InputError):

@@ -41,18 +41,18 @@ from tactopt.cli.options import (
     err,
     out,
 )
-from tactopt.cli.present import (
-    _line_progress,
-    _print_estimate,
-    _print_json,
-    _print_pipeline_summary,
-    _print_signal,
-    _stage_progress,
-)
 from tactopt.errors import (
     TactoptError,
 )
 from tactopt.method import Method
+from tactopt.report.text import (
+    line_progress,
+    print_estimate,
+    print_json,
+    print_pipeline_summary,
+    print_signal,
+    stage_progress,
+)
 
 
 @app.command(epilog="details (each option): docs/cli.md#pipeline")
@@ -238,10 +238,10 @@ def _pipeline(
     t0 = time.time()
     with _pipeline_progress(kind) as progress:
         run = lib.run_study(st, config, ev, progress)
-    (present or _print_pipeline_summary)(run.result, store)
+    (present or print_pipeline_summary)(run.result, store)
     out.print(f"wall time: {time.time() - t0:.0f} s")
     if report is not None:
-        from tactopt.report import build_report
+        from tactopt.report.html import build_report
 
         _make_dir(report, "--report folder")
         out.print(f"report: {build_report(st, report, pipeline_id=run.id)}")
@@ -271,8 +271,8 @@ def _print_estimate_line(config, rl: dict, amortized_episodes: int) -> None:
 def _pipeline_progress(kind: EvaluatorKind):
     """Stage changes as lines where runs draw their own tables; else one rich status line."""
     if kind is EvaluatorKind.synthetic:
-        return _stage_progress()
-    return contextlib.nullcontext(_line_progress)
+        return stage_progress()
+    return contextlib.nullcontext(line_progress)
 
 
 @app.command(epilog="details: docs/cli.md#estimate")
@@ -375,9 +375,9 @@ def estimate(
         transfer_episodes=transfer_episodes,
     )
     if format is Format.json:
-        _print_json(est.to_dict())
+        print_json(est.to_dict())
     else:
-        _print_estimate(est)
+        print_estimate(est)
 
 
 @app.command(epilog="details: docs/cli.md#guide")
@@ -448,7 +448,7 @@ def guide(
             )
         )
         return
-    _print_signal(sig.to_dict())
+    print_signal(sig.to_dict())
     syn = " [bold yellow](SYNTHETIC evaluator)[/]" if data.get("evaluator") == "synthetic" else ""
     out.print(_guide_table(d, pid, syn, robust, failure_p, reorder=not cg.withheld))
     if cg.withheld:
@@ -523,7 +523,7 @@ def report(
     """Write the HTML report of a pipeline result.
 
     Every figure of the paper, the deployment guide, provenance."""
-    from tactopt.report import build_report
+    from tactopt.report.html import build_report
 
     _check_output(out_dir, "--out folder", folder=True)
     st = _open_existing_store(store)

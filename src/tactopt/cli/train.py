@@ -32,7 +32,7 @@ from tactopt.cli.options import (
     err,
     out,
 )
-from tactopt.cli.present import _print_record, _print_robustness, _runs_table
+from tactopt.report.text import print_record, print_robustness, runs_table
 
 
 @app.command(epilog="details: docs/cli.md#train")
@@ -91,7 +91,7 @@ def train(
     )
     make_spec(task, cfg, seed, bud, conditioning=conditioning)
     rec = train_one(task, cfg, seed, bud, _open_store(store), options, conditioning=conditioning)
-    _print_record(rec)
+    print_record(rec)
     if rec.state.value != "complete":
         raise typer.Exit(1)
 
@@ -140,7 +140,7 @@ def run_cmd(
     )
     for r in recs:
         if r.state.value == "failed":
-            _print_record(r)
+            print_record(r)
     if states.count("complete") != len(recs):
         raise typer.Exit(1)
 
@@ -174,7 +174,7 @@ def runs(
     if df.empty:
         out.print("no runs")
         return
-    out.print(_runs_table(df, store))
+    out.print(runs_table(df, store))
 
 
 MAX_EVAL_EPISODES = 100_000
@@ -337,7 +337,7 @@ def robustness(
     if fmt is Format.json:
         print(json.dumps(result))
         return
-    _print_robustness(policy, chosen.name, costs, exp, mode_list)
+    print_robustness(policy, chosen.name, costs, exp, mode_list)
 
 
 def _evaluate_hand_spec(policy, hand_spec: Path | None) -> None:

@@ -1,5 +1,7 @@
-"""Presenters: what the commands print, from the library's results (rich tables, summaries,
-progress lines). They compute nothing.
+"""The answer in a terminal: what the ``tactopt`` commands print, from the library's results
+(rich tables, summaries, progress lines), for the CLI and a notebook alike. They compute
+nothing; each ``print_*`` writes to :data:`out` (stdout) or :data:`err` (stderr), the CLI's
+two consoles.
 """
 
 from __future__ import annotations
@@ -9,7 +11,7 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 from rich import box
-from rich.console import Group
+from rich.console import Console, Group
 from rich.padding import Padding
 from rich.table import Table
 from rich.text import Text
@@ -18,10 +20,14 @@ from tactopt.store.workers import worker_is_dead
 
 if TYPE_CHECKING:  # numpy-backed: not imported for `--help`
     from tactopt.analysis.result import ChannelImportance, CostGapResult, PipelineResult
-from tactopt.cli.options import err, out
 
 
-def _entries(title: str, entries) -> Group:
+#: The two consoles every command prints to (rich finds sys.stdout / sys.stderr when it writes).
+out = Console()
+err = Console(stderr=True)
+
+
+def listing(title: str, entries) -> Group:
     """Records as a list, one block each: its name, a description, then ``label  value`` lines.
 
     For listings whose names and ids the user types (tasks, hands): a table at 80 columns
@@ -44,7 +50,7 @@ def _entries(title: str, entries) -> Group:
     return Group(*parts)
 
 
-def _print_record(rec) -> None:
+def print_record(rec) -> None:
     res = rec.result or {}
     line = (
         f"{rec.spec.task} {rec.spec.config} seed={rec.spec.seed} budget={rec.spec.budget}: {rec.state.value}"
@@ -58,7 +64,7 @@ def _print_record(rec) -> None:
         out.print(f"artifacts: {rec.artifacts}", highlight=False)
 
 
-def _runs_table(df, store: str) -> Table:
+def runs_table(df, store: str) -> Table:
     """The key columns of ``list_runs`` narrow enough for an 80-column terminal.
 
     A budget or evaluator shared by every run goes into the title instead of a column, and
@@ -128,7 +134,7 @@ def _big(n: int) -> str:
     return str(n)
 
 
-def _print_estimate(est) -> None:
+def print_estimate(est) -> None:
     """`estimate`'s text: the plan's table, the time, the detectable effect (labelled by source)."""
     from tactopt.analysis.estimate import format_hours as _h
 
@@ -253,7 +259,7 @@ def _print_estimate(est) -> None:
     out.print(f"budget curve: {est.curve}", highlight=False)
 
 
-def _line_progress(event: str, info: dict) -> None:
+def line_progress(event: str, info: dict) -> None:
     if event == "stage":
         err.print(f"[bold]pipeline stage:[/] {info.get('name')}", highlight=False)
     elif event == "evaluated":
@@ -263,7 +269,7 @@ def _line_progress(event: str, info: dict) -> None:
         )
 
 
-class _stage_progress:
+class stage_progress:
     """A rich status line fed by the pipeline's progress callback."""
 
     def __enter__(self):
@@ -285,7 +291,7 @@ class _stage_progress:
 # -- presenters: a typed result -> the terminal ---------------------------------------------
 
 
-def _print_demo_summary(result: PipelineResult, store: str) -> None:
+def print_demo_summary(result: PipelineResult, store: str) -> None:
     """`demo`: one screen (issue 24 item 3). Under NO SIGNAL, what was measured, that touch does
     not yet matter at this budget, what an answer needs, and the commands; no table that could
     read as a finding. With a signal, the pipeline's full summary."""
@@ -294,7 +300,7 @@ def _print_demo_summary(result: PipelineResult, store: str) -> None:
 
     sig = result.signal
     if sig is None or sig.get("separable"):
-        _print_pipeline_summary(result, store)
+        print_pipeline_summary(result, store)
         return
     st1 = {c.config: c for c in result.stage1.configs}
     top = max(
@@ -318,7 +324,7 @@ def _print_demo_summary(result: PipelineResult, store: str) -> None:
         if c.get("passed") is False and not c.get("advisory"):
             out.print(f"  {c['name']}: {c['detail']}", highlight=False, soft_wrap=True)
     if result.multifidelity is not None:  # the retrains: measured successes, not a ranking
-        _print_multifidelity(result.multifidelity, ranking=False)
+        print_multifidelity(result.multifidelity, ranking=False)
     paper = get_budget("paper").train_env_steps()
     out.print(
         f"  touch does not change success measurably at {steps:,} env steps; the paper's effect is "
@@ -336,7 +342,7 @@ def _print_demo_summary(result: PipelineResult, store: str) -> None:
     )
 
 
-def _print_pipeline_summary(result: PipelineResult, store: str) -> None:
+def print_pipeline_summary(result: PipelineResult, store: str) -> None:
     """What `pipeline` prints at its end, from the typed result the study stored."""
     flag = " [bold yellow](SYNTHETIC evaluator)[/]" if result.evaluator == "synthetic" else ""
     out.print(f"pipeline {result.id} on {result.task} at budget {result.budget}{flag}")
@@ -347,7 +353,7 @@ def _print_pipeline_summary(result: PipelineResult, store: str) -> None:
     if result.signal is not None:
         verdict = SignalVerdict.from_dict(result.signal)
         steps = next_steps(verdict, result.evaluator, result.budget, result.seeds)
-    _print_importance(
+    print_importance(
         imp.channels,
         result.signal,
         {g: v.config for g, v in imp.groups.items()},
@@ -356,8 +362,8 @@ def _print_pipeline_summary(result: PipelineResult, store: str) -> None:
         rule=imp.classify,
     )
     if result.multifidelity is not None:
-        _print_multifidelity(result.multifidelity)
-    _print_cost_gap(result.cost_gap, result.paper_cost_gap)
+        print_multifidelity(result.multifidelity)
+    print_cost_gap(result.cost_gap, result.paper_cost_gap)
     if result.active_learning.stop_detail:
         out.print(f"stage 2 stopped: {result.active_learning.stop_detail}", highlight=False)
     out.print(
@@ -365,7 +371,7 @@ def _print_pipeline_summary(result: PipelineResult, store: str) -> None:
     )
 
 
-def _print_importance(
+def print_importance(
     channels: Sequence[ChannelImportance],
     signal: Mapping | None,
     group_configs: Mapping[str, str],
@@ -374,8 +380,8 @@ def _print_importance(
     rule: str | None = None,
 ) -> None:
     """The NO SIGNAL panel (when it applies), the Lasso table and the D-groups' configurations."""
-    _print_signal(signal, steps)
-    out.print(_importance_table(channels, noise=signal is not None and not signal["separable"], rule=rule))
+    print_signal(signal, steps)
+    out.print(importance_table(channels, noise=signal is not None and not signal["separable"], rule=rule))
     if group_configs and groups_from:
         out.print(f"D-groups from the {groups_from} channel effects (not this Lasso):", highlight=False)
     for g, name in group_configs.items():
@@ -391,7 +397,7 @@ _CLASS_RULE = {
 }
 
 
-def _importance_table(channels: Sequence[ChannelImportance], noise: bool, rule: str | None = None) -> Table:
+def importance_table(channels: Sequence[ChannelImportance], noise: bool, rule: str | None = None) -> Table:
     """The Lasso table: its class column and its interval from one rule; under NO SIGNAL no class."""
     interval = rule in (None, "interval")  # None: a CSV result of before the rule was recorded
     caption = (
@@ -420,7 +426,7 @@ def _importance_table(channels: Sequence[ChannelImportance], noise: bool, rule: 
     return t
 
 
-def _print_multifidelity(mf, ranking: bool = True) -> None:
+def print_multifidelity(mf, ranking: bool = True) -> None:
     """The retrains (fidelity retrained) and the bias-corrected ranking (with ``ranking``), or
     why it is not used."""
     t = Table(title=f"retrained configurations ({mf.retrains}, fidelity retrained) vs amortized")
@@ -440,7 +446,7 @@ def _print_multifidelity(mf, ranking: bool = True) -> None:
         out.print(f"bias-corrected estimates not used: {mf.reason}", highlight=False)
 
 
-def _print_cost_gap(cost_gap: CostGapResult, paper_cost_gap: Mapping | None) -> None:
+def print_cost_gap(cost_gap: CostGapResult, paper_cost_gap: Mapping | None) -> None:
     """The cost-gap recommendation (none when the data cannot separate configurations)."""
     if cost_gap.recommended_budget is None:
         out.print("[bold red]no recommendation:[/] the data cannot separate configurations (see above)")
@@ -456,7 +462,7 @@ def _print_cost_gap(cost_gap: CostGapResult, paper_cost_gap: Mapping | None) -> 
         )
 
 
-def _print_csv_importance(res: dict) -> None:
+def print_csv_importance(res: dict) -> None:
     """`importance --format table`: the importance dict of a runs CSV, as the pipeline's table."""
     from tactopt.analysis.result import ChannelImportance
 
@@ -471,10 +477,10 @@ def _print_csv_importance(res: dict) -> None:
         )
         for c in res["channels"]
     ]
-    _print_importance(channels, res.get("signal"), res.get("group_configs", {}), rule=res.get("classify"))
+    print_importance(channels, res.get("signal"), res.get("group_configs", {}), rule=res.get("classify"))
 
 
-def _print_json(res) -> None:
+def print_json(res) -> None:
     print(json.dumps(res, indent=2))
 
 
@@ -482,7 +488,7 @@ def _f(v) -> str:
     return "nan" if v is None else f"{v:+.4f}"
 
 
-def _print_signal(sig: dict | None, steps: Sequence[str] = ()) -> None:
+def print_signal(sig: dict | None, steps: Sequence[str] = ()) -> None:
     """A red panel with the evidence (and what would help) when the data cannot separate configurations."""
     if sig is None or sig["separable"]:
         return
@@ -502,7 +508,7 @@ def _print_signal(sig: dict | None, steps: Sequence[str] = ()) -> None:
     out.print(Panel(body, title="NO SIGNAL", border_style="bold red", title_align="left"))
 
 
-def _print_robustness(policy, config: str, costs, exp, modes) -> None:
+def print_robustness(policy, config: str, costs, exp, modes) -> None:
     ood = " [bold yellow](plain run: out of distribution)[/]" if costs.out_of_distribution else ""
     out.print(
         f"{policy.key} on {policy.task}, {config}{ood}: intact success {costs.intact:.3f} "
