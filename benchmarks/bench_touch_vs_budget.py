@@ -30,7 +30,9 @@ its seeds with the standard error over episodes; the paired A92 - A0 difference 
 episode on the same seeds, per training seed, averaged) with its standard error; and the
 seed-level difference (A92 - A0 per training seed). The standard error over episodes says
 how well each policy is measured; with 2 training seeds the seed-level spread is the only
-honest measure of seed noise, and it is printed beside it.
+honest measure of seed noise, and it is printed beside it. A difference counts as separated
+only beyond both 1.96 x its episode se and t(0.975, seeds - 1) x its seed se (12.7 x with 2
+seeds; the statement's first version used 1.96 for both, which two seeds cannot support).
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _meta  # noqa: E402  (benchmarks/ is not a package)
@@ -189,38 +192,31 @@ def curve(runs_out: dict, episodes: int) -> list[dict]:
     return rows
 
 
+def margin(d: dict) -> float:
+    """How far from 0 a difference must be to be separated at 95%: the larger of 1.96 x its
+    standard error over episodes and t(0.975, seeds - 1) x its standard error over seeds
+    (with 2 seeds, t = 12.7: two seeds barely measure seed noise, and the rule says so)."""
+    m = 1.96 * d["se_paired_episodes"]
+    if d["seed_level_se"] is not None:
+        m = max(m, float(stats.t.ppf(0.975, len(d["seeds"]) - 1)) * d["seed_level_se"])
+    return m
+
+
 def statement(rows: list[dict]) -> str:
     full = [r for r in rows if "A92_minus_A0" in r and len(r["A92_minus_A0"]["seeds"]) >= 2]
     if not full:
         return "not enough yet: no snapshot has two seeds of both A92 and A0"
     last = full[-1]
     d = last["A92_minus_A0"]
-    ses = [x for x in (d["se_paired_episodes"], d["seed_level_se"]) if x is not None]
-    se = max(ses)
-    sep = [
-        r["env_steps"]
-        for r in full
-        if abs(r["A92_minus_A0"]["diff"])
-        > 1.96
-        * max(
-            x
-            for x in (r["A92_minus_A0"]["se_paired_episodes"], r["A92_minus_A0"]["seed_level_se"])
-            if x is not None
-        )
-    ]
+    sep = [r["env_steps"] for r in full if abs(r["A92_minus_A0"]["diff"]) > margin(r["A92_minus_A0"])]
     head = (
-        f"up to {last['env_steps']:,} env steps (2 seeds each): A92 - A0 = {d['diff']:+.3f}"
-        f" (se {d['se_paired_episodes']:.3f} over episodes, {d['seed_level_se']:.3f} over seeds)"
+        f"up to {last['env_steps']:,} env steps ({len(d['seeds'])} seeds each): A92 - A0 = {d['diff']:+.3f}"
+        f" (se {d['se_paired_episodes']:.3f} over episodes, {d['seed_level_se']:.3f} over seeds;"
+        f" separated at 95% beyond +-{margin(d):.3f})"
     )
     if not sep:
-        return (
-            head
-            + f"; no gap beyond 1.96 x the larger se at any snapshot up to {last['env_steps']:,} env steps"
-        )
-    return (
-        head
-        + f"; beyond 1.96 x the larger se at {', '.join(f'{s:,}' for s in sep)} env steps (se {se:.3f} now)"
-    )
+        return head + f"; no snapshot up to {last['env_steps']:,} env steps separates A92 from A0"
+    return head + f"; separated at {', '.join(f'{s:,}' for s in sep)} env steps"
 
 
 def main(argv=None):
