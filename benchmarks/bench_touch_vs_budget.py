@@ -31,8 +31,9 @@ episode on the same seeds, per training seed, averaged) with its standard error;
 seed-level difference (A92 - A0 per training seed). The standard error over episodes says
 how well each policy is measured; with 2 training seeds the seed-level spread is the only
 honest measure of seed noise, and it is printed beside it. A difference counts as separated
-only beyond both 1.96 x its episode se and t(0.975, seeds - 1) x its seed se (12.7 x with 2
-seeds; the statement's first version used 1.96 for both, which two seeds cannot support).
+only beyond both 1.96 x its episode se and t(0.975, seeds - 1) x its seed se, the latter
+floored at the episode se (12.7 x with 2 seeds; the statement's first version used 1.96 for
+both, which two seeds cannot support). Each snapshot is tested alone.
 """
 
 from __future__ import annotations
@@ -195,10 +196,15 @@ def curve(runs_out: dict, episodes: int) -> list[dict]:
 def margin(d: dict) -> float:
     """How far from 0 a difference must be to be separated at 95%: the larger of 1.96 x its
     standard error over episodes and t(0.975, seeds - 1) x its standard error over seeds
-    (with 2 seeds, t = 12.7: two seeds barely measure seed noise, and the rule says so)."""
+    (with 2 seeds, t = 12.7: two seeds barely measure seed noise, and the rule says so).
+
+    The seed-level standard error is floored at the episode one: the seeds' mean difference
+    carries at least the episodes' noise, and two seeds that happen to agree (measured: +0.075
+    and +0.080 at 800k, a seed se of 0.003) must not make a difference look certain."""
     m = 1.96 * d["se_paired_episodes"]
     if d["seed_level_se"] is not None:
-        m = max(m, float(stats.t.ppf(0.975, len(d["seeds"]) - 1)) * d["seed_level_se"])
+        se = max(d["seed_level_se"], d["se_paired_episodes"])
+        m = max(m, float(stats.t.ppf(0.975, len(d["seeds"]) - 1)) * se)
     return m
 
 
