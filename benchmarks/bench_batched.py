@@ -6,6 +6,7 @@ Run from the repository root::
     .venv/bin/python benchmarks/bench_batched.py speed --out benchmarks/results/batched.json
     .venv/bin/python benchmarks/bench_batched.py drift --epochs 4 --out benchmarks/results/batched.json
     .venv/bin/python benchmarks/bench_batched.py drift-learner --steps 1000 --out benchmarks/results/batched.json
+    .venv/bin/python benchmarks/bench_batched.py collect --out benchmarks/results/batched.json
 
 ``speed``: K learners (``--configs``, default A92, A62, A21, A0 of ``block-rotate-z``: four
 observation widths) with filled replay buffers; one cycle's learning (40 optimisation steps)
@@ -27,6 +28,10 @@ they are two runs of the same distribution.
 runs' updates apart on 1 torch thread against batched, and, as the reference for what float
 reassociation alone does, apart on 1 thread against apart on 2; the actors' root mean square
 weight difference at steps 1, 10, 100, 300 and ``--steps``.
+
+``collect``: a cycle's exploring episodes of the ``--configs``, each run's pool in turn
+against one joint stepper for all of them (:class:`~tactopt.training.collect.JointCollector`),
+at ``--n-envs`` envs a run; ``--stepper warp`` writes ``collect-warp``.
 
 Every part records the command line, commit and load average (:mod:`benchmarks._meta`).
 """
@@ -221,25 +226,90 @@ def drift_learner(a, log) -> dict:
     return {"drift_learner": {"batch": 512, "no_target_updates": True, "rows": rows}}
 
 
+def collect(a, log) -> dict:
+    """A cycle's exploring episodes of K runs: each run's own pool in turn (as separate runs,
+    and a batched study without a shared stepper, step them) against one
+    :class:`~tactopt.training.collect.JointCollector` for all K; ``--n-envs`` episodes a run
+    (the quick preset's 4; the paper's 24), the runs' own DDPG actors with exploration noise,
+    ``--procs`` stepper threads, alternating, ``--reps`` each, medians."""
+    from tactopt.training.collect import JointCollector
+
+    rows = []
+    for n in a.n_envs:
+        pools = [make_vec_env(TASK, c, n_envs=n, procs=a.procs, stepper=a.stepper) for c in a.configs]
+        try:
+            agents = [
+                pool_agent(p, DDPGHerArgs(), batch_size=256, buffer_size=1000, seed=i)
+                for i, p in enumerate(pools)
+            ]
+            policies = [lambda o, g, ag=ag: ag.act(o, g, explore=True) for ag in agents]
+            rng = np.random.default_rng(0)
+            sep, joint_s = [], []
+            with JointCollector(pools, n) as joint, torch_threads(1):
+                seeds = [rng.integers(2**31, size=n) for _ in pools]
+                joint.rollout(policies, seeds)  # warm-up (and Warp's compilation)
+                for p, pi, sd in zip(pools, policies, seeds):
+                    p.rollout(pi, sd)
+                for _ in range(a.reps):
+                    seeds = [rng.integers(2**31, size=n) for _ in pools]
+                    t = time.perf_counter()
+                    for p, pi, sd in zip(pools, policies, seeds):
+                        p.rollout(pi, sd)
+                    sep.append(time.perf_counter() - t)
+                    t = time.perf_counter()
+                    joint.rollout(policies, seeds)
+                    joint_s.append(time.perf_counter() - t)
+            s, j = statistics.median(sep), statistics.median(joint_s)
+            steps = len(pools) * n * pools[0].horizon
+            rows.append(
+                {
+                    "n_envs_per_run": n,
+                    "runs": len(pools),
+                    "env_steps_per_cycle": steps,
+                    "separate_s_per_cycle": s,
+                    "joint_s_per_cycle": j,
+                    "separate_over_joint": s / j,
+                    "separate_env_steps_per_s": steps / s,
+                    "joint_env_steps_per_s": steps / j,
+                    "separate_s_all": sep,
+                    "joint_s_all": joint_s,
+                    "loadavg": _meta.loadavg(),
+                }
+            )
+            log(
+                f"{n} envs a run: {len(pools)} runs apart {s:.2f} s a cycle's collection, one stepper {j:.2f} s ({s / j:.2f}x)"
+            )
+        finally:
+            for p in pools:
+                p.close()
+    return {"collect": rows, "stepper": a.stepper, "procs": a.procs, "reps": a.reps}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("what", choices=["speed", "drift", "drift-learner"])
+    ap.add_argument("what", choices=["speed", "drift", "drift-learner", "collect"])
     ap.add_argument("--configs", nargs="+", default=["A92", "A62", "A21", "A0"])
     ap.add_argument("--reps", type=int, default=5, help="speed: timed cycles of each")
     ap.add_argument("--batches", type=int, default=40, help="speed: optimisation steps a cycle")
     ap.add_argument("--epochs", type=int, default=4, help="drift: quick-shape epochs")
     ap.add_argument("--steps", type=int, default=1000, help="drift-learner: optimisation steps")
+    ap.add_argument("--n-envs", type=int, nargs="+", default=[4, 24], help="collect: envs a run")
+    ap.add_argument("--procs", type=int, default=2, help="collect: stepper threads")
+    ap.add_argument("--stepper", default="batched", choices=["batched", "warp"], help="collect: stepper")
     ap.add_argument("--out", default="benchmarks/results/batched.json")
     a = ap.parse_args(argv)
-    for name in ("reps", "batches", "epochs", "steps"):
+    for name in ("reps", "batches", "epochs", "steps", "procs"):
         if getattr(a, name) < 1:
             ap.exit(2, f"error: --{name} must be >= 1, got {getattr(a, name)}\n")
     log = lambda msg: print(msg, flush=True)  # noqa: E731  (a script: printing is its job)
     out = Path(a.out)
     res = json.loads(out.read_text()) if out.exists() else {"benchmark": __doc__.splitlines()[0]}
     head = _meta.header()  # before the part: its load average is the start's
-    part = {"speed": speed, "drift": drift, "drift-learner": drift_learner}[a.what](a, log)
-    res[a.what] = {**head, "configs": a.configs, **part, "loadavg_end": _meta.loadavg()}
+    part = {"speed": speed, "drift": drift, "drift-learner": drift_learner, "collect": collect}[a.what](
+        a, log
+    )
+    key = a.what if a.what != "collect" or a.stepper == "batched" else f"collect-{a.stepper}"
+    res[key] = {**head, "configs": a.configs, **part, "loadavg_end": _meta.loadavg()}
     _meta.write_json(out, res)
     log(f"wrote {out}")
 

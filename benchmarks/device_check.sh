@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The GPU checks in one go (under 8 minutes on one GPU): the CUDA tests, the device benchmark
 # (the learner on each device), then the MuJoCo Warp stepper on the GPU against the C stepper
-# (24 envs: one run's; 1,584: a paper study's 66 runs x 24, issue 27), each JSON in $OUT (or
+# (24 envs: one run's; 1,584: a paper study's 66 runs x 24, issue 27) and a batched study's
+# joint collection, each JSON in $OUT (or
 # benchmarks/results/). The Warp part needs the warp extra in the venv (make warp). Run from the repository root
 # with a CUDA torch installed (docs/training.md#gpu). Without CUDA the tests skip with their
 # reason and the benchmark writes the CPU row only.
@@ -17,6 +18,9 @@ if "$PY" -c 'import mujoco_warp, warp, sys; sys.exit(0 if warp.is_cuda_available
   timeout 120 "$PY" -m pytest -q -p no:cacheprovider tests/envs/test_warp_stepper.py -rs
   timeout 180 "$PY" benchmarks/bench_warp_stepper.py --devices cpu cuda --n-envs 24 1584 --steps 5 --rounds 3 \
     --out "$OUT/warp_stepper_gpu.json"
+  # a cycle's collection of 4 runs, their own Warp pools in turn against one joint stepper
+  timeout 120 "$PY" benchmarks/bench_batched.py collect --stepper warp --n-envs 24 --reps 3 \
+    --out "$OUT/batched_gpu.json"
 else
   echo "warp stepper: MuJoCo Warp not installed or sees no CUDA device; skipped"
 fi

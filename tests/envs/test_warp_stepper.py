@@ -210,3 +210,33 @@ def test_a_conditioned_config_draws_the_c_steppers_masks():
     finally:
         c.close()
         w.close()
+
+
+def test_several_runs_share_one_warp_stepper():
+    """A92 and A0 collected as worlds of one Warp ``Data`` (issue 27): resets bit for bit those
+    of each run's own Warp pool, the steps after them close (float32 sums of another batch
+    size differ in their last bits: measured here up to 4.4e-5 in 5 steps), each run's
+    observation of its own width."""
+    pytest.importorskip("mujoco_warp", reason=WHY)
+    from tactopt.training.collect import JointCollector
+
+    pools = [EnvPool(TASK, c, n_envs=2, max_episode_steps=5, stepper="warp") for c in ("A92", "A0")]
+    try:
+        ws = [
+            np.random.default_rng(i).normal(scale=0.3, size=(p.obs_dim + 7, 20)) for i, p in enumerate(pools)
+        ]
+        policies = [lambda o, g, w=w: np.tanh(np.concatenate([o, g], 1) @ w).astype(np.float32) for w in ws]
+        seeds = [np.array([1, 2]), np.array([3, 4])]
+        alone = [p.rollout(pi, s) for p, pi, s in zip(pools, policies, seeds)]
+        with JointCollector(pools, 2) as joint:
+            assert isinstance(joint.stepper, WarpHandEnv)
+            together = joint.rollout(policies, seeds)
+        for a, b in zip(alone, together):
+            assert a.o.shape == b.o.shape
+            np.testing.assert_array_equal(a.o[:, 0], b.o[:, 0])  # the host's C resets
+            np.testing.assert_allclose(a.o[:, :, :61], b.o[:, :, :61], atol=1e-3)
+            touch_a, touch_b = a.o[:, :, 61:], b.o[:, :, 61:]
+            assert np.count_nonzero(touch_a != touch_b) <= 0.05 * touch_a.size  # at its threshold
+    finally:
+        for p in pools:
+            p.close()

@@ -124,9 +124,20 @@ def test_a_batched_study_equals_its_runs_trained_alone(tmp_path):
         train_spec(s, alone, tmp_path / "a" / s.key, env_procs=1, torch_threads=1, tensorboard=False)
         for s in specs
     ]
-    recs_b = train_specs_batched(
-        specs, together, tmp_path / "b", env_procs=1, torch_threads=1, tensorboard=False
-    )
+    import tactopt.training.collect as C
+
+    joint, real = [], C.JointCollector.rollout
+
+    def spy(self, *a, **kw):
+        joint.append(len(self.pools))
+        return real(self, *a, **kw)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(C.JointCollector, "rollout", spy)
+        recs_b = train_specs_batched(
+            specs, together, tmp_path / "b", env_procs=1, torch_threads=1, tensorboard=False
+        )
+    assert joint and set(joint) == {3}  # the three runs' exploring episodes in one stepper
     for s, ra, rb in zip(specs, recs_a, recs_b):
         assert rb.state.value == "complete" and rb.key == ra.key
         _same_run(alone, together, s.key, ra, rb)
@@ -143,6 +154,57 @@ def test_a_batched_study_equals_its_runs_trained_alone(tmp_path):
         specs, together, tmp_path / "b", env_procs=1, torch_threads=1, tensorboard=False
     )
     assert [r.result for r in again] == [r.result for r in recs_b]
+
+
+def _linear_policy(obs_dim: int, seed: int):
+    """A deterministic stand-in policy of a run's own observation width."""
+    w = np.random.default_rng(seed).normal(scale=0.3, size=(obs_dim + 7, 20))
+    return lambda o, g: np.tanh(np.concatenate([o, g], axis=1) @ w).astype(np.float32)
+
+
+def test_one_stepper_for_several_runs_steps_each_run_as_its_own_pool():
+    """A92, A21 and A0 collected in one joint stepper (3 x 3 envs): each run's episodes bit for
+    bit those of its own pool, with the run's own policy and seeds, in any subset of runs."""
+    from tactopt.training.collect import EnvPool, JointCollector
+
+    configs = ("A92", "A21", "A0")
+    pools = [EnvPool("block-rotate-z", c, n_envs=3, max_episode_steps=8) for c in configs]
+    try:
+        policies = [_linear_policy(p.obs_dim, i) for i, p in enumerate(pools)]
+        seeds = [np.array([11, 12, 13]) + 10 * i for i in range(3)]
+        alone = [p.rollout(pi, s) for p, pi, s in zip(pools, policies, seeds)]
+        with JointCollector(pools, 3) as joint:
+            together = joint.rollout(policies, seeds)
+            # runs 2 and 0 only (a run resumed later is not yet in the batch)
+            subset = joint.rollout([policies[2], policies[0]], [seeds[2], seeds[0]], runs=[2, 0])
+        for a, b in list(zip(alone, together)) + list(zip([alone[2], alone[0]], subset)):
+            for f in ("o", "ag", "g", "u", "success"):
+                np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+        assert [e.o.shape[-1] for e in together] == [p.obs_dim for p in pools]
+        assert len({e.o.shape[-1] for e in together}) == 3  # three widths: the configure is each run's
+    finally:
+        for p in pools:
+            p.close()
+
+
+def test_runs_that_cannot_share_a_stepper_say_why():
+    from tactopt.conditioning import ConditionedConfig
+    from tactopt.training.collect import EnvPool, JointCollector
+
+    a = EnvPool("block-rotate-z", "A0", n_envs=2, max_episode_steps=4)
+    b = EnvPool("block-rotate-z", "A0", n_envs=2, max_episode_steps=4, stepper="gym")
+    c = EnvPool("block-rotate-z", ConditionedConfig.fixed("A21", "A0"), n_envs=2, max_episode_steps=4)
+    d = EnvPool("block-rotate-z", "A0", n_envs=2, max_episode_steps=5)
+    try:
+        assert JointCollector.refusal([a, a]) is None
+        assert "'gym' stepper" in JointCollector.refusal([a, b])
+        assert "conditioned" in JointCollector.refusal([a, c])
+        assert "horizon" in JointCollector.refusal([a, d])
+        with pytest.raises(ValueError, match="cannot share a stepper"):
+            JointCollector([a, b], 2)
+    finally:
+        for p in (a, b, c, d):
+            p.close()
 
 
 def test_a_run_resumed_from_a_later_epoch_joins_the_batch_there(tmp_path):

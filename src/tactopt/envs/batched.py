@@ -148,6 +148,9 @@ class BatchedHandEnv:
             self._mask_rngs = [self._cond.episode_rng(None) for _ in range(self.n_envs)]
             self._present = np.ones((self.n_envs, self._cond.base.n_channels), dtype=bool)
         self.goal = np.zeros((self.n_envs, 7))
+        #: observations left unconfigured (the ``61 + 92`` raw values): set by a joint stepper
+        #: (:class:`tactopt.training.collect.JointCollector`), whose runs configure their rows
+        self.raw = False
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
 
     # -- upstream's pieces, batched ----------------------------------------------------------
@@ -270,7 +273,9 @@ class BatchedHandEnv:
             ],
             axis=1,
         )
-        if self._cond is not None:
+        if self.raw:  # a joint stepper's: each run configures its own envs' rows
+            configured = raw
+        elif self._cond is not None:
             configured = self.reference.configure(raw, present=self._present[:k])
         else:
             configured = self.reference.configure(raw)

@@ -34,6 +34,7 @@ from torch.func import functional_call, stack_module_state, vmap
 from tactopt.errors import InputError
 from tactopt.store import RunRecord, RunSpec, Store
 from tactopt.training.callbacks import CallbackList
+from tactopt.training.collect import JointCollector
 from tactopt.training.ddpg_her import DDPGHer
 from tactopt.training.device import resolve_device
 from tactopt.training.evaluate import torch_threads
@@ -245,10 +246,18 @@ class BatchedLearner:
 # -- several runs in lockstep ----------------------------------------------------------------
 
 
-def learn_batched(loops: Sequence[TrainingLoop], callbacks: Sequence[CallbackList]) -> list[list[float]]:
+def learn_batched(
+    loops: Sequence[TrainingLoop], callbacks: Sequence[CallbackList], joint: bool = True
+) -> list[list[float]]:
     """:meth:`TrainingLoop.learn` of every loop at once: each cycle, every run collects its
     episodes, then one :class:`BatchedLearner` takes all their optimisation steps; each epoch
     ends with each run's test episodes and callbacks; then each run's final evaluation.
+
+    ``joint``: the runs' exploring episodes are stepped in one stepper
+    (:class:`~tactopt.training.collect.JointCollector`, the same episodes), where their
+    pools allow it (the ``batched`` or ``warp`` stepper, no configuration-conditioned run);
+    else, or with ``joint=False``, each run steps its own pool. Test and final evaluation
+    episodes always run in each run's own pool.
 
     The loops must share a budget; they may resume from different epochs. The batch starts
     with the runs furthest behind, and a run joins it at the epoch it resumes from, when the
@@ -261,6 +270,31 @@ def learn_batched(loops: Sequence[TrainingLoop], callbacks: Sequence[CallbackLis
     b = loops[0].budget
     if any(lp.budget != b for lp in loops):
         raise ValueError("runs learn together only with the same budget")
+    with contextlib.ExitStack() as stack:
+        collector = None
+        if joint and JointCollector.refusal([lp.pool for lp in loops]) is None:
+            collector = stack.enter_context(JointCollector([lp.pool for lp in loops], b.episodes_per_cycle))
+        _learn_epochs(loops, callbacks, collector)
+    out = []
+    for i, lp in enumerate(loops):
+        evals = lp.final_evaluation()
+        callbacks[i].on_eval_end(lp.spec.key, evals)
+        out.append(evals)
+    return out
+
+
+def _collect(loops: Sequence[TrainingLoop], active: list[int], collector) -> dict[int, float]:
+    """One cycle's exploring episodes of the ``active`` runs, their success rates by run."""
+    if collector is None:
+        return {i: loops[i].collect() for i in active}
+    with torch_threads(loops[0].threads.collect):
+        policies = [loops[i]._explore for i in active]
+        eps = collector.rollout(policies, [loops[i].collect_seeds() for i in active], runs=active)
+        return {i: loops[i].keep(e) for i, e in zip(active, eps)}
+
+
+def _learn_epochs(loops: Sequence[TrainingLoop], callbacks: Sequence[CallbackList], collector) -> None:
+    b = loops[0].budget
     active: list[int] = []
     learner = None
     for epoch in range(min(lp.start_epoch for lp in loops), b.epochs):
@@ -271,8 +305,8 @@ def learn_batched(loops: Sequence[TrainingLoop], callbacks: Sequence[CallbackLis
         success = {i: [] for i in active}
         losses = {i: [] for i in active}
         for _ in range(b.cycles):
-            for i in active:
-                success[i].append(loops[i].collect())
+            for i, s in _collect(loops, active, collector).items():
+                success[i].append(s)
             with torch_threads(loops[0].threads.learn):
                 for _ in range(b.batches):
                     for i, d in zip(active, learner.train_batch()):
@@ -288,12 +322,6 @@ def learn_batched(loops: Sequence[TrainingLoop], callbacks: Sequence[CallbackLis
                 "run %s epoch %d: test_success %.3f (batched)", lp.spec.key, epoch, metrics["test_success"]
             )
             callbacks[i].on_epoch_end(lp.spec.key, epoch, metrics)
-    out = []
-    for i, lp in enumerate(loops):
-        evals = lp.final_evaluation()
-        callbacks[i].on_eval_end(lp.spec.key, evals)
-        out.append(evals)
-    return out
 
 
 def train_specs_batched(

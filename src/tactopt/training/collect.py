@@ -132,6 +132,7 @@ class EnvPool:
         if n_envs < 1 or procs < 1:
             raise ValueError(f"n_envs and procs must be >= 1; got {n_envs}, {procs}")
         self.n_envs, self.procs = n_envs, min(procs, n_envs)
+        self.task, self.touch, self.max_episode_steps = task, touch, max_episode_steps
         self.stepper = Stepper(stepper)
         if task_hand(task).name != "shadow":  # BatchedHandEnv steps the Shadow Hand's envs only
             if self.stepper is Stepper.WARP:
@@ -237,6 +238,125 @@ class EnvPool:
         for env in self._local:
             env.close()
         self._remotes, self._procs, self._local = [], [], []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class JointCollector:
+    """The collection of several runs of one task in one stepper (issue 27): ``n`` envs a run,
+    ``len(pools) * n`` envs stepped together, each run acting with its own policy on its rows.
+
+    Touch sensors do not act on the physics, so runs that differ only in their configuration
+    simulate the same envs: the joint stepper (the runs' own kind, ``batched`` or ``warp``)
+    returns the raw observations (``BatchedHandEnv.raw``) and each run's rows go through its
+    own pool's ``configure``, the function its own stepper would have applied. Every episode
+    starts from ``reset(seed)`` with the run's own seeds and each ``MjData`` steps alone, so
+    with the C stepper a run's episodes are bit for bit those of its own pool
+    (``tests/training/test_batched.py``); on Warp, worlds are independent but not promised
+    bit-equal across batch sizes.
+
+    :meth:`refusal` says why a set of pools cannot share a stepper (``None`` when they can):
+    the ``gym`` stepper, configuration-conditioned runs (each env draws its own presence
+    mask from its run's stream, which the joint stepper does not hold), or pools of another
+    task, touch mode, horizon, stepper or device.
+    """
+
+    def __init__(self, pools: list[EnvPool], n: int):
+        why = self.refusal(pools)
+        if why is not None:
+            raise ValueError(f"these runs cannot share a stepper: {why}")
+        first = pools[0]
+        self.pools, self.n = list(pools), int(n)
+        if not 1 <= self.n <= min(p.n_envs for p in pools):
+            raise ValueError(f"{n} envs a run on pools of {min(p.n_envs for p in pools)}")
+        kind = type(first._batched)
+        kw = {"device": str(first._batched.device)} if kind is WarpHandEnv else {}
+        ref = first._batched.reference
+        self.stepper = kind(
+            first.task,
+            ref.get_wrapper_attr("config"),
+            n_envs=len(pools) * self.n,
+            threads=first.procs,
+            touch=first.touch,
+            max_episode_steps=first.max_episode_steps,
+            **kw,
+        )
+        self.stepper.raw = True
+        self.horizon = first.horizon
+
+    @staticmethod
+    def refusal(pools: list[EnvPool]) -> str | None:
+        if not pools:
+            return "no runs"
+        first = pools[0]
+        for p in pools:
+            if p._batched is None:
+                return f"the {p.stepper.value!r} stepper steps each run's envs itself"
+            if p._batched._cond is not None:
+                return "a configuration-conditioned run draws each env's channels from its own stream"
+            same = (p.task, p.touch, p.max_episode_steps, p.horizon, type(p._batched))
+            if same != (
+                first.task,
+                first.touch,
+                first.max_episode_steps,
+                first.horizon,
+                type(first._batched),
+            ):
+                return "the runs differ in task, touch mode, horizon or stepper"
+            if getattr(p._batched, "device", None) != getattr(first._batched, "device", None):
+                return "the runs' Warp devices differ"
+        return None
+
+    def _split(self, obs: dict, pools: list[EnvPool]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Each run's ``(o, ag, g)`` rows (run ``j``: rows ``j n .. (j+1) n``), its
+        observations configured by its own pool."""
+        o, ag, g = obs["observation"], obs["achieved_goal"], obs["desired_goal"]
+        out = []
+        for j, p in enumerate(pools):
+            rows = slice(j * self.n, (j + 1) * self.n)
+            mine = {"observation": p._batched.reference.configure(o[rows]), "achieved_goal": ag[rows]}
+            out.append(_stack_batch({**mine, "desired_goal": g[rows]}))
+        return out
+
+    def rollout(
+        self, policies: list[Policy], seeds: list[np.ndarray], runs: list[int] | None = None
+    ) -> list[Episodes]:
+        """One episode in each of ``n`` envs of the runs ``runs`` (indices of the pools;
+        default the first ``len(policies)``): run ``runs[j]`` acts with ``policies[j]`` from
+        ``seeds[j]`` (``n`` seeds) and gets what its own pool's :meth:`EnvPool.rollout` would
+        return."""
+        runs = list(range(len(policies))) if runs is None else list(runs)
+        n, T = self.n, self.horizon
+        if not 1 <= len(runs) == len(policies) == len(seeds) or any(len(s) != n for s in seeds):
+            raise ValueError(
+                f"{len(policies)} policies and seeds of {[len(s) for s in seeds]} for {n} envs a run"
+            )
+        pools = [self.pools[i] for i in runs]  # an index out of range: IndexError
+        runs = len(runs)
+        o = [np.empty((n, T + 1, p.obs_dim), np.float32) for p in pools]
+        ag = [np.empty((n, T + 1, p.goal_dim), np.float32) for p in pools]
+        g = [np.empty((n, T, p.goal_dim), np.float32) for p in pools]
+        u = [np.empty((n, T, p.act_dim), np.float32) for p in pools]
+        parts = self._split(self.stepper.reset(np.concatenate(seeds)), pools)
+        for j, (oj, agj, _) in enumerate(parts):
+            o[j][:, 0], ag[j][:, 0] = oj, agj
+        g0 = [gj for _, _, gj in parts]
+        success = np.zeros(runs * n, np.float32)
+        for t in range(T):
+            for j in range(runs):
+                u[j][:, t] = policies[j](o[j][:, t], g0[j])
+            obs, _, success = self.stepper.step(np.concatenate([uj[:, t] for uj in u]))
+            for j, (oj, agj, gj) in enumerate(self._split(obs, pools)):
+                o[j][:, t + 1], ag[j][:, t + 1], g[j][:, t] = oj, agj, gj
+        success = success.astype(np.float64)
+        return [Episodes(o[j], ag[j], g[j], u[j], success[j * n : (j + 1) * n]) for j in range(runs)]
+
+    def close(self) -> None:
+        self.stepper.close()
 
     def __enter__(self):
         return self

@@ -160,10 +160,17 @@ class TrainingLoop:
         """A cycle's collection: ``episodes_per_cycle`` exploring episodes into the buffer;
         returns their success rate."""
         with torch_threads(self.threads.collect):
-            eps = self.pool.rollout(
-                self._explore, reset_seeds(self.streams.train, self.budget.episodes_per_cycle)
-            )
-            self.agent.store_episodes(eps.o, eps.ag, eps.g, eps.u)
+            eps = self.pool.rollout(self._explore, self.collect_seeds())
+            return self.keep(eps)
+
+    def collect_seeds(self) -> np.ndarray:
+        """The reset seeds of the next cycle's exploring episodes (drawn from the run's stream)."""
+        return reset_seeds(self.streams.train, self.budget.episodes_per_cycle)
+
+    def keep(self, eps) -> float:
+        """A cycle's exploring episodes (:class:`~tactopt.training.collect.Episodes`) into the
+        buffer, however they were stepped; returns their success rate."""
+        self.agent.store_episodes(eps.o, eps.ag, eps.g, eps.u)
         self.env_steps += self.steps_per_cycle
         return float(eps.success.mean())
 
