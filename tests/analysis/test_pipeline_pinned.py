@@ -28,8 +28,8 @@ from tactopt.store import SQLiteStore
 PINNED = Path(__file__).parent / "data" / "pinned"
 CLOCK = {"started_at", "finished_at", "wall_time_s"}
 STUDIES = {
-    "default_transfer": dict(transfer=[("block", "egg")]),
-    "paper": dict(method="paper"),
+    "default_transfer": dict(transfer=[("block", "egg")], max_evals=14),
+    "paper": dict(method="paper"),  # its own stage-2 budget (a max_evals given is refused)
 }
 
 
@@ -68,7 +68,6 @@ def test_synthetic_pipeline_result_is_pinned(name, tmp_path):
         budget="smoke",
         evaluator="synthetic",
         seeds=(0, 1, 2),
-        max_evals=14,
         n_bootstrap=30,
         **STUDIES[name],
     )

@@ -313,3 +313,37 @@ def test_the_python_api_builds_and_checks_the_evaluators_as_the_cli_does(tmp_pat
             make_pipeline_evaluator(cfg, st)
         assert e.value.field == field and "multiple of 50" in str(e.value)
     assert list(st.runs()) == []  # nothing written
+
+
+@pytest.mark.parametrize(
+    "kwargs, field, words",
+    [
+        ({"seeds": (0, 0)}, "seeds", "[0] listed twice"),
+        ({"seeds": (-1,)}, "seeds", "non-negative"),
+        ({"verify_tasks": ()}, "verify_tasks", "names no task"),
+        ({"verify_tasks": ("block", "block")}, "verify_tasks", "listed twice"),
+        ({"stage1_configs": ("A62", "A39")}, "stage1_configs", "the baselines"),
+        ({"stage1_configs": ("A21", "A21")}, "stage1_configs", "each configuration once"),
+        ({"method": "paper", "strategy": "random"}, "strategy", "does not apply to method 'paper'"),
+        ({"method": "paper", "max_evals": 5}, "max_evals", "does not apply to method 'paper'"),
+        ({"method": "paper", "runs_budget": 12}, "runs_budget", "does not apply to method 'paper'"),
+        ({"strategy": "uncertainty", "max_evals": 500}, "max_evals", "max_evals 500"),
+    ],
+)
+def test_the_python_api_refuses_what_the_cli_refuses(kwargs, field, words):
+    """The rules the CLI once kept beside PipelineConfig (issue 25) are the library's: the
+    same refusal from Python, naming the field (the CLI turns it into the option)."""
+    with pytest.raises(PipelineConfigError) as e:
+        PipelineConfig(**kwargs)
+    assert e.value.field == field and words in str(e.value), str(e.value)
+
+
+def test_stage1_given_brings_its_baselines_and_stored_configs_load_unchanged():
+    cfg = PipelineConfig(stage1_configs=("A92", "A21", "A39"))
+    assert cfg.verify_baselines == ("A92", "A21")  # the hand's baselines among stage 1's
+    assert PipelineConfig(runs_budget=12).strategy == "budget"
+    assert PipelineConfig().strategy == "plackett_burman" and PipelineConfig().max_evals == 24
+    for c in (PipelineConfig(method="paper"), PipelineConfig(runs_budget=12), cfg):
+        # a stored config holds its filled-in values (paper's own strategy and max_evals, the
+        # default max_evals beside a runs budget): it loads back equal
+        assert PipelineConfig.from_dict(c.to_dict()) == c

@@ -112,7 +112,7 @@ def test_importance_table_is_the_json_and_no_pipeline_footer(capsys, tmp_path):
     assert "tactopt report" not in table and "pipeline -" not in table
 
 
-FUNCTIONS = [(cli, "_pipeline"), (cli, "_pipeline_config"), (cli, "_stage1"), (cli, "suggest"), (cli, "importance"),
+FUNCTIONS = [(cli, "_pipeline"), (cli, "_pipeline_config"), (cli, "suggest"), (cli, "importance"),
              (text, "print_pipeline_summary"), (text, "print_importance"), (text, "importance_table"),
              (text, "print_cost_gap")]  # fmt: skip
 

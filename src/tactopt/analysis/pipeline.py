@@ -37,9 +37,6 @@ from tactopt.analysis.evaluators import Evaluator
 from tactopt.analysis.landscape import SyntheticLandscape
 from tactopt.analysis.result import PipelineResult
 from tactopt.analysis.stages import ProgressFn
-from tactopt.analysis.strategies import (
-    DEFAULT_STRATEGY,
-)
 from tactopt.analysis.study import (
     STAGE1_CONFIGS,
     VERIFY_BASELINES,
@@ -64,8 +61,8 @@ def run_pipeline(
     budget: str = "quick",
     evaluator: str | Evaluator = "synthetic",
     seeds: Sequence[int] = (0, 1, 2),
-    strategy: str = DEFAULT_STRATEGY,
-    max_evals: int = 24,
+    strategy: str | None = None,
+    max_evals: int | None = None,
     batch_size: int = 1,
     verify_tasks: Sequence[str] | None = None,
     landscape: SyntheticLandscape | int | None = None,
@@ -99,10 +96,11 @@ def run_pipeline(
         Backend (an object for custom backends, e.g. in tests).
     seeds : sequence of int
         Training seeds of every configuration.
-    strategy : str
-        Stage-2 strategy name (:data:`tactopt.analysis.strategies.STRATEGIES`).
-    max_evals : int
-        Stage-2 evaluations at most (initial design included).
+    strategy : str, optional
+        Stage-2 strategy name (:data:`tactopt.analysis.strategies.STRATEGIES`; default
+        ``plackett_burman``, ``budget`` with a ``runs_budget``).
+    max_evals : int, optional
+        Stage-2 evaluations at most (initial design included; default 24).
     batch_size : int
         Configurations asked per stage-2 round (``q``).
     verify_tasks : sequence of str, optional
@@ -129,8 +127,8 @@ def run_pipeline(
         ``progress(event, info)`` with events ``stage`` and ``evaluated``.
     method : {"default", "paper"}
         ``paper``: exactly Sec. IV (:mod:`tactopt.analysis.paper`): ``B1..B10`` then GP
-        uncertainty sampling until std < 0.05 or ``C10`` (``strategy`` and ``max_evals``
-        must be left at their defaults and are ignored), Lasso ``lambda = 0.001`` with the
+        uncertainty sampling until std < 0.05 or ``C10`` (``strategy``, ``max_evals`` and
+        ``runs_budget`` given are refused), Lasso ``lambda = 0.001`` with the
         sign partition, and the paper's cost gap beside the per-budget one.
     stage1_configs : sequence of str, optional
         Stage 1's configurations (default the paper's A92..A0). An evaluator that cannot

@@ -72,6 +72,8 @@ DEFAULT_MAX_EVALS = 24
 STAGE1_CONFIGS = ("A92", "A62", "A39", "A29", "A21", "A0")
 VERIFY_TASKS = ("block", "egg", "pen")
 VERIFY_BASELINES = ("A92", "A21", "A0")
+#: why ``method="paper"`` refuses a stage-2 setting
+PAPER_STAGE2 = "its stage 2 is Sec. IV-B: B1..B10, then GP picks to std < 0.05 or C10"
 #: Version of the ``pipeline_state`` meta layout (1: before stages had a state_dict).
 STATE_VERSION = 2
 
@@ -89,7 +91,10 @@ class PipelineConfigError(InputError):
 class PipelineConfig:
     """Every setting of a pipeline study, validated once (see :func:`run_pipeline`'s parameters).
 
-    ``method="paper"`` fixes ``strategy``, ``max_evals`` and ``alpha`` to Sec. IV's values.
+    ``method="paper"`` fixes ``strategy``, ``max_evals`` and ``alpha`` to Sec. IV's values
+    (a ``strategy``, ``max_evals`` or ``runs_budget`` given is refused). Every rule of a
+    study's settings is here, once: the CLI only splits its options' lists and maps a
+    field's error to its option.
     ``evaluator_params`` and ``pipeline_key`` do not enter :meth:`pipeline_id` unless the
     evaluator says they change results (its ``id_params``).
     """
@@ -98,8 +103,10 @@ class PipelineConfig:
     budget: str = "quick"
     evaluator: str = "synthetic"
     seeds: tuple[int, ...] = (0, 1, 2)
-    strategy: str = DEFAULT_STRATEGY
-    max_evals: int = 24  # DEFAULT_MAX_EVALS
+    #: None: ``budget`` with a ``runs_budget``, else DEFAULT_STRATEGY (``paper``: Sec. IV-B's)
+    strategy: str | None = None
+    #: None: DEFAULT_MAX_EVALS (``paper``: B1..B10 and at most C10)
+    max_evals: int | None = None
     batch_size: int = 1
     #: None: the hand's default (:meth:`hand_defaults`); so is None for the two below
     verify_tasks: tuple[str, ...] | None = None
@@ -149,11 +156,32 @@ class PipelineConfig:
                 "budget",
                 f"{self.budget!r} has no synthetic counterpart; choose one of {sorted(SYNTHETIC_EPOCHS)}",
             )
+        self._check_stage2_given(put)
+        if self.verify_tasks is not None:
+            put("verify_tasks", tuple(str(t) for t in self.verify_tasks))
+            if not self.verify_tasks:
+                raise PipelineConfigError(
+                    "verify_tasks",
+                    "names no task: give one or more (e.g. block,egg), or leave it out for the hand's"
+                    " default tasks",
+                )
+            if len(set(self.verify_tasks)) != len(self.verify_tasks):
+                raise PipelineConfigError(
+                    "verify_tasks", "a task is listed twice", value=list(self.verify_tasks)
+                )
         self._check_hand(put)
         put("seeds", _ints("seeds", self.seeds))
         if not self.seeds:
             raise PipelineConfigError("seeds", "at least one seed is needed")
-        put("verify_tasks", tuple(str(t) for t in self.verify_tasks))
+        if any(s < 0 for s in self.seeds):
+            raise PipelineConfigError(
+                "seeds", "give non-negative integers, e.g. 0,1,2", value=list(self.seeds)
+            )
+        if dup := sorted({s for s in self.seeds if self.seeds.count(s) > 1}):
+            # a seed counted twice would enter the paired t-tests as two independent samples
+            raise PipelineConfigError(
+                "seeds", f"seed(s) {dup} listed twice; give each seed once", value=list(self.seeds)
+            )
         pairs = tuple(tuple(p) for p in self.transfer)
         if any(len(p) != 2 for p in pairs):
             raise PipelineConfigError("transfer", f"must be (source_task, target_task) pairs, got {pairs}")
@@ -192,9 +220,32 @@ class PipelineConfig:
             raise PipelineConfigError("max_evals", f"must be at least 1, got {self.max_evals}")
         if self.runs_budget is not None:
             self._check_runs_budget()
+        elif not self.paper:  # a strategy's own cap on max_evals (uncertainty: 200)
+            try:
+                make_strategy(self.strategy, max_evals=self.max_evals)
+            except InputError as e:
+                raise PipelineConfigError("max_evals", str(e)) from None
         put("cross_robot", _hands(self.cross_robot, self.evaluator))
         if self.retrains != 0:
             self._check_retrains()
+
+    def _check_stage2_given(self, put) -> None:
+        """``strategy``, ``max_evals`` and ``runs_budget`` set stage 2's design, which
+        ``method="paper"`` fixes (Sec. IV-B): given, they are refused there (its own values,
+        as a stored paper config holds them, pass); left at None, the defaults."""
+        if self.method is Method.paper:
+            own = {"strategy": "paper", "max_evals": len(b_design()[0]) + paper_method.N_ACQUISITIONS}
+            for name in ("strategy", "max_evals", "runs_budget"):
+                v = getattr(self, name)
+                if v is not None and v != own.get(name):
+                    raise PipelineConfigError(
+                        name, f"does not apply to method 'paper' ({PAPER_STAGE2})", value=repr(v)
+                    )
+            return
+        if self.strategy is None:
+            put("strategy", "budget" if self.runs_budget is not None else DEFAULT_STRATEGY)
+        if self.max_evals is None:
+            put("max_evals", DEFAULT_MAX_EVALS)
 
     def _check_retrains(self) -> None:
         k = self.retrains
@@ -234,7 +285,10 @@ class PipelineConfig:
             raise PipelineConfigError("hand", str(e)) from None
         put("hand", h.name)
         # the one place a field left at None becomes the hand's default
-        for name, value in self.hand_defaults(h.name, self.task).items():
+        defaults = self.hand_defaults(h.name, self.task)
+        if self.stage1_configs is not None and self.verify_baselines is None:
+            self._baselines_of_stage1(put, h.name, defaults["verify_baselines"])
+        for name, value in defaults.items():
             if getattr(self, name) is None:
                 put(name, value)
         put("verify_tasks", tuple(str(t) for t in self.verify_tasks))
@@ -264,6 +318,26 @@ class PipelineConfig:
                 raise PipelineConfigError(
                     name, f"task {t!r} is a task of hand {owner!r}, not of hand {h.name!r}"
                 )
+
+    def _baselines_of_stage1(self, put, hand: str, known: tuple[str, ...]) -> None:
+        """Stage 1 given, baselines not: the baselines are the hand's among stage 1's."""
+        try:
+            s1 = tuple(canonical_name(c, hand) for c in self.stage1_configs)
+        except (ConfigError, KeyError, ValueError) as e:
+            raise PipelineConfigError("stage1_configs", str(e)) from None
+        if not s1 or len(set(s1)) != len(s1):
+            raise PipelineConfigError(
+                "stage1_configs", "give each configuration once, at least one", value=list(s1)
+            )
+        baselines = tuple(c for c in known if c in s1)
+        if not baselines:
+            raise PipelineConfigError(
+                "stage1_configs",
+                f"include at least one of {', '.join(known)} (the baselines)",
+                value=list(s1),
+            )
+        put("stage1_configs", s1)
+        put("verify_baselines", baselines)
 
     @staticmethod
     def hand_defaults(hand: str, task: str) -> dict[str, tuple[str, ...]]:
@@ -299,7 +373,7 @@ class PipelineConfig:
             raise PipelineConfigError(
                 "runs_budget", "does not apply to method 'paper' (it stops at C10 or std < 0.05)"
             )
-        if self.max_evals != DEFAULT_MAX_EVALS:
+        if self.max_evals != DEFAULT_MAX_EVALS:  # (a stored config holds the default: it passes)
             raise PipelineConfigError(
                 "runs_budget",
                 f"conflicts with max_evals={self.max_evals}: both set stage 2's budget; give one of them",

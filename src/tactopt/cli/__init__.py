@@ -44,7 +44,6 @@ from tactopt.cli.look import (  # noqa: F401 (re-exported: tactopt.cli.X)
 from tactopt.cli.options import (  # noqa: F401 (re-exported: tactopt.cli.X)
     _CONFIG_OPTION,
     _OPENED,
-    _PAPER_STAGE2,
     BUDGET_HELP,
     DEFAULT_STORE,
     EXECUTOR_HELP,
@@ -78,8 +77,6 @@ from tactopt.cli.options import (  # noqa: F401 (re-exported: tactopt.cli.X)
     _root,
     _seeds,
     _split,
-    _stage1,
-    _stage1_configs,
     _store_path,
     _study_hand,
     _study_tasks,

@@ -233,20 +233,14 @@ def _split(text: str) -> list[str]:
     return [x.strip() for x in text.split(",") if x.strip()]
 
 
-def _seeds(text: str) -> list[int]:
+def _seeds(text: str) -> tuple[int, ...]:
+    """``--seeds`` as integers; which seeds a study accepts is :class:`PipelineConfig`'s rule."""
     try:
-        seeds = [int(x) for x in _split(text)]
+        return tuple(int(x) for x in _split(text))
     except ValueError:
         raise UsageError(
             f"--seeds {text!r}: give comma-separated non-negative integers, e.g. 0,1,2"
         ) from None
-    if not seeds or any(s < 0 for s in seeds):
-        raise UsageError(f"--seeds {text!r}: give comma-separated non-negative integers, e.g. 0,1,2")
-    dup = sorted({s for s in seeds if seeds.count(s) > 1})
-    if dup:
-        # a seed counted twice would enter the paired t-tests as two independent samples
-        raise UsageError(f"--seeds {text!r}: seed(s) {dup} listed twice; give each seed once")
-    return seeds
 
 
 def _cost_model(cost_file: Path | None, cost_exponent: float, hand=None):
@@ -279,54 +273,32 @@ def _pipeline_config(
     kind: EvaluatorKind,
     *,
     task,
-    budget,
     seeds,
-    strategy,
-    max_evals,
-    batch_size,
     verify_tasks,
     landscape,
-    cost_model,
     transfer="",
-    method=Method.default,
     stage1=None,
-    runs_budget=None,
     cross_robot="",
-    retrains=0,
     hand=None,
+    **fields,
 ):
-    """The study's frozen :class:`PipelineConfig`; its own errors name the option."""
-    from tactopt.analysis.strategies import DEFAULT_STRATEGY, make_strategy
-    from tactopt.analysis.study import PipelineConfig, PipelineConfigError
+    """The study's frozen :class:`PipelineConfig` from the options (lists split, nothing
+    else decided here: its errors, which name their field, name the option)."""
+    from tactopt.analysis.study import PipelineConfig
+    from tactopt.hands import get_hand
 
-    given = dict(strategy=strategy, max_evals=None if max_evals == 24 else max_evals, runs_budget=runs_budget)
-    _refuse_for_paper(method, _PAPER_STAGE2, **given)
-    try:
-        config = PipelineConfig(
+    with _as_options():
+        return PipelineConfig(
             task=task,
-            budget=budget,
             evaluator=kind.value,
-            seeds=tuple(_seeds(seeds)),
-            strategy=strategy or ("budget" if runs_budget is not None else DEFAULT_STRATEGY),
-            max_evals=max_evals,
-            batch_size=batch_size,
+            seeds=_seeds(seeds),
             **_study_tasks(task, verify_tasks, transfer),
             landscape=landscape if kind is EvaluatorKind.synthetic else None,
-            cost_model=cost_model,
-            method=method,
-            **_stage1(stage1, method, hand, task),
-            runs_budget=runs_budget,
+            stage1_configs=None if stage1 is None else tuple(_split(stage1)),
             cross_robot=tuple(_split(cross_robot)),
-            retrains=retrains,
+            hand=get_hand(hand).name,
+            **fields,
         )
-    except PipelineConfigError as e:
-        raise _option_error(e) from None
-    if not config.paper:  # a strategy's own cap on max_evals (uncertainty: 200), before any write
-        make_strategy(config.strategy, max_evals=config.max_evals)
-    return config
-
-
-_PAPER_STAGE2 = "its stage 2 is Sec. IV-B: B1..B10, then GP picks to std < 0.05 or C10"
 
 
 def _option_error(e) -> UsageError:
@@ -355,35 +327,6 @@ def _refuse_for_paper(method: Method, why: str, **given) -> None:
             raise UsageError(f"--{name.replace('_', '-')} {value!r} does not apply to --method paper ({why})")
 
 
-def _stage1(text: str | None, method: Method, hand=None, task: str = "block") -> dict:
-    """``--stage1``'s configurations and the baselines among them, and the hand (a resolved
-    ``Hand``; None: the Shadow), as PipelineConfig fields."""
-    from tactopt.hands import get_hand
-
-    name = get_hand(hand).name
-    return {**_stage1_configs(text, method, name, task), "hand": name}
-
-
-def _stage1_configs(text: str | None, method: Method, hand: str, task: str) -> dict:
-    """Given ``--stage1``, checked against the hand; not given, nothing (PipelineConfig's hand default)."""
-    from tactopt.analysis.study import STAGE1_CONFIGS, PipelineConfig
-    from tactopt.configs import canonical_name
-
-    if text is None:
-        return {}
-    # an unknown name, or one of another hand (A92 on the Allegro), fails here naming it
-    s1 = tuple(canonical_name(c, hand) for c in _split(text))
-    if not s1 or len(set(s1)) != len(s1):
-        raise UsageError(f"--stage1 {text!r}: give each configuration once, at least one")
-    known = PipelineConfig.hand_defaults(hand, task)["verify_baselines"]
-    baselines = tuple(c for c in known if c in s1)
-    if not baselines:
-        raise UsageError(f"--stage1 {text!r}: include at least one of {', '.join(known)} (the baselines)")
-    if method is Method.paper and s1 != STAGE1_CONFIGS:
-        raise UsageError(f"--stage1 {text!r} does not apply to --method paper (Sec. IV-A)")
-    return {"stage1_configs": s1, "verify_baselines": baselines}
-
-
 def _study_tasks(task: str, verify_tasks: str | None, transfer: str) -> dict:
     """``--verify-tasks`` and ``--transfer`` parsed (PipelineConfig fields); every task named is a known one.
 
@@ -392,13 +335,6 @@ def _study_tasks(task: str, verify_tasks: str | None, transfer: str) -> dict:
     from tactopt.envs import resolve_task
 
     verify, pairs = _split(verify_tasks or ""), _transfer_pairs(transfer)
-    if verify_tasks is not None and not verify:
-        raise UsageError(
-            f"--verify-tasks {verify_tasks!r} names no task: give one or more (e.g. block,egg),"
-            " or leave the option out for the hand's default tasks"
-        )
-    if len(set(verify)) != len(verify):
-        raise UsageError(f"--verify-tasks {verify_tasks!r}: a task is listed twice")
     for t in [task, *verify, *(x for p in pairs for x in p)]:
         resolve_task(t)  # PipelineConfig takes any name; the env registry knows the tasks
     return {"verify_tasks": None if verify_tasks is None else tuple(verify), "transfer": pairs}

@@ -70,8 +70,12 @@ def pipeline(
     ),
     seeds: str = typer.Option("0,1,2", metavar="LIST", help="Comma-separated seeds, each once."),
     strategy: str | None = typer.Option(None, metavar="NAME", help=f"{STRATEGY_HELP}."),
-    max_evals: int = typer.Option(
-        24, min=1, max=MAX_EVALS, metavar="N", help="Stage-2 evaluations at most (initial design included)."
+    max_evals: int | None = typer.Option(
+        None,
+        min=1,
+        max=MAX_EVALS,
+        metavar="N",
+        help="Stage-2 evaluations at most (design included; default 24).",
     ),
     batch_size: int = typer.Option(
         1,
@@ -284,7 +288,9 @@ def estimate(
     evaluator: str = typer.Option("rl", metavar="NAME", help="rl, synthetic or amortized (as pipeline's)."),
     seeds: str = typer.Option("0,1,2", metavar="LIST", help="Comma-separated seeds, each once."),
     strategy: str | None = typer.Option(None, metavar="NAME", help=f"{STRATEGY_HELP}."),
-    max_evals: int = typer.Option(24, min=1, max=MAX_EVALS, metavar="N", help="Stage-2 evaluations at most."),
+    max_evals: int | None = typer.Option(
+        None, min=1, max=MAX_EVALS, metavar="N", help="Stage-2 evaluations at most (default 24)."
+    ),
     batch_size: int = typer.Option(
         1, min=1, max=MAX_BATCH, metavar="N", help="Configurations per stage-2 round (q)."
     ),
