@@ -244,18 +244,10 @@ def _seeds(text: str) -> tuple[int, ...]:
 
 
 def _cost_model(cost_file: Path | None, cost_exponent: float, hand=None):
-    """``--cost-file`` / ``--cost-exponent``; with another ``hand`` (a Hand or its name) its channels are the costed ones."""
-    from tactopt.analysis.costgap import CostModel
-    from tactopt.hands import get_hand
+    """``--cost-file`` / ``--cost-exponent`` (:func:`tactopt.report.guide.cost_model_for`)."""
+    from tactopt.report.guide import cost_model_for
 
-    h = get_hand(hand)
-    channels = None if h.name == "shadow" else h.channel_names
-    if cost_file is not None:
-        cm = CostModel.from_file(cost_file, channels)
-        if cost_exponent != 1.0:
-            cm = CostModel(costs=cm.costs, exponent=cost_exponent, default=cm.default, channels=channels)
-        return cm
-    return CostModel(exponent=cost_exponent)
+    return cost_model_for(cost_file, cost_exponent, hand)
 
 
 #: `PipelineConfig` fields whose `pipeline` option is not ``--`` + the field's name.

@@ -3,14 +3,11 @@
 from __future__ import annotations
 
 import contextlib
-import dataclasses
-import json
 import logging
 import time
 from pathlib import Path
 
 import typer
-from rich.table import Table
 
 from tactopt.cli.options import (
     BUDGET_HELP,
@@ -48,9 +45,9 @@ from tactopt.method import Method
 from tactopt.report.text import (
     line_progress,
     print_estimate,
+    print_guide,
     print_json,
     print_pipeline_summary,
-    print_signal,
     stage_progress,
 )
 
@@ -417,103 +414,22 @@ def guide(
     gap) and, with --sensors K, the best configuration within K sensors. A cost model given
     here re-ranks the stored result without retraining. When the data cannot separate
     configurations it says so, shows the evidence and recommends nothing."""
-    from tactopt.analysis.costgap import check_budget, cost_gap_from_dict
-    from tactopt.analysis.signal import signal_from_result
-    from tactopt.report.data import find_pipeline_result
+    from tactopt.report.guide import build_guide, check_guide_options
 
-    if sensors is not None:
-        check_budget(sensors)
-    if failure_p is not None:
-        from tactopt.analysis.robustness import check_probability
-
-        check_probability(failure_p, "--failure-p")
-    if cost_exponent != 1.0:
-        _cost_model(None, cost_exponent)  # the exponent checked before the store is read
-    pid, data = find_pipeline_result(_open_existing_store(store), pipeline_id)
-    hand = data.get("hand")  # a study of another hand: its masks and channels (absent: Shadow)
-    cm = _cost_model(cost_file, cost_exponent, hand) if (cost_file or cost_exponent != 1.0) else None
-    sig = signal_from_result(data)
-    cg = cost_gap_from_dict(data["cost_gap"], cm, signal=sig, hand=hand)
-    d = cg.to_dict()
-    pick = cg.recommend(sensors) if sensors is not None else None
-    robust = _guide_robustness(store, data, d, failure_p) if failure_p is not None else None
-    if fmt is Format.json:
-        print(
-            json.dumps(
-                {
-                    "pipeline": pid,
-                    "evaluator": data.get("evaluator"),
-                    "signal": sig.to_dict(),
-                    "cost_gap": d,
-                    "recommendation": pick,
-                    "robustness": None
-                    if robust is None
-                    else {str(k): dataclasses.asdict(e) for k, e in robust.items()},
-                },
-                indent=2,
-            )
-        )
-        return
-    print_signal(sig.to_dict())
-    syn = " [bold yellow](SYNTHETIC evaluator)[/]" if data.get("evaluator") == "synthetic" else ""
-    out.print(_guide_table(d, pid, syn, robust, failure_p, reorder=not cg.withheld))
-    if cg.withheld:
-        out.print("[bold red]no recommendation:[/] the data cannot separate configurations (see above)")
-        return
-    out.print(
-        f"cost-effective optimum (*): {d['recommended_budget']} sensors -> {d['recommended_config']}",
-        highlight=False,
+    check_guide_options(sensors, failure_p, cost_exponent)  # before the store is read
+    g = build_guide(
+        _open_existing_store(store),
+        pipeline_id,
+        sensors=sensors,
+        cost_file=cost_file,
+        cost_exponent=cost_exponent,
+        failure_p=failure_p,
+        progress=err.status,
     )
-    if pick is not None:
-        out.print(
-            f"best within {sensors} sensors: {pick['budget']} sensors -> {pick['config']} "
-            f"(performance {pick['performance']:.3f})",
-            highlight=False,
-        )
-
-
-def _guide_table(
-    d: dict, pid: str, syn: str, robust: dict | None, failure_p: float | None, reorder: bool = True
-) -> Table:
-    """The guide's rows; with a robustness column, ordered by it (most robust first), except
-    when the data cannot separate configurations (an order of noise would read as a ranking)."""
-    t = Table(title=f"performance-cost gap, pipeline {pid}{syn}")
-    cols = ["sensors", "configuration", "performance", "cost", "gap", "from"]
-    for c in cols + ([f"success at p={failure_p:g}"] if robust is not None else []):
-        t.add_column(c)
-    order = list(d["budgets"])
-    if robust is not None and reorder:
-        order.sort(key=lambda k: -robust[k].mean)
-    for k in order:
-        mark = " *" if k == d["recommended_budget"] else ""
-        row = [f"{k}{mark}", d["configs"][k], f"{d['performance'][k]:.3f}", f"{d['cost'][k]:.3f}"]
-        row += [f"{d['gap'][k]:+.3f}", d["source"][k]]
-        if robust is not None:
-            row.append(f"{robust[k].mean:.3f} \u00b1 {robust[k].se:.3f}")
-        t.add_row(*row)
-    return t
-
-
-def _guide_robustness(store: str, data: dict, d: dict, p: float) -> dict:
-    """Each budget's configuration at failure probability ``p``, on the study's conditioned run."""
-    from tactopt.analysis import robustness as R
-    from tactopt.configs import resolve
-    from tactopt.envs.tasks import task_hand
-    from tactopt.report.data import source_runs
-    from tactopt.training.policy import load_policy
-
-    st = _open_existing_store(store)
-    sources = source_runs(st, data["task"])  # the report's rule: the study task's, lowest seed first
-    if not sources:
-        raise R.RobustnessError(
-            "--failure-p needs the configuration-conditioned run an amortized study was evaluated "
-            f"from; store {store!r} has none (run `tactopt pipeline --evaluator amortized` first)"
-        )
-    policy = load_policy(sources[0], st)
-    hand = task_hand(policy.task)
-    guide = {k: resolve(d["configs"][k], hand=hand).channel_names for k in d["budgets"]}
-    with err.status(f"evaluating {len(guide)} configurations at failure probability {p:g}"):
-        return R.guide_robustness(R.env_runner(policy), policy, R.policy_layout(policy), guide, p)
+    if fmt is Format.json:
+        print_json(g.to_dict())
+    else:
+        print_guide(g)
 
 
 @app.command(epilog="details: docs/cli.md#report")

@@ -540,3 +540,43 @@ def print_robustness(policy, config: str, costs, exp, modes) -> None:
         highlight=False,
         soft_wrap=True,
     )
+
+
+def print_guide(guide) -> None:
+    """`tactopt guide`: the verdict, the table of budgets, and the picks unless withheld
+    (a :class:`tactopt.report.guide.Guide`)."""
+    print_signal(guide.signal.to_dict())
+    out.print(guide_table(guide))
+    if guide.withheld:
+        out.print("[bold red]no recommendation:[/] the data cannot separate configurations (see above)")
+        return
+    d = guide.cost_gap.to_dict()
+    out.print(
+        f"cost-effective optimum (*): {d['recommended_budget']} sensors -> {d['recommended_config']}",
+        highlight=False,
+    )
+    if (pick := guide.recommendation) is not None:
+        out.print(
+            f"best within {guide.sensors} sensors: {pick['budget']} sensors -> {pick['config']} "
+            f"(performance {pick['performance']:.3f})",
+            highlight=False,
+        )
+
+
+def guide_table(guide) -> Table:
+    """The guide's rows in :meth:`Guide.order`, with the robustness column when evaluated."""
+    d = guide.cost_gap.to_dict()
+    syn = " [bold yellow](SYNTHETIC evaluator)[/]" if guide.synthetic else ""
+    t = Table(title=f"performance-cost gap, pipeline {guide.pipeline}{syn}")
+    robust = guide.robustness
+    cols = ["sensors", "configuration", "performance", "cost", "gap", "from"]
+    for c in cols + ([f"success at p={guide.failure_p:g}"] if robust is not None else []):
+        t.add_column(c)
+    for k in guide.order():
+        mark = " *" if k == d["recommended_budget"] else ""
+        row = [f"{k}{mark}", d["configs"][k], f"{d['performance'][k]:.3f}", f"{d['cost'][k]:.3f}"]
+        row += [f"{d['gap'][k]:+.3f}", d["source"][k]]
+        if robust is not None:
+            row.append(f"{robust[k].mean:.3f} \u00b1 {robust[k].se:.3f}")
+        t.add_row(*row)
+    return t
