@@ -281,6 +281,45 @@ def test_time_runs_each_batch_on_the_jobs_and_projects_onto_workers():
     assert cal.learner_batch_s(640) == pytest.approx(0.03 + 0.05 * (640 - 256) / 768)
 
 
+def test_the_batched_executor_is_timed_with_its_measured_factors(tmp_path):
+    """A batched study: exploring env steps and learner batches faster by the factors in
+    batched.json (the nearest measured envs a run and batch), the batch's runs on all cores;
+    without the file, the pool's model."""
+    from tactopt.runner import Executor
+
+    cal = _calibration()
+    cfg = PipelineConfig(task="block", budget="quick", evaluator="rl", seeds=(0, 1, 2))
+    plan = E.plan_study(cfg)
+    (tmp_path / "batched.json").write_text(
+        json.dumps(
+            {
+                "speed": {
+                    "speed": [
+                        {"batch": 512, "separate_over_batched": 0.8},
+                        {"batch": 3072, "separate_over_batched": 1.5},
+                    ]
+                },
+                "collect": {
+                    "collect": [
+                        {"n_envs_per_run": 4, "separate_over_joint": 1.1},
+                        {"n_envs_per_run": 24, "separate_over_joint": 2.0},
+                    ]
+                },
+            }
+        )
+    )
+    t = E.study_time(plan, cal, jobs=2, results_dir=tmp_path, executor=Executor.BATCHED)
+    r = plan.run
+    assert (r.batch, r.envs) == (512, 4)  # quick: the 512 and 4 rows
+    want = (r.train_env_steps / 1.1 + r.test_env_steps + r.eval_env_steps) / 500.0
+    want += r.grad_steps * cal.learner_batch_s(r.batch) / 0.8
+    assert t.run_s == pytest.approx(want) and t.batched["learner"] == 0.8 and t.batched["collect"] == 1.1
+    pool = E.study_time(plan, cal, jobs=2, results_dir=tmp_path)
+    assert pool.batched is None and pool.run_s == pytest.approx(cal.run_seconds(r))
+    none = E.study_time(plan, cal, jobs=2, results_dir=tmp_path / "nothing", executor=Executor.BATCHED)
+    assert none.batched is None and none.run_s == pool.run_s
+
+
 def test_the_estimate_is_a_stable_json_dict(tmp_path):
     cfg = PipelineConfig(task="block", budget="paper", method="paper", seeds=(0, 1, 2), evaluator="rl")
     est = E.estimate_study(cfg, calibration=_calibration(), workers=3)

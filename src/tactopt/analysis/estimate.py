@@ -115,6 +115,8 @@ class RunShape:
     grad_steps: int
     #: samples per learner batch: ``args.batch_size * workers`` (Baselines' MPI workers)
     batch: int
+    #: exploring episodes a cycle, stepped together (the envs a run steps at once)
+    envs: int = 1
 
     @classmethod
     def of(cls, budget: Budget, args: DDPGHerArgs | None = None) -> RunShape:
@@ -134,6 +136,7 @@ class RunShape:
             eval_env_steps=budget.eval_epochs * budget.eval_episodes * T,
             grad_steps=budget.epochs * budget.cycles * budget.batches,
             batch=args.batch_size * budget.workers,
+            envs=budget.episodes_per_cycle,
         )
 
     @property
@@ -529,6 +532,34 @@ class StudyTime:
     workers_wall_hours: float | None = None
     #: a whole measured run beside this model's prediction of it (None: no such benchmark)
     check: dict | None = None
+    #: the batched executor's measured speed factors (:func:`batched_factors`) when it was modelled
+    batched: dict | None = None
+
+
+BATCHED_FILE = "batched.json"
+
+
+def batched_factors(run: RunShape, results_dir: Path = RESULTS_DIR) -> dict | None:
+    """The measured speed of a batched study against its runs apart (``bench_batched.py``):
+    the learner's at the measured batch nearest ``run.batch`` and the joint stepper's at the
+    measured envs a run nearest the run's; None where ``batched.json`` lacks either."""
+    try:
+        d = json.loads((Path(results_dir) / BATCHED_FILE).read_text())
+        learn = [(int(r["batch"]), float(r["separate_over_batched"])) for r in d["speed"]["speed"]]
+        coll = [(int(r["n_envs_per_run"]), float(r["separate_over_joint"])) for r in d["collect"]["collect"]]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if not learn or not coll:
+        return None
+    b, fl = min(learn, key=lambda x: abs(math.log(x[0] / run.batch)))
+    n, fc = min(coll, key=lambda x: abs(math.log(x[0] / run.envs)))
+    return {
+        "file": f"benchmarks/results/{BATCHED_FILE}",
+        "learner": fl,
+        "learner_batch": b,
+        "collect": fc,
+        "collect_n_envs": n,
+    }
 
 
 def _wall_s(stage: StageCost, run_s: float, episode_s: float, jobs: int) -> float:
@@ -542,6 +573,7 @@ def study_time(
     jobs: int,
     workers: int | None = None,
     results_dir: Path = RESULTS_DIR,
+    executor: Executor = Executor.POOL,
 ) -> StudyTime:
     """Core-hours and wall hours of ``plan`` with ``jobs`` runs at once, and on ``workers`` machines.
 
@@ -550,8 +582,21 @@ def study_time(
     cores gives each run more cores (``PhaseThreads``), which this model does not count: its
     wall time is then an upper bound. ``workers``: a projection at
     ``workers x jobs`` runs at once, this machine's throughput each, no scheduling overhead.
+
+    ``executor="batched"``: a batch's runs train as one job on all cores, each run's
+    exploring env steps faster by the joint stepper's measured factor and its learner
+    batches by the batched learner's (:func:`batched_factors`); the model assumes the job's
+    threads use the cores as the pool's one-core runs do (the factors were measured on the
+    same threads both ways). Without ``batched.json`` it is the pool's model (``batched`` None).
     """
     run_s = cal.run_seconds(plan.run)
+    factors = batched_factors(plan.run, results_dir) if executor is Executor.BATCHED else None
+    if factors is not None:
+        r = plan.run
+        other = r.env_steps - r.train_env_steps
+        run_s = (r.train_env_steps / factors["collect"] + other) / cal.env_steps_per_s
+        run_s += r.grad_steps * cal.learner_batch_s(r.batch) / factors["learner"]
+        jobs = cal.cores  # one job; its runs share every core
     episode_s = plan.run.horizon / cal.env_steps_per_s
     core_s = plan.training_runs * run_s + plan.episodes * episode_s
     walls = tuple(_wall_s(s, run_s, episode_s, jobs) / 3600 for s in plan.stages)
@@ -568,6 +613,7 @@ def study_time(
         workers=workers,
         workers_wall_hours=w_wall,
         check=_measured_run_check(cal, results_dir),
+        batched=factors,
     )
 
 
@@ -1123,6 +1169,7 @@ class StudyEstimate:
                 "wall_hours": t.wall_hours,
                 "jobs": t.jobs,
                 "source": "extrapolated from this machine's measured calibration",
+                "batched": t.batched,
                 "workers": t.workers,
                 "workers_wall_hours": t.workers_wall_hours,
                 "workers_source": None
@@ -1212,7 +1259,7 @@ def estimate_study(
     n_jobs = 1 if executor is Executor.INLINE else (jobs or cores)
     timing = None
     if calibration is not None:
-        timing = study_time(plan, calibration, n_jobs, workers or None, results_dir)
+        timing = study_time(plan, calibration, n_jobs, workers or None, results_dir, executor)
     return StudyEstimate(
         config=config,
         plan=plan,

@@ -189,9 +189,18 @@ def print_estimate(est) -> None:
         )
         out.print(
             f"  one run {_h(t.run_s / 3600)} at one core; the study {t.core_hours:,.1f} core-hours, "
-            f"{_h(t.wall_hours)} wall with {t.jobs} run(s) at once",
+            f"{_h(t.wall_hours)} wall "
+            + ("with each batch of runs as one job" if t.batched else f"with {t.jobs} run(s) at once"),
             highlight=False,
         )
+        if t.batched:
+            f = t.batched
+            out.print(
+                f"  batched executor: the runs of a batch as one job on {cal.cores} cores, exploring env steps "
+                f"{f['collect']:.2f}x (joint stepper at {f['collect_n_envs']} envs a run) and learner batches "
+                f"{f['learner']:.2f}x (at batch {f['learner_batch']}) the pool's, measured in {f['file']}",
+                highlight=False,
+            )
         if t.check:
             k = t.check
             out.print(
