@@ -4,6 +4,7 @@ Run from the repository root, in parts, as often as the machine allows (issue 24
 
     .venv/bin/python benchmarks/bench_touch_vs_budget.py part --epochs 10     # each run 10 more epochs
     .venv/bin/python benchmarks/bench_touch_vs_budget.py summary              # evaluate + write only
+    .venv/bin/python benchmarks/bench_touch_vs_budget.py plot                 # docs/img/touch_vs_budget.png
 
 Each ``part`` trains every run of ``--runs`` (default ``A92:0,A0:0,A92:1,A0:1``, in that
 order, so the four stay within one part of each other) ``--epochs`` more epochs, one run at
@@ -58,6 +59,7 @@ from tactopt.training.policy import Policy, evaluate, export_policy  # noqa: E40
 
 TASK = "block-rotate-z"
 OUT = "benchmarks/results/touch_vs_budget.json"
+FIGURE = "docs/img/touch_vs_budget.png"
 
 
 def budget(until: int):
@@ -225,11 +227,76 @@ def statement(rows: list[dict]) -> str:
     return head + f"; separated at {', '.join(f'{s:,}' for s in sep)} env steps"
 
 
+def plot(res: dict, path: Path) -> None:
+    """The curve as a figure: each configuration's success against env steps (mean over seeds
+    with 95% bands over episodes, each seed a thin line), and A92 - A0 with the band inside
+    which the statement's rule calls a difference not separated."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = res["curve"]
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 6.4), sharex=True, height_ratios=(3, 2))
+    for cfg, colour in (("A92", "#4c72b0"), ("A0", "#7f7f7f"), ("A21", "#8172b2")):
+        pts = [(r["env_steps"], r["configs"][cfg]) for r in rows if cfg in r["configs"]]
+        if not pts:
+            continue
+        x = np.array([p[0] for p in pts]) / 1e6
+        y = np.array([p[1]["success"] for p in pts])
+        se = np.array([p[1]["se_episodes"] for p in pts])
+        n = np.array([len(p[1]["per_seed"]) for p in pts])
+        full = n == n.max()  # where a run lags, the mean is over fewer seeds: drawn hollow
+        ax.plot(x[full], y[full], "o-", color=colour, label=f"{cfg} (mean over {n.max()} seeds)")
+        if (~full).any():
+            ax.plot(x[~full], y[~full], "o", mfc="white", color=colour, label=f"{cfg}, fewer seeds so far")
+        ax.fill_between(x[full], (y - 1.96 * se)[full], (y + 1.96 * se)[full], color=colour, alpha=0.15, lw=0)
+        for seed in sorted({k for _, p in pts for k in p["per_seed"]}):
+            sx = [s / 1e6 for s, p in pts if seed in p["per_seed"]]
+            sy = [p["per_seed"][seed] for _, p in pts if seed in p["per_seed"]]
+            ax.plot(sx, sy, "-", color=colour, lw=0.7, alpha=0.5)
+    ax.set_ylabel(f"success ({res['eval_episodes']} common episodes)")
+    ax.set_ylim(0, 1)
+    ax.legend(loc="upper left", frameon=False)
+    ax.set_title(f"{res['task']}: touch (A92) against none (A0) as the budget grows", fontsize=10)
+    # the statement tests a snapshot only with 2 seeds of both; one seed has no seed noise to
+    # test against, so its difference is drawn hollow, without a band, as not tested
+    pairs = [r for r in rows if "A92_minus_A0" in r]
+    full = [r for r in pairs if len(r["A92_minus_A0"]["seeds"]) >= 2]
+    one = [r for r in pairs if len(r["A92_minus_A0"]["seeds"]) < 2]
+    bx.axhline(0, color="black", lw=0.6)
+    lim = 0.35
+    if full:
+        x = np.array([r["env_steps"] for r in full]) / 1e6
+        d = np.array([r["A92_minus_A0"]["diff"] for r in full])
+        m = np.array([margin(r["A92_minus_A0"]) for r in full])
+        bx.fill_between(x, -m, m, color="#dddddd", lw=0, label="not separated at 95% (the statement's rule)")
+        bx.plot(x, d, "o-", color="black", label="A92 - A0 (paired, mean over 2+ seeds)")
+        lim = max(lim, float(np.abs(d).max()) * 1.2)
+    if one:
+        x1 = [r["env_steps"] / 1e6 for r in one]
+        d1 = [r["A92_minus_A0"]["diff"] for r in one]
+        bx.plot(x1, d1, "o", mfc="white", color="black", label="one seed so far: not tested")
+        lim = max(lim, max(abs(v) for v in d1) * 1.2)
+    bx.set_ylim(-lim, lim)
+    bx.legend(loc="lower left", frameon=False, fontsize=8)
+    bx.set_ylabel("A92 - A0")
+    bx.set_xlabel("env steps a run (millions)")
+    fig.text(0.01, 0.005, res["statement"], fontsize=6.5, wrap=True)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument(
-        "what", choices=["part", "summary"], help="part: train then summarise; summary: only summarise"
+        "what",
+        choices=["part", "summary", "plot"],
+        help="part: train then summarise; summary: only summarise; plot: draw --out into --figure",
     )
+    ap.add_argument("--figure", default=FIGURE, help="plot: the PNG to write")
     ap.add_argument("--epochs", type=int, default=10, help="part: epochs more for each run")
     ap.add_argument("--runs", default="A92:0,A0:0,A92:1,A0:1", help="CONFIG:SEED,... in training order")
     ap.add_argument("--until", type=int, default=1_600_000, help="each run's length in env steps")
@@ -242,6 +309,10 @@ def main(argv=None):
     for name in ("epochs", "until", "every", "episodes", "cores"):
         if getattr(a, name) < 1:
             ap.exit(2, f"error: --{name} must be >= 1, got {getattr(a, name)}\n")
+    if a.what == "plot":
+        plot(json.loads(Path(a.out).read_text()), Path(a.figure))
+        print(f"wrote {a.figure}")
+        return
     runs, bud = parse_runs(a.runs), budget(a.until)
     log = lambda msg: print(msg, flush=True)  # noqa: E731  (a script: printing is its job)
     Path(a.store).parent.mkdir(parents=True, exist_ok=True)
