@@ -5,12 +5,14 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+import numpy as np
 
 from tactopt.analysis.evaluators import ConfigResult, EvalRequest, Evaluator
 from tactopt.analysis.landscape import COARSE_CHANNELS
 from tactopt.analysis.result import Fidelity
-from tactopt.configs import resolve
+from tactopt.configs import config_to_mask, resolve
 from tactopt.hands import get_hand
 from tactopt.store import Store
 
@@ -52,6 +54,14 @@ class StudyContext:
     n_evaluations: int = 0
     #: the robot: configurations are resolved and masks taken over its base channels
     hand: str = "shadow"
+    _masks: dict = field(default_factory=dict, repr=False)
+
+    def mask(self, config: str) -> np.ndarray:
+        """``config``'s 0/1 mask over the hand's base channels (a result's configuration is a
+        name, as stored): each name read once per study, here, for every stage."""
+        if config not in self._masks:
+            self._masks[config] = config_to_mask(resolve(config, self.hand))
+        return self._masks[config].copy()  # a caller may write into it
 
     def emit(self, event: str, **info) -> None:
         if self.progress is not None:

@@ -26,7 +26,6 @@ from tactopt.analysis.stages.base import Stage, StudyContext, n_channels
 from tactopt.analysis.stages.design import SamplingOutput
 from tactopt.analysis.stages.importance import ImportanceOutput
 from tactopt.analysis.surrogate import masks_to_ints
-from tactopt.configs import config_to_mask, resolve
 from tactopt.hands import get_hand
 
 log = logging.getLogger(__name__)
@@ -72,7 +71,7 @@ class CostGapStage(Stage):
         else:
             measured_main = {r.config: r.mean for r in retrained}
         h = get_hand(ctx.hand)
-        measured = {int(masks_to_ints(config_to_mask(resolve(n, h)))[0]): v for n, v in measured_main.items()}
+        measured = {int(masks_to_ints(ctx.mask(n))[0]): v for n, v in measured_main.items()}
         # issue 13 item 7: never report noise as a finding; the verdict gates the recommendation
         main_results = [*stage1, *sampling.results]
         signal = assess_signal(

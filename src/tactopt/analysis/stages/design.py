@@ -14,7 +14,7 @@ from tactopt.analysis.result import (
 )
 from tactopt.analysis.stages.base import Stage, StudyContext, base_of
 from tactopt.analysis.strategies import BudgetStrategy, Strategy
-from tactopt.configs import config_to_mask, mask_to_config, mask_to_string, resolve
+from tactopt.configs import mask_to_config, mask_to_string
 
 
 @dataclass
@@ -58,17 +58,17 @@ class Sampling(Stage):
         if self.paper:  # A21 and A0 are evaluated configurations: they train the GP too
             for r in stage1:
                 if r.config in (base_of(hand), "A0"):
-                    strat.tell(config_to_mask(resolve(r.config, hand)), r.mean)
+                    strat.tell(ctx.mask(r.config), r.mean)
         budget = self.runs_budget
         if budget is not None:
-            self._tell_stage1(strat, stage1, hand)
+            self._tell_stage1(strat, stage1, ctx)
         rows: list[DesignRow] = []
         results: list[ConfigResult] = []
         done: list[dict] = []
 
         def told(entry: dict, r: ConfigResult, mask=None) -> None:
             if mask is None:  # a replayed entry: its configuration's name, read once
-                mask = config_to_mask(resolve(r.config, hand))
+                mask = ctx.mask(r.config)
             if budget is not None and isinstance(strat, BudgetStrategy):
                 strat.tell(mask, r.mean, n_runs=len(r.per_seed))  # the runs behind the value
             else:
@@ -98,16 +98,16 @@ class Sampling(Stage):
                 told(e, r, m)
         return SamplingOutput(rows, results, self._active_learning(results))
 
-    def _tell_stage1(self, strat: Strategy, stage1: Sequence[ConfigResult], hand: str = "shadow") -> None:
+    def _tell_stage1(self, strat: Strategy, stage1: Sequence[ConfigResult], ctx: StudyContext) -> None:
         """Tell stage 1's A21 and A0 as measured: a budget in runs buys stage 2's new runs only.
 
         Without this the budget strategy's first two points (A21, A0) would be "spent" on runs
         stage 1 already trained. They count as 0 runs (the budget strategy) or raise the cap of
         configurations by as many (the others, whose budget is ``max_evals`` configurations).
         """
-        known = [r for r in stage1 if r.config in (base_of(hand), "A0")]
+        known = [r for r in stage1 if r.config in (base_of(ctx.hand), "A0")]
         for r in known:
-            mask = config_to_mask(resolve(r.config, hand))
+            mask = ctx.mask(r.config)
             if isinstance(strat, BudgetStrategy):
                 strat.tell(mask, r.mean, n_runs=0)
             else:

@@ -21,7 +21,6 @@ from tactopt.analysis.result import (
 )
 from tactopt.analysis.stages.base import Stage, StudyContext
 from tactopt.analysis.stages.design import SamplingOutput
-from tactopt.configs import config_to_mask, resolve
 from tactopt.hands import get_hand
 
 
@@ -60,7 +59,7 @@ class ImportanceStage(Stage):
         by_conf.update({r.config: r for r in sampling.results})
         X, y, g = [], [], []
         for i, (name, r) in enumerate(by_conf.items()):
-            m = config_to_mask(resolve(name, h))
+            m = ctx.mask(name)
             for p in r.per_seed:
                 X.append(m)
                 y.append(p.final_success)
