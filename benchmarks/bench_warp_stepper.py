@@ -10,7 +10,9 @@ and uniform random actions: ``--steps`` control steps of
 * ``c_1thread`` / ``c_2threads``: :class:`tactopt.envs.batched.BatchedHandEnv`, ``mj_step``
   on 1 or 2 threads (the default stepper);
 * ``warp_cpu``: :class:`tactopt.envs.warp.WarpHandEnv` on Warp's ``cpu`` device, all envs as
-  worlds of one ``mujoco_warp`` Data (Warp's CPU backend runs each kernel on one thread).
+  worlds of one ``mujoco_warp`` Data (Warp's CPU backend runs each kernel on one thread);
+* with ``--device-path``, ``warp_<gpu>_device_path``: the same through ``step_device``
+  (observations, rewards and success computed by torch on the device, not copied to the host).
 
 Interleaved round by round (``--rounds``, medians), since other work may share the cores;
 each stepper's first step (Warp's kernel compile when ``~/.cache/warp`` is cold) is timed
@@ -42,13 +44,34 @@ from tactopt.envs.warp import WarpHandEnv  # noqa: E402
 TASK = "block-rotate-z"
 
 
-def steppers(n: int, devices) -> dict:
+class DevicePath:
+    """A Warp stepper driven through ``step_device``: observations, rewards and success stay
+    on the device as torch tensors (the actions are handed over as arrays, copied in)."""
+
+    def __init__(self, env: WarpHandEnv):
+        self.env, self.device = env, env.device
+
+    def reset(self, seeds):
+        return self.env.reset(seeds)
+
+    def step(self, u):
+        return self.env.step_device(u)
+
+    def close(self):
+        self.env.close()
+
+
+def steppers(n: int, devices, device_path: bool = False) -> dict:
     out = {
         "c_1thread": BatchedHandEnv(TASK, "A92", n_envs=n, threads=1),
         "c_2threads": BatchedHandEnv(TASK, "A92", n_envs=n, threads=2),
     }
     for d in devices:  # "cpu", "cuda", "cuda:N": a Warp device
         out[f"warp_{d.replace(':', '')}"] = WarpHandEnv(TASK, "A92", n_envs=n, device=d)
+        if device_path and d != "cpu":  # on the CPU the tests compare the two paths
+            out[f"warp_{d.replace(':', '')}_device_path"] = DevicePath(
+                WarpHandEnv(TASK, "A92", n_envs=n, device=d)
+            )
     return out
 
 
@@ -57,8 +80,8 @@ def device_label(name: str, env) -> str:
     return f"GPU ({dev.name})" if dev is not None and dev.is_cuda else "CPU"
 
 
-def measure(n: int, steps: int, rounds: int, log, devices=("cpu",)) -> dict:
-    envs = steppers(n, devices)
+def measure(n: int, steps: int, rounds: int, log, devices=("cpu",), device_path: bool = False) -> dict:
+    envs = steppers(n, devices, device_path)
     rng = np.random.default_rng(0)
     seeds = rng.integers(0, 2**31 - 1, size=n)
     actions = rng.uniform(-1.0, 1.0, size=(rounds, steps, n, 20))
@@ -102,6 +125,11 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=5, help="control steps timed per round")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--devices", nargs="+", default=["cpu"], help="Warp devices to time (cpu, cuda, cuda:N)")
+    ap.add_argument(
+        "--device-path",
+        action="store_true",
+        help="also time step_device on the GPU devices (results stay there)",
+    )
     ap.add_argument("--out", default="benchmarks/results/warp_stepper.json")
     a = ap.parse_args(argv)
 
@@ -127,7 +155,9 @@ def main(argv=None) -> int:
     res["gpu"] = f"measured on {', '.join(gpus)}" if gpus else "not measured (no GPU on this machine)"
     if gpus:  # what tactopt estimate looks for (analysis.estimate.gpu_measurement)
         res["measured_on_gpu"] = ", ".join(str(warp.get_device(d).name) for d in gpus)
-    res["results"] = {f"n_envs_{n}": measure(n, a.steps, a.rounds, log, a.devices) for n in a.n_envs}
+    res["results"] = {
+        f"n_envs_{n}": measure(n, a.steps, a.rounds, log, a.devices, a.device_path) for n in a.n_envs
+    }
     res["loadavg_end"] = _meta.loadavg()
     _meta.write_json(a.out, res)
     log(f"wrote {a.out}")

@@ -16,7 +16,7 @@ timeout 150 "$PY" -m pytest -q -p no:cacheprovider tests/training/test_device.py
 timeout 150 "$PY" benchmarks/bench_device.py --cycles 3 --reps 20 --out "$OUT/device.json"
 if "$PY" -c 'import mujoco_warp, warp, sys; sys.exit(0 if warp.is_cuda_available() else 1)' 2>/dev/null; then
   timeout 120 "$PY" -m pytest -q -p no:cacheprovider tests/envs/test_warp_stepper.py -rs
-  timeout 180 "$PY" benchmarks/bench_warp_stepper.py --devices cpu cuda --n-envs 24 1584 --steps 5 --rounds 3 \
+  timeout 180 "$PY" benchmarks/bench_warp_stepper.py --devices cpu cuda --device-path --n-envs 24 1584 --steps 5 --rounds 3 \
     --out "$OUT/warp_stepper_gpu.json"
   # a cycle's collection of 4 runs, their own Warp pools in turn against one joint stepper
   timeout 120 "$PY" benchmarks/bench_batched.py collect --stepper warp --n-envs 24 --reps 3 \

@@ -240,3 +240,55 @@ def test_several_runs_share_one_warp_stepper():
     finally:
         for p in pools:
             p.close()
+
+
+@pytest.mark.parametrize(
+    "config, touch", [("A92", "boolean"), ("A21", "boolean"), ("A0", "boolean"), ("A21", "continuous")]
+)
+def test_the_device_path_gives_the_host_paths_observations_rewards_and_success(config, touch):
+    """``step_device`` (torch on the Warp device, float32) against ``step`` (numpy, float64)
+    from the same states over 20 random-action steps: the same observations to float32
+    rounding, the same touch channels, rewards and success; all tensors on the device."""
+    pytest.importorskip("mujoco_warp", reason=WHY)
+    import torch
+
+    c = BatchedHandEnv(TASK, config, n_envs=3, touch=touch)
+    host = WarpHandEnv(TASK, config, n_envs=3, touch=touch, device="cpu")
+    dev = WarpHandEnv(TASK, config, n_envs=3, touch=touch, device="cpu")
+    rng = np.random.default_rng(1)
+    try:
+        seeds = [11, 12, 13]
+        c.reset(seeds)
+        for w in (host, dev):
+            w.reset(seeds)
+        for _ in range(20):
+            host.copy_state_from(c)
+            dev.copy_state_from(c)
+            u = rng.uniform(-1.0, 1.0, size=(3, 20))
+            (oh, rh, sh), (od, rd, sd) = host.step(u), dev.step_device(torch.as_tensor(u))
+            c.step(u)
+            assert all(
+                isinstance(v, torch.Tensor) and v.dtype == torch.float32 for v in (*od.values(), rd, sd)
+            )
+            for key in ("observation", "achieved_goal", "desired_goal"):
+                np.testing.assert_allclose(od[key].numpy(), oh[key], rtol=1e-6, atol=1e-6, err_msg=key)
+            np.testing.assert_array_equal(
+                od["observation"][:, 61:].numpy() > 0, oh["observation"][:, 61:] > 0
+            )
+            np.testing.assert_array_equal(sd.numpy(), sh)
+            np.testing.assert_allclose(rd.numpy(), rh, atol=1e-6)
+    finally:
+        for e in (c, host, dev):
+            e.close()
+
+
+def test_the_device_path_refuses_what_it_does_not_compute():
+    pytest.importorskip("mujoco_warp", reason=WHY)
+    cond = ConditionedConfig(C.resolve("A21"), MaskDistribution.parse("keep-p"))
+    w = WarpHandEnv(TASK, cond, n_envs=1, device="cpu")
+    try:
+        w.reset([0])
+        with pytest.raises(NotImplementedError, match="conditioned"):
+            w.step_device(np.zeros((1, 20)))
+    finally:
+        w.close()

@@ -33,6 +33,10 @@ step; where a contact starts or ends within a step (a touch reading at its thres
 two can differ much more, and over an episode these differences grow (measured in the
 test's docstring and docs/training.md).
 
+:meth:`WarpHandEnv.step_device` keeps a step on the device: the configured observations,
+reward and success as torch tensors computed there, never copied to the host (the training
+loop's replay buffer is numpy, so training uses ``step``).
+
 What Warp does not do as C does, and is refused rather than hidden: C MuJoCo resets an env
 whose accelerations blow up (with a warning) and carries on, Warp would carry NaNs on, so a
 non-finite state raises :class:`RuntimeError`; a world that overflows the contact or
@@ -201,6 +205,8 @@ class WarpHandEnv(BatchedHandEnv):
         }
         self._graph = None  # CUDA: the graph of one control step's launches
         self._stepped = np.zeros(self.n_envs, dtype=bool)  # worlds ahead of their host MjData
+        self._tables = None  # step_device's index tensors, built at its first call
+        self._goal_t = None  # the goals on the device, uploaded after each reset
 
     def _simulate(self) -> None:
         """``n_substeps`` Warp steps of every world."""
@@ -265,8 +271,9 @@ class WarpHandEnv(BatchedHandEnv):
             if self._cond is not None:
                 self._present[i] = source._present[i]
         self._put(envs)
+        self._goal_t = None
 
-    def reset(self, seeds) -> dict[str, np.ndarray]:
+    def _reset_host(self, seeds) -> dict[str, np.ndarray]:
         """Reset the first ``len(seeds)`` envs on the host (C MuJoCo), then upload them.
 
         See :meth:`BatchedHandEnv.reset`; the observations are those of the host reset.
@@ -314,6 +321,123 @@ class WarpHandEnv(BatchedHandEnv):
             )
         obs = self._observation(qpos.astype(np.float64), qvel.astype(np.float64), touch.astype(np.float64))
         return obs, *self._reward_success(obs)
+
+    # -- the device path: observations, rewards and success as torch tensors on the device --
+
+    def _device_tables(self) -> dict:
+        """What :meth:`step_device` indexes with, as tensors on the Warp device (built once)."""
+        import torch  # heavy: only this stepper's data transfers need it
+
+        if self._tables is not None:
+            return self._tables
+        env = self._env
+        if self._cond is not None:
+            raise NotImplementedError(
+                "step_device: configuration-conditioned envs (their masks are host-side)"
+            )
+        if env.ignore_z_target_rotation:
+            raise NotImplementedError("step_device: ignore_z_target_rotation (the pen tasks)")
+        wrapper = self.reference
+        while not hasattr(wrapper, "_member"):  # the ConfiguredTouchObservation among the wrappers
+            wrapper = wrapper.env
+        dev = self._fields["qpos"].device
+        idx = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.long, device=dev)  # noqa: E731
+        self._tables = {
+            "robot_qpos": idx(self._robot_qpos),
+            "robot_qvel": idx(self._robot_qvel),
+            "object_qpos": idx(self._object_qpos),
+            "object_qvel": idx(self._object_qvel),
+            "touch": idx(self._touch),
+            "member": torch.as_tensor(np.asarray(wrapper._member), dtype=torch.bool, device=dev),
+            "hidden": idx(wrapper._hidden),
+            # the controls in float64, as the host path computes them: the same worlds' inputs
+            "center": torch.as_tensor(self._act_center, dtype=torch.float64, device=dev),
+            "range": torch.as_tensor(self._act_range, dtype=torch.float64, device=dev),
+            "lo": torch.as_tensor(self._ctrl_lo, dtype=torch.float64, device=dev),
+            "hi": torch.as_tensor(self._ctrl_hi, dtype=torch.float64, device=dev),
+            "max_u": float(self.action_space.high[0]),
+        }
+        return self._tables
+
+    def step_device(self, actions):
+        """:meth:`step` kept on the Warp device: ``actions`` (a torch tensor there, or an
+        array) in; the observation dict, reward and success out as torch tensors on the same
+        device, float32, never copied to the host (issue 27; on the CPU they are host memory
+        anyway). The same quantities as :meth:`step`, computed by torch in float32 where
+        ``step`` upcasts Warp's float32 state to float64 for numpy
+        (``tests/envs/test_warp_stepper.py`` compares the two). Every world steps; the first
+        ``len(actions)`` are returned. Not for configuration-conditioned envs or the pen
+        tasks' ``ignore_z_target_rotation`` (NotImplementedError). The divergence and
+        overflow checks read one flag a world from the device."""
+        import torch  # heavy: only this stepper's data transfers need it
+
+        tb, f = self._device_tables(), self._fields
+        dev = f["qpos"].device
+        u = torch.as_tensor(actions, dtype=torch.float64, device=dev)
+        k = u.shape[0]
+        if not 1 <= k <= self.n_envs or tuple(u.shape[1:]) != self.action_space.shape:
+            raise ValueError(f"actions of shape {tuple(u.shape)} for a batch of {self.n_envs} envs")
+        u = u.clamp(-tb["max_u"], tb["max_u"])
+        f["ctrl"][:k] = torch.maximum(torch.minimum(tb["center"] + u * tb["range"], tb["hi"]), tb["lo"]).to(
+            f["ctrl"].dtype
+        )
+        self._simulate()
+        self._stepped[:] = True
+        qpos, qvel = f["qpos"][:k], f["qvel"][:k]
+        bad = (f["overflow"][:k] != 0) | ~torch.isfinite(qpos).all(1) | ~torch.isfinite(qvel).all(1)
+        if bool(bad.any()):  # one flag a world: on the rare failure, the host path says which
+            raise RuntimeError(
+                f"MuJoCo Warp: envs {torch.nonzero(bad).flatten().tolist()} overflowed or diverged"
+            )
+        touch = f["sensordata"][:k][:, tb["touch"]].float()
+        mode = self._env.touch_get_obs
+        if mode == "boolean":
+            touch = (touch > 0.0).float()
+        elif mode == "log":
+            touch = torch.log(touch + 1.0)
+        # a channel is the max of its sensors (OR for 0/1), at least 0, as ``channels`` does
+        member = tb["member"]
+        ch = (
+            torch.where(member[None], touch[:, None, :], torch.zeros((), device=dev)).amax(-1)
+            if len(member)
+            else touch[:, :0]
+        )
+        achieved = qpos[:, tb["object_qpos"]].float()
+        obs = torch.cat(
+            [qpos[:, tb["robot_qpos"]], qvel[:, tb["robot_qvel"]], qvel[:, tb["object_qvel"]], achieved],
+            dim=1,
+        ).float()
+        obs = torch.cat([obs, ch], dim=1)
+        if len(tb["hidden"]):
+            obs[:, tb["hidden"]] = 0.0
+        if self._goal_t is None:
+            self._goal_t = torch.as_tensor(self.goal, dtype=torch.float32, device=dev)
+        goal = self._goal_t[:k]
+        reward, success = self._reward_success_t(achieved, goal)
+        return {"observation": obs, "achieved_goal": achieved, "desired_goal": goal.clone()}, reward, success
+
+    def _reward_success_t(self, achieved, goal):
+        """:meth:`_reward_success` (``goal_distance`` without ``ignore_z``) in torch."""
+        import torch  # heavy: only this stepper's data transfers need it
+
+        env = self._env
+        d_pos = torch.zeros_like(achieved[:, 0])
+        d_rot = torch.zeros_like(achieved[:, 0])
+        if env.target_position != "ignore":
+            d_pos = torch.linalg.norm(achieved[:, :3] - goal[:, :3], dim=-1)
+        if env.target_rotation != "ignore":
+            w = (achieved[:, 3:] * goal[:, 3:]).sum(-1)
+            d_rot = 2 * torch.arccos(w.clamp(-1.0, 1.0))
+        success = ((d_pos < env.distance_threshold) & (d_rot < env.rotation_threshold)).float()
+        reward = success - 1.0 if env.reward_type == "sparse" else -(10.0 * d_pos + d_rot)
+        return reward, success
+
+    def reset(self, seeds) -> dict[str, np.ndarray]:
+        """Reset the first ``len(seeds)`` envs on the host (C MuJoCo), then upload them
+        (:meth:`_reset_host`); :meth:`step_device` re-uploads the goals at its next step."""
+        obs = self._reset_host(seeds)
+        self._goal_t = None
+        return obs
 
     def close(self) -> None:
         self._graph = None
