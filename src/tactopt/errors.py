@@ -32,6 +32,16 @@ class InputError(TactoptError, ValueError):
     """An invalid value or file given by the user (unknown name, out of range, malformed)."""
 
 
+class FieldError(InputError):
+    """An invalid setting of a library call, named by its field (the parameter): the message
+    starts with the field's name and the value given, where ``value`` is
+    (``"retrains 2: needs ..."``). The command line names the option instead (``--retrains``)."""
+
+    def __init__(self, field_name: str, message: str, value=None):
+        self.field = field_name
+        super().__init__(f"{field_name}{'' if value is None else f' {value}'}: {message}")
+
+
 class NotFoundError(InputError, KeyError):
     """An unknown name looked up like a key (e.g. a touch sensor).
 

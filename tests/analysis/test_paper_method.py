@@ -102,3 +102,21 @@ def test_importance_paper_uses_sign_rule(tmp_path):
     assert out["method"] == "paper" and out["classify"] == "sign"
     ref = importance_from_csv(p, n_bootstrap=0, alpha=0.001)
     assert [c["coef"] for c in out["channels"]] == pytest.approx([c["coef"] for c in ref["channels"]])
+
+
+@pytest.mark.parametrize(
+    "kw, field",
+    [
+        ({"strategy": "random"}, "strategy"),
+        ({"max_evals": 5}, "max_evals"),
+        ({"runs_budget": 12}, "runs_budget"),
+    ],
+)
+def test_suggest_from_python_refuses_what_the_paper_fixes(tmp_path, kw, field):
+    """The library refuses it (once, for the CLI too), naming the field, instead of ignoring it."""
+    from tactopt.analysis.asktell import suggest_from_csv
+    from tactopt.errors import FieldError
+
+    with pytest.raises(FieldError) as e:
+        suggest_from_csv(tmp_path / "runs.csv", method="paper", **kw)
+    assert e.value.field == field and "does not apply to method 'paper'" in str(e.value)

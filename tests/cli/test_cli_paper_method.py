@@ -46,8 +46,8 @@ def test_suggest_method_paper_on_empty_csv(capsys, tmp_path):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["suggest", "--method", "paper", "--strategy", "random"], "--strategy 'random' does not apply"),
-        (["suggest", "--method", "paper", "--max-evals", "5"], "--max-evals 5 does not apply"),
+        (["suggest", "--method", "paper", "--strategy", "random"], "--strategy 'random': does not apply"),
+        (["suggest", "--method", "paper", "--max-evals", "5"], "--max-evals 5: does not apply"),
         (
             ["pipeline", "--method", "paper", "--evaluator", "synthetic", "--strategy", "random"],
             "does not apply",

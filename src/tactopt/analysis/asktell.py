@@ -26,7 +26,7 @@ from tactopt.analysis.strategies import (
 )
 from tactopt.analysis.surrogate import masks_to_ints
 from tactopt.configs import canonical_subset_name, mask_to_config, mask_to_string
-from tactopt.errors import InputError
+from tactopt.errors import FieldError, InputError
 from tactopt.hands import Hand, get_hand
 from tactopt.method import Method, parse_method
 
@@ -112,11 +112,19 @@ def suggest_from_csv(
         "max_std": float | None}`` (``max_std``: the GP's largest latent std, uncertainty only).
     """
     method = parse_method(method)
+    if method is Method.paper:  # its loop is fixed: a setting that would change it is refused
+        for name, value in (("strategy", strategy), ("max_evals", max_evals), ("runs_budget", runs_budget)):
+            if value is not None:
+                raise FieldError(
+                    name,
+                    "does not apply to method 'paper' (B1..B10, then GP picks to C10)",
+                    value=repr(value),
+                )
     if runs_budget is not None:
         if max_evals is not None:
-            raise InputError("runs_budget and max_evals both set a budget; give one")
-        if method is Method.paper:
-            raise InputError("runs_budget does not apply to method 'paper' (B1..B10, then GP picks to C10)")
+            raise FieldError(
+                "max_evals", "conflicts with runs_budget: both set a budget; give one", value=max_evals
+            )
         return suggest_for_runs_budget(
             path,
             runs_budget,

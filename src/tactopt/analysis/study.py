@@ -58,7 +58,7 @@ from tactopt.analysis.strategies import (
 from tactopt.conditioning import ConditionedConfig, MaskDistribution
 from tactopt.configs import ConfigError, canonical_name, resolve
 from tactopt.envs.tasks import task_hand
-from tactopt.errors import InputError
+from tactopt.errors import FieldError, InputError
 from tactopt.hands import get_hand
 from tactopt.method import Method, parse_method
 from tactopt.runner import Executor, RunOptions
@@ -78,13 +78,9 @@ PAPER_STAGE2 = "its stage 2 is Sec. IV-B: B1..B10, then GP picks to std < 0.05 o
 STATE_VERSION = 2
 
 
-class PipelineConfigError(InputError):
+class PipelineConfigError(FieldError):
     """An invalid pipeline setting; the message starts with the field's name (and the value
     given, where ``value`` is: ``"retrains 2: needs ..."``)."""
-
-    def __init__(self, field_name: str, message: str, value=None):
-        self.field = field_name
-        super().__init__(f"{field_name}{'' if value is None else f' {value}'}: {message}")
 
 
 @dataclass(frozen=True)

@@ -73,7 +73,6 @@ from tactopt.cli.options import (  # noqa: F401 (re-exported: tactopt.cli.X)
     _open_store,
     _option_error,
     _pipeline_config,
-    _refuse_for_paper,
     _root,
     _seeds,
     _split,

@@ -25,8 +25,8 @@ from tactopt.cli.options import (
     CsvHandOpt,
     Format,
     UsageError,
+    _as_options,
     _csv_hand,
-    _refuse_for_paper,
     app,
     out,
 )
@@ -66,20 +66,13 @@ def suggest(
     "0101..."}], "stop": false, ...} (with --runs-budget each suggestion also has "seeds":
     [0, ...])."""
     from tactopt.analysis.asktell import suggest_from_csv
-    from tactopt.analysis.strategies import DEFAULT_STRATEGY
 
-    why = "B1..B10, then GP picks to C10"
-    _refuse_for_paper(method, why, strategy=strategy, max_evals=max_evals, runs_budget=runs_budget)
-    if runs_budget is not None and max_evals is not None:
-        raise UsageError("--max-evals and --runs-budget both set a budget; give one")
-    kw = {"task": task, "hand": _csv_hand(hand, task, method=method is Method.paper)}
-    if runs_budget is not None:
-        from tactopt.analysis.strategies import suggest_for_runs_budget
-
-        res = suggest_for_runs_budget(runs_csv, runs_budget, n=n, strategy=strategy or "budget", **kw)
-    else:
-        strategy = strategy or DEFAULT_STRATEGY
-        res = suggest_from_csv(runs_csv, n=n, strategy=strategy, max_evals=max_evals, method=method, **kw)
+    hand_name = _csv_hand(hand, task, method=method is Method.paper)
+    with _as_options():
+        res = suggest_from_csv(
+            runs_csv, n=n, strategy=strategy, max_evals=max_evals, task=task, method=method,
+            runs_budget=runs_budget, hand=hand_name,
+        )  # fmt: skip
     print_json(res)
 
 

@@ -16,7 +16,6 @@ from tactopt.errors import (
     InputError,
     storage_error,
 )
-from tactopt.method import Method
 from tactopt.report.text import err, out  # noqa: F401 (the CLI's two consoles, for its modules)
 from tactopt.version import __version__
 
@@ -308,15 +307,6 @@ def _as_options():
         if getattr(e, "field", None) is None:
             raise
         raise _option_error(e) from None
-
-
-def _refuse_for_paper(method: Method, why: str, **given) -> None:
-    """`--method paper` fixes its stage 2 (Sec. IV-B): an option that would change it is refused."""
-    if method is not Method.paper:
-        return
-    for name, value in given.items():
-        if value is not None:
-            raise UsageError(f"--{name.replace('_', '-')} {value!r} does not apply to --method paper ({why})")
 
 
 def _study_tasks(task: str, verify_tasks: str | None, transfer: str) -> dict:
