@@ -379,6 +379,10 @@ def test_the_budget_curve_line(tmp_path):
         )
     )
     assert "measured A92 - A0 at 450,000 env steps: -0.010" in E.budget_curve("quick", tmp_path)
+    assert "the curve says" not in E.budget_curve("quick", tmp_path)  # no statement in the file
+    rows = [{"env_steps": 450_000, "A92_minus_A0": gap2}]
+    (tmp_path / E.CURVE_FILE).write_text(json.dumps({"curve": rows, "statement": "no snapshot separates"}))
+    assert E.budget_curve("quick", tmp_path).endswith("; the curve says: no snapshot separates")
     (tmp_path / E.CURVE_FILE).write_text(json.dumps({"curve": [{"env_steps": 100_000}]}))
     assert "no A92-A0 point yet" in E.budget_curve("quick", tmp_path)
 

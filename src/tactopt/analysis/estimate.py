@@ -1083,12 +1083,13 @@ def budget_curve(budget: str, results_dir: Path = RESULTS_DIR) -> str:
         f"measured A92 - A0 at {near:,} env steps: {g['diff']:+.3f}"
         f" (se {max(se):.3f}, {len(g.get('seeds', []))} seed(s))"
     )
+    said = f"; the curve says: {d['statement']}" if isinstance(d.get("statement"), str) else ""
     if steps > last:
         return (
             f"{steps:,} env steps lie beyond the measured curve (benchmarks/results/{CURVE_FILE}"
-            f" reaches {last:,}; {gap}): the gap at this budget is extrapolated, not measured"
+            f" reaches {last:,}; {gap}): the gap at this budget is extrapolated, not measured{said}"
         )
-    return f"{steps:,} env steps: {gap} (benchmarks/results/{CURVE_FILE})"
+    return f"{steps:,} env steps: {gap} (benchmarks/results/{CURVE_FILE}){said}"
 
 
 # -- the whole estimate ----------------------------------------------------------------------
