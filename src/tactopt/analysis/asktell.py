@@ -116,9 +116,7 @@ def suggest_from_csv(
         for name, value in (("strategy", strategy), ("max_evals", max_evals), ("runs_budget", runs_budget)):
             if value is not None:
                 raise FieldError(
-                    name,
-                    "does not apply to method 'paper' (B1..B10, then GP picks to C10)",
-                    value=repr(value),
+                    name, f"does not apply to method 'paper' ({paper_method.STAGE2})", value=repr(value)
                 )
     if runs_budget is not None:
         if max_evals is not None:

@@ -30,6 +30,8 @@ from tactopt.hands import get_hand
 STD_THRESHOLD = 0.05
 #: The paper's acquisitions C1..C10 (Sec. VI-B): the loop's cap.
 N_ACQUISITIONS = 10
+#: why the paper's method refuses a stage-2 setting (a strategy, max_evals, a runs budget)
+STAGE2 = "its stage 2 is Sec. IV-B: B1..B10, then GP picks to std < 0.05 or C10"
 #: Sec. IV-C: lambda of Eq. (4) and the sign rule of the three-way partition.
 ALPHA = 0.001
 CLASSIFY = "sign"

@@ -72,8 +72,6 @@ DEFAULT_MAX_EVALS = 24
 STAGE1_CONFIGS = ("A92", "A62", "A39", "A29", "A21", "A0")
 VERIFY_TASKS = ("block", "egg", "pen")
 VERIFY_BASELINES = ("A92", "A21", "A0")
-#: why ``method="paper"`` refuses a stage-2 setting
-PAPER_STAGE2 = "its stage 2 is Sec. IV-B: B1..B10, then GP picks to std < 0.05 or C10"
 #: Version of the ``pipeline_state`` meta layout (1: before stages had a state_dict).
 STATE_VERSION = 2
 
@@ -201,9 +199,7 @@ class PipelineConfig:
                     "method",
                     "'paper' runs the paper's stage 1 and baselines (A92..A0); leave them at the default",
                 )
-            put("strategy", "paper")
-            put("max_evals", len(b_design()[0]) + paper_method.N_ACQUISITIONS)
-            put("alpha", paper_method.ALPHA)
+            put("alpha", paper_method.ALPHA)  # its strategy and max_evals: _check_stage2_given
         elif self.strategy in UNREGISTERED:
             raise PipelineConfigError(
                 "strategy", f"{self.strategy!r} is not a stage-2 strategy: {UNREGISTERED[self.strategy]}"
@@ -228,15 +224,18 @@ class PipelineConfig:
     def _check_stage2_given(self, put) -> None:
         """``strategy``, ``max_evals`` and ``runs_budget`` set stage 2's design, which
         ``method="paper"`` fixes (Sec. IV-B): given, they are refused there (its own values,
-        as a stored paper config holds them, pass); left at None, the defaults."""
+        as a stored paper config holds them, pass) and its own are set; left at None
+        otherwise, the defaults."""
         if self.method is Method.paper:
             own = {"strategy": "paper", "max_evals": len(b_design()[0]) + paper_method.N_ACQUISITIONS}
             for name in ("strategy", "max_evals", "runs_budget"):
                 v = getattr(self, name)
                 if v is not None and v != own.get(name):
                     raise PipelineConfigError(
-                        name, f"does not apply to method 'paper' ({PAPER_STAGE2})", value=repr(v)
+                        name, f"does not apply to method 'paper' ({paper_method.STAGE2})", value=repr(v)
                     )
+            for name, v in own.items():
+                put(name, v)
             return
         if self.strategy is None:
             put("strategy", "budget" if self.runs_budget is not None else DEFAULT_STRATEGY)
@@ -365,10 +364,7 @@ class PipelineConfig:
     def _check_runs_budget(self) -> None:
         if isinstance(self.runs_budget, bool) or not isinstance(self.runs_budget, int):
             raise PipelineConfigError("runs_budget", f"must be an integer, got {self.runs_budget!r}")
-        if self.paper:
-            raise PipelineConfigError(
-                "runs_budget", "does not apply to method 'paper' (it stops at C10 or std < 0.05)"
-            )
+        # (with method paper a runs budget is refused before: _check_stage2_given)
         if self.max_evals != DEFAULT_MAX_EVALS:  # (a stored config holds the default: it passes)
             raise PipelineConfigError(
                 "runs_budget",

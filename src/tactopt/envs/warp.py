@@ -273,8 +273,9 @@ class WarpHandEnv(BatchedHandEnv):
         self._put(envs)
         self._goal_t = None
 
-    def _reset_host(self, seeds) -> dict[str, np.ndarray]:
-        """Reset the first ``len(seeds)`` envs on the host (C MuJoCo), then upload them.
+    def reset(self, seeds) -> dict[str, np.ndarray]:
+        """Reset the first ``len(seeds)`` envs on the host (C MuJoCo), then upload them
+        (:meth:`step_device` uploads their goals at its next step).
 
         See :meth:`BatchedHandEnv.reset`; the observations are those of the host reset.
         """
@@ -284,6 +285,7 @@ class WarpHandEnv(BatchedHandEnv):
         self._get(list(range(k)))
         obs = super().reset(seeds)
         self._put(list(range(k)))
+        self._goal_t = None
         return obs
 
     def step(self, actions: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
@@ -337,9 +339,7 @@ class WarpHandEnv(BatchedHandEnv):
             )
         if env.ignore_z_target_rotation:
             raise NotImplementedError("step_device: ignore_z_target_rotation (the pen tasks)")
-        wrapper = self.reference
-        while not hasattr(wrapper, "_member"):  # the ConfiguredTouchObservation among the wrappers
-            wrapper = wrapper.env
+        member = self.reference.get_wrapper_attr("_member")  # the ConfiguredTouchObservation's
         dev = self._fields["qpos"].device
         idx = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.long, device=dev)  # noqa: E731
         self._tables = {
@@ -348,8 +348,8 @@ class WarpHandEnv(BatchedHandEnv):
             "object_qpos": idx(self._object_qpos),
             "object_qvel": idx(self._object_qvel),
             "touch": idx(self._touch),
-            "member": torch.as_tensor(np.asarray(wrapper._member), dtype=torch.bool, device=dev),
-            "hidden": idx(wrapper._hidden),
+            "member": torch.as_tensor(np.asarray(member), dtype=torch.bool, device=dev),
+            "hidden": idx(self.reference.get_wrapper_attr("_hidden")),
             # the controls in float64, as the host path computes them: the same worlds' inputs
             "center": torch.as_tensor(self._act_center, dtype=torch.float64, device=dev),
             "range": torch.as_tensor(self._act_range, dtype=torch.float64, device=dev),
@@ -431,13 +431,6 @@ class WarpHandEnv(BatchedHandEnv):
         success = ((d_pos < env.distance_threshold) & (d_rot < env.rotation_threshold)).float()
         reward = success - 1.0 if env.reward_type == "sparse" else -(10.0 * d_pos + d_rot)
         return reward, success
-
-    def reset(self, seeds) -> dict[str, np.ndarray]:
-        """Reset the first ``len(seeds)`` envs on the host (C MuJoCo), then upload them
-        (:meth:`_reset_host`); :meth:`step_device` re-uploads the goals at its next step."""
-        obs = self._reset_host(seeds)
-        self._goal_t = None
-        return obs
 
     def close(self) -> None:
         self._graph = None

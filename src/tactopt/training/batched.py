@@ -271,9 +271,9 @@ def learn_batched(
     if any(lp.budget != b for lp in loops):
         raise ValueError("runs learn together only with the same budget")
     with contextlib.ExitStack() as stack:
-        collector = None
-        if joint and JointCollector.refusal([lp.pool for lp in loops]) is None:
-            collector = stack.enter_context(JointCollector([lp.pool for lp in loops], b.episodes_per_cycle))
+        pools, collector = [lp.pool for lp in loops], None
+        if joint and JointCollector.refusal(pools) is None:
+            collector = stack.enter_context(JointCollector(pools, b.episodes_per_cycle))
         _learn_epochs(loops, callbacks, collector)
     out = []
     for i, lp in enumerate(loops):

@@ -292,23 +292,18 @@ class JointCollector:
     def refusal(pools: list[EnvPool]) -> str | None:
         if not pools:
             return "no runs"
-        first = pools[0]
         for p in pools:
             if p._batched is None:
                 return f"the {p.stepper.value!r} stepper steps each run's envs itself"
             if p._batched._cond is not None:
                 return "a configuration-conditioned run draws each env's channels from its own stream"
-            same = (p.task, p.touch, p.max_episode_steps, p.horizon, type(p._batched))
-            if same != (
-                first.task,
-                first.touch,
-                first.max_episode_steps,
-                first.horizon,
-                type(first._batched),
-            ):
-                return "the runs differ in task, touch mode, horizon or stepper"
-            if getattr(p._batched, "device", None) != getattr(first._batched, "device", None):
-                return "the runs' Warp devices differ"
+
+        def shared(p: EnvPool) -> tuple:  # what one stepper's envs have in common
+            device = str(getattr(p._batched, "device", ""))  # a Warp device is not hashable
+            return (p.task, p.touch, p.max_episode_steps, p.horizon, type(p._batched), device)
+
+        if len({shared(p) for p in pools}) > 1:
+            return "the runs differ in task, touch mode, horizon, stepper or Warp device"
         return None
 
     def _split(self, obs: dict, pools: list[EnvPool]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -336,7 +331,6 @@ class JointCollector:
                 f"{len(policies)} policies and seeds of {[len(s) for s in seeds]} for {n} envs a run"
             )
         pools = [self.pools[i] for i in runs]  # an index out of range: IndexError
-        runs = len(runs)
         o = [np.empty((n, T + 1, p.obs_dim), np.float32) for p in pools]
         ag = [np.empty((n, T + 1, p.goal_dim), np.float32) for p in pools]
         g = [np.empty((n, T, p.goal_dim), np.float32) for p in pools]
@@ -345,15 +339,15 @@ class JointCollector:
         for j, (oj, agj, _) in enumerate(parts):
             o[j][:, 0], ag[j][:, 0] = oj, agj
         g0 = [gj for _, _, gj in parts]
-        success = np.zeros(runs * n, np.float32)
+        success = np.zeros(len(pools) * n, np.float32)
         for t in range(T):
-            for j in range(runs):
+            for j in range(len(pools)):
                 u[j][:, t] = policies[j](o[j][:, t], g0[j])
             obs, _, success = self.stepper.step(np.concatenate([uj[:, t] for uj in u]))
             for j, (oj, agj, gj) in enumerate(self._split(obs, pools)):
                 o[j][:, t + 1], ag[j][:, t + 1], g[j][:, t] = oj, agj, gj
         success = success.astype(np.float64)
-        return [Episodes(o[j], ag[j], g[j], u[j], success[j * n : (j + 1) * n]) for j in range(runs)]
+        return [Episodes(o[j], ag[j], g[j], u[j], success[j * n : (j + 1) * n]) for j in range(len(pools))]
 
     def close(self) -> None:
         self.stepper.close()
