@@ -82,7 +82,7 @@ def test_synthetic_evaluator_stores_labelled_runs_and_does_not_redo(store):
     assert res2[0].mean == res[0].mean
     with pytest.raises(ValueError, match="budget"):
         ev.evaluate([EvalRequest("A21", "block", (0,), "huge")])
-    with pytest.raises(ValueError, match="known tasks"):
+    with pytest.raises(ValueError, match="unknown task 'nosuchtask'"):  # read where it is asked
         ev.evaluate([EvalRequest("A21", "nosuchtask", (0,), "smoke")])
 
 
@@ -123,8 +123,8 @@ def test_rl_evaluator_uses_runner_api(store, monkeypatch):
     """The rl backend calls tactopt.runner.make_spec/run_specs and reads results back."""
     calls = []
 
-    def make_spec(task, config, seed, budget):
-        return RunSpec(task=task, config=config, seed=seed, budget=budget, evaluator="rl")
+    def make_spec(task, config, seed, budget):  # the request's Config, as the real one takes it
+        return RunSpec(task=task, config=config.name, seed=seed, budget=budget, evaluator="rl")
 
     def run_specs(
         specs, st, executor="pool", jobs=None, address=None, progress=True, device="auto", runs_per_gpu=1

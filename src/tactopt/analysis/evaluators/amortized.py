@@ -367,7 +367,7 @@ class AmortizedEvaluator:
                 raise InputError(
                     f"the amortized evaluator has no zero-shot transfer ({r.source_task} -> {r.task})"
                 )
-            presence(self.base, config_name(r.config))  # raises, naming the configuration
+            presence(self.base, r.config.name)  # raises, naming the configuration
         for i in amort:
             self.check([requests[i].config], requests[i].task)
 
@@ -396,7 +396,7 @@ class AmortizedEvaluator:
                         key=rec.key,
                     )
                 )
-            done[i] = ConfigResult(config_name(r.config), r.task, r.budget, tuple(per))
+            done[i] = ConfigResult(r.config.name, r.task, r.budget, tuple(per))
         if other:
             for i, res in zip(other, self.fallback.evaluate([requests[i] for i in other])):
                 done[i] = res

@@ -10,7 +10,7 @@ from typing import Protocol
 
 import numpy as np
 
-from tactopt.configs import mask_to_config, resolve
+from tactopt.configs import Config, mask_to_config, resolve
 from tactopt.envs.tasks import task_hand
 from tactopt.hands import Hand
 
@@ -21,17 +21,24 @@ COMPUTING: set[str] = set()
 
 @dataclass(frozen=True)
 class EvalRequest:
-    """Evaluate ``config`` (canonical name) on ``task`` with ``seeds`` at ``budget``.
+    """Evaluate ``config`` on ``task`` with ``seeds`` at ``budget``.
 
+    ``config`` is a :class:`~tactopt.configs.Config` (a study's stages pass the one they
+    hold); a name or mask given instead is read here, once, as the configuration of the hand
+    of the task its policies are trained on, so no evaluator parses it again.
     With ``source_task``, the policies are trained on ``source_task`` and deployed on
     ``task`` without training (zero-shot transfer, Sec. V-B).
     """
 
-    config: str
+    config: Config
     task: str
     seeds: tuple[int, ...]
     budget: str
     source_task: str | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.config, Config):
+            object.__setattr__(self, "config", as_config(self.config, task=self.source_task or self.task))
 
 
 @dataclass(frozen=True)
@@ -48,7 +55,8 @@ class SeedResult:
 
 @dataclass(frozen=True)
 class ConfigResult:
-    """All seeds of one configuration on one task."""
+    """All seeds of one configuration on one task (``config`` by its canonical name, as the
+    study's results and the store hold it)."""
 
     config: str
     task: str
@@ -79,8 +87,8 @@ class Evaluator(Protocol):
     def evaluate(self, requests: Sequence[EvalRequest]) -> list[ConfigResult]: ...
 
 
-def config_name(config, task: str | None = None, hand: str | Hand | None = None) -> str:
-    """Canonical name of a configuration given by name or mask.
+def as_config(config, task: str | None = None, hand: str | Hand | None = None) -> Config:
+    """The :class:`Config` of a configuration given as one, by name or by mask.
 
     It is read as ``hand``'s; without one, as ``task``'s hand's (``task`` given), else the
     Shadow Hand's (an A21 mask).
@@ -88,9 +96,14 @@ def config_name(config, task: str | None = None, hand: str | Hand | None = None)
     if hand is None and task is not None:
         # the hand's own names: "A17[Thumb1,...]" is an Allegro/LEAP config (cross-robot runs)
         hand = task_hand(task)
-    if isinstance(config, str):
-        return resolve(config, hand=hand).name
-    return mask_to_config(config, hand).name
+    if isinstance(config, (str, Config)):
+        return resolve(config, hand=hand)
+    return mask_to_config(config, hand)
+
+
+def config_name(config, task: str | None = None, hand: str | Hand | None = None) -> str:
+    """Canonical name of a configuration given as one, by name or mask (:func:`as_config`)."""
+    return as_config(config, task, hand).name
 
 
 def seed_result(rec) -> SeedResult:
@@ -112,8 +125,8 @@ def evaluate_config(
 
     An evaluator with a ``hand`` (the synthetic one of another hand) reads ``config`` as that hand's.
     """
-    name = config_name(config, hand=getattr(evaluator, "hand", None))
-    (res,) = evaluator.evaluate([EvalRequest(name, task, tuple(int(s) for s in seeds), budget)])
+    cfg = as_config(config, hand=getattr(evaluator, "hand", None))
+    (res,) = evaluator.evaluate([EvalRequest(cfg, task, tuple(int(s) for s in seeds), budget)])
     return res
 
 

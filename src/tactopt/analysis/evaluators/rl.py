@@ -63,7 +63,7 @@ class RLEvaluator:
         for r in requests:
             for s in r.seeds:
                 t = r.source_task or r.task
-                sp = runner.make_spec(t, config_name(r.config, t), int(s), r.budget)
+                sp = runner.make_spec(t, r.config, int(s), r.budget)
                 specs[sp.key] = sp
         records = runner.run_specs(
             list(specs.values()),
@@ -82,19 +82,13 @@ class RLEvaluator:
             per = []
             for s in r.seeds:
                 rec = self.store.get(
-                    runner.make_spec(
-                        r.source_task or r.task,
-                        config_name(r.config, r.source_task or r.task),
-                        int(s),
-                        r.budget,
-                    ).key
+                    runner.make_spec(r.source_task or r.task, r.config, int(s), r.budget).key
                 )
                 if r.source_task is not None:
                     rec = run_zero_shot(self.store, rec.key, r.task, episodes=self.transfer_episodes)
                     self._raise_if_failed([rec] if rec.state is not RunState.COMPLETE else [])
                 per.append(seed_result(rec))
-            name = config_name(r.config, r.source_task or r.task)
-            out.append(ConfigResult(config=name, task=r.task, budget=r.budget, per_seed=tuple(per)))
+            out.append(ConfigResult(config=r.config.name, task=r.task, budget=r.budget, per_seed=tuple(per)))
         return out
 
     @staticmethod

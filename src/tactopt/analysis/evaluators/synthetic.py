@@ -200,6 +200,5 @@ class SyntheticEvaluator:
             per = tuple(
                 self._run_one(self.spec(r.config, r.task, s, r.budget, r.source_task)) for s in r.seeds
             )
-            name = config_name(r.config, hand=self.hand)
-            out.append(ConfigResult(config=name, task=r.task, budget=r.budget, per_seed=per))
+            out.append(ConfigResult(config=r.config.name, task=r.task, budget=r.budget, per_seed=per))
         return out

@@ -41,7 +41,6 @@ from tactopt.analysis.stages.base import (
     StudyContext,
     base_of,
     fidelity_of,
-    n_channels,
     run_fidelity,
 )
 from tactopt.analysis.stages.cost_gap import CostGapOutput, CostGapStage
@@ -87,6 +86,5 @@ __all__ = [
     "hand_comparisons",
     "hand_runs",
     "n_amortized_configs",
-    "n_channels",
     "run_fidelity",
 ]

@@ -12,17 +12,13 @@ import numpy as np
 from tactopt.analysis.evaluators import ConfigResult, EvalRequest, Evaluator
 from tactopt.analysis.landscape import COARSE_CHANNELS
 from tactopt.analysis.result import Fidelity
-from tactopt.configs import config_to_mask, resolve
+from tactopt.configs import Config, config_to_mask, resolve
+from tactopt.envs.tasks import task_hand
+from tactopt.errors import InputError
 from tactopt.hands import get_hand
 from tactopt.store import Store
 
 ProgressFn = Callable[[str, dict], None]
-
-
-def n_channels(name: str, hand: str = "shadow") -> int:
-    if hand == "shadow" and name in COARSE_CHANNELS:
-        return COARSE_CHANNELS[name]
-    return resolve(name, hand).n_channels
 
 
 def base_of(hand: str) -> str:
@@ -54,14 +50,34 @@ class StudyContext:
     n_evaluations: int = 0
     #: the robot: configurations are resolved and masks taken over its base channels
     hand: str = "shadow"
-    _masks: dict = field(default_factory=dict, repr=False)
+    _configs: dict = field(default_factory=dict, repr=False)
+
+    def config(self, name: str, hand: str | None = None) -> Config:
+        """The :class:`Config` of a configuration named in a result (results store names), as
+        ``hand``'s (default the study's): each name is read once per study, here, for every
+        stage and every request."""
+        key = (name, hand or self.hand)
+        if key not in self._configs:
+            self._configs[key] = resolve(name, key[1])
+        return self._configs[key]
 
     def mask(self, config: str) -> np.ndarray:
-        """``config``'s 0/1 mask over the hand's base channels (a result's configuration is a
-        name, as stored): each name read once per study, here, for every stage."""
-        if config not in self._masks:
-            self._masks[config] = config_to_mask(resolve(config, self.hand))
-        return self._masks[config].copy()  # a caller may write into it
+        """``config``'s 0/1 mask over the hand's base channels (a fresh array: a caller may write
+        into it); raises for a configuration that is not a subset of them (A92, A62 ...)."""
+        return config_to_mask(self.config(config))
+
+    def subset_mask(self, config: str) -> np.ndarray | None:
+        """:meth:`mask`, or None for a configuration that is not a subset of the hand's base."""
+        try:
+            return self.mask(config)
+        except (InputError, KeyError, ValueError):
+            return None
+
+    def n_channels(self, config: str) -> int:
+        """How many channels ``config`` has (A92's 92 included)."""
+        if self.hand == "shadow" and config in COARSE_CHANNELS:
+            return COARSE_CHANNELS[config]
+        return self.config(config).n_channels
 
     def emit(self, event: str, **info) -> None:
         if self.progress is not None:
@@ -76,7 +92,11 @@ class StudyContext:
     ) -> list[ConfigResult]:
         """Evaluate ``configs`` on ``task``; ``seeds``: per configuration (default the study's)."""
         per = [self.seeds] * len(configs) if seeds is None else [tuple(int(x) for x in s) for s in seeds]
-        reqs = [EvalRequest(c, task, tuple(sd), self.budget, source_task) for c, sd in zip(configs, per)]
+        hand = task_hand(source_task or task).name  # the cross-robot stage's are another hand's
+        reqs = [
+            EvalRequest(self.config(c, hand), task, tuple(sd), self.budget, source_task)
+            for c, sd in zip(configs, per)
+        ]
         res = self.evaluator.evaluate(reqs)
         self.n_evaluations += len(res)
         for r in res:

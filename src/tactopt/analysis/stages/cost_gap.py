@@ -22,7 +22,7 @@ from tactopt.analysis.result import (
     combine_fidelity,
 )
 from tactopt.analysis.signal import SignalVerdict, anchor_pairs, assess_signal
-from tactopt.analysis.stages.base import Stage, StudyContext, n_channels
+from tactopt.analysis.stages.base import Stage, StudyContext
 from tactopt.analysis.stages.design import SamplingOutput
 from tactopt.analysis.stages.importance import ImportanceOutput
 from tactopt.analysis.surrogate import masks_to_ints
@@ -109,7 +109,7 @@ class CostGapStage(Stage):
                     t: {lab: {"config": r.config, "mean_success": r.mean_success} for lab, r in by.items()}
                     for t, by in ver.rows.items()
                 },
-                {lab: n_channels(c) for lab, c in zip(ver.labels, ver.configs)},
+                {lab: ctx.n_channels(c) for lab, c in zip(ver.labels, ver.configs)},
             )
             if not signal.separable:  # never report noise as a finding
                 paper_gap["optimum"] = paper_gap["optimum_config"] = None

@@ -111,20 +111,20 @@ class Retraining(Stage):
             )
         low: dict[str, ConfigResult] = {}
         for r in (*stage1, *sampling_results):
-            if ctx.fidelity(r.config) == Fidelity.amortized and a21_mask(r.config) is not None:
+            if ctx.fidelity(r.config) == Fidelity.amortized and ctx.subset_mask(r.config) is not None:
                 low[r.config] = r
         strat = make_retrain_strategy(
             self.strategy_name, max_evals=self.retrains, random_state=self.random_state
         )
-        strat.tell_amortized([a21_mask(c) for c in low], [r.mean for r in low.values()])
+        strat.tell_amortized([ctx.mask(c) for c in low], [r.mean for r in low.values()])
         done: list[tuple[dict, ConfigResult]] = []
 
         def retrain(entries: list[dict]) -> None:
-            reqs = [EvalRequest(e["config"], self.task, tuple(ctx.seeds), ctx.budget) for e in entries]
+            reqs = [EvalRequest(ctx.config(e["config"]), self.task, tuple(ctx.seeds), ctx.budget) for e in entries]
             res = retrain_ev.evaluate(reqs)
             ctx.n_evaluations += len(res)
             for e, r in zip(entries, res):
-                strat.tell(a21_mask(r.config), r.mean)
+                strat.tell(ctx.mask(r.config), r.mean)
                 done.append((e, r))
                 ctx.emit("evaluated", config=r.config, task=self.task, mean=r.mean, fidelity="retrained")
 
@@ -162,7 +162,7 @@ class Retraining(Stage):
         )
         rows = []
         for e, r in done:
-            m = a21_mask(r.config)
+            m = ctx.mask(r.config)
             rows.append(
                 RetrainRow(
                     label=e["label"],
@@ -179,7 +179,7 @@ class Retraining(Stage):
             )
         names = list(low)
         if names:
-            mu, psd = model.predict(np.array([a21_mask(c) for c in names], float), return_std=True)
+            mu, psd = model.predict(np.array([ctx.mask(c) for c in names], float), return_std=True)
         predictions = tuple(
             Prediction(config=c, amortized=low[c].mean, predicted=float(mu[i]), sd=float(psd[i]))
             for i, c in enumerate(names)

@@ -16,7 +16,7 @@ from tactopt.analysis.result import (
     Stage1,
     Stage1Config,
 )
-from tactopt.analysis.stages.base import Stage, StudyContext, n_channels
+from tactopt.analysis.stages.base import Stage, StudyContext
 from tactopt.store import Store
 
 
@@ -37,7 +37,7 @@ class CoarsePruning(Stage):
             rows.append(
                 Stage1Config(
                     config=r.config,
-                    n_channels=n_channels(r.config, ctx.hand),
+                    n_channels=ctx.n_channels(r.config),
                     mean_success=r.mean,
                     std_success=float(r.successes.std()),
                     P=r.mean / s_max if s_max > 0 else 0.0,  # Eq. (1)
