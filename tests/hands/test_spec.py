@@ -121,3 +121,23 @@ def test_train_on_the_spec_hands_cube_task_from_the_cli(tiny_dir, monkeypatch, c
     )
     assert rec.state is RunState.COMPLETE and 0.0 <= rec.result["final_success"] <= 1.0
     assert rec.spec.params["n_channels"] == 2
+
+
+def test_the_library_resolves_a_spec_hands_task_as_the_cli_does(tiny_dir, monkeypatch):
+    """`tactopt.train("SPEC.toml", ...)` (issue 25 item 1): the library reads the hand spec, so
+    its run is the one `tactopt train --task SPEC.toml` makes, key for key."""
+    import tactopt
+    from tactopt.runner import RunOptions, make_spec
+
+    monkeypatch.chdir(tiny_dir)
+    spec = make_spec("tiny.toml", "A9[Thumb4,Palm]", 0, "smoke")
+    assert spec.task == "tiny-cube" and spec.params["hand"] == "tiny"
+    rec = tactopt.train(
+        "tiny.toml",
+        "A9[Thumb4,Palm]",
+        0,
+        "smoke",
+        store="s.db",
+        options=RunOptions(env_procs=1, tensorboard=False),
+    )
+    assert rec.key == spec.key and rec.state.value == "complete"

@@ -131,30 +131,29 @@ def test_a_plan_resolves_its_configurations_and_budget_once(tmp_path):
 
 
 def test_the_cli_passes_resolved_objects_down(tmp_path, monkeypatch):
-    """`tactopt train` / `tactopt run` parse once: the runner gets Config, Budget and RunOptions."""
+    """`tactopt train` / `tactopt run` parse once: the runner gets a RunSpec (or Plan) and RunOptions."""
     import tactopt.runner
     from tactopt.cli import main
     from tactopt.configs import Config
-    from tactopt.training import Budget
+    from tactopt.store import RunSpec
 
     seen = {}
 
-    def fake_train_one(task, config, seed, budget, store, options, **kw):
-        seen["train"] = (config, budget, options, kw)
-        return store.submit(make_spec(task, config, seed, budget, **kw))  # pending: the CLI exits 1
+    def fake_train_spec(spec, store, options):
+        seen["train"] = (spec, options)
+        return store.submit(spec)  # pending: the CLI exits 1
 
     def fake_run_plan(plan, store, options):
         seen["run"] = (plan, options)
         return []
 
-    monkeypatch.setattr(tactopt.runner, "train_one", fake_train_one)
+    monkeypatch.setattr(tactopt.runner, "train_spec", fake_train_spec)
     monkeypatch.setattr(tactopt.runner, "run_plan", fake_run_plan)
     db = str(tmp_path / "s.db")
     main(["train", "--config", "A21[Thumb2]", "--budget", "smoke", "--store", db, "--env-procs", "1"])
-    config, budget, options, kw = seen["train"]
-    assert isinstance(config, Config) and config.name == "A21[Thumb2]"
-    assert isinstance(budget, Budget) and budget.name == "smoke"
-    assert options.env_procs == 1 and options.progress is True and kw["conditioning"] is None
+    spec, options = seen["train"]
+    assert isinstance(spec, RunSpec) and spec == make_spec("block", "A21[Thumb2]", 0, "smoke")
+    assert options.env_procs == 1 and options.progress is True and "conditioning" not in spec.params
     p = tmp_path / "p.toml"
     p.write_text('tasks = ["block"]\nconfigs = ["A0"]\nseeds = 1\nbudget = "smoke"\n')
     main(["run", str(p), "--store", db, "--executor", "inline", "-j", "1"])

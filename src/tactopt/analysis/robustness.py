@@ -41,7 +41,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from tactopt.conditioning import ConditionedConfig
+from tactopt.conditioning import ConditionedConfig, presence
+from tactopt.configs import Config, resolve
 from tactopt.envs.tasks import task_hand
 from tactopt.errors import InputError
 from tactopt.training.evaluate import episode_seeds, evaluate_policy
@@ -408,6 +409,50 @@ def policy_layout(policy) -> Layout:
         channels=tuple(base.channel_names),
         conditioned=spec.params.get("conditioning") is not None,
     )
+
+
+def config_under_test(policy, config: str | Config | None = None) -> Config:
+    """The configuration whose channels fail: default the run's own; of a conditioned run any
+    subset of its base (a channel outside it is an error naming it); of a plain run only its
+    own, the one its policy was trained on. One without channels is refused."""
+    base = spec_config(policy.spec)
+    chosen = base if config is None else resolve(config, hand=task_hand(policy.task))
+    if policy.spec.params.get("conditioning") is not None:
+        presence(base, chosen)
+    elif chosen.channel_names != base.channel_names:
+        raise RobustnessError(
+            f"run {policy.key} is not conditioned: it is tested on its own configuration "
+            f"{base.name}, not {chosen.name}"
+        )
+    if not chosen.channel_names:
+        raise RobustnessError(f"configuration {chosen.name!r} has no channel that could fail")
+    return chosen
+
+
+def measure(
+    policy,
+    config: Config,
+    modes: Sequence[Mode],
+    *,
+    failure_p: float,
+    flicker_q: float,
+    episodes: int,
+    patterns: int,
+    seed: int,
+    runner: Runner | None = None,
+) -> tuple[FailureCosts, ExpectedSuccess]:
+    """`tactopt robustness` on the real env: each channel of ``config`` failing in each of
+    ``modes`` (:func:`failure_costs`), then the expected success when each fails with
+    probability ``failure_p`` (:func:`expected_success`), all on the same episodes."""
+    layout, channels = policy_layout(policy), config.channel_names
+    runner = runner or env_runner(policy)
+    costs = failure_costs(
+        runner, policy, layout, channels, modes, episodes=episodes, seed=seed, q=flicker_q, present=channels
+    )
+    exp = expected_success(
+        runner, policy, layout, channels, failure_p, patterns=patterns, episodes=episodes, seed=seed
+    )
+    return costs, exp
 
 
 def env_runner(policy, task: str | None = None, n_envs: int = 10, procs: int | None = None) -> Runner:

@@ -12,8 +12,9 @@ with status 1.
 
 The commands live in modules by pipeline stage (``look``, ``train``, ``study``,
 ``asktell``) over the shared edge (``options``: the app, options, parsing) and the
-presenters (``present``); this package holds the entry point and ``demo``, and re-exports
-every name, so ``tactopt.cli.X`` reads as it did when the CLI was one module.
+presenters (:mod:`tactopt.report.text`); this package holds the entry point and ``demo``,
+and re-exports the few names callers use (``app``, ``main``, ``DEMO``, the thin-command
+functions the tests read).
 """
 
 from __future__ import annotations
@@ -25,85 +26,12 @@ from pathlib import Path
 
 import typer
 
-from tactopt.cli.asktell import (  # noqa: F401 (re-exported: tactopt.cli.X)
-    MultiTask,
-    PredictModelOpt,
-    _multitask_importance,
-    importance,
-    predict,
-    suggest,
-)
-from tactopt.cli.look import (  # noqa: F401 (re-exported: tactopt.cli.X)
-    configs_list,
-    configs_show,
-    export,
-    hands_cmd,
-    sensors,
-    tasks,
-)
-from tactopt.cli.options import (  # noqa: F401 (re-exported: tactopt.cli.X)
-    _CONFIG_OPTION,
-    _OPENED,
-    BUDGET_HELP,
-    DEFAULT_STORE,
-    EXECUTOR_HELP,
-    HELP,
-    MAX_BATCH,
-    MAX_BOOTSTRAP,
-    MAX_EVALS,
-    MAX_RUNS_BUDGET,
-    METHOD_HELP,
-    RETRAINS_HELP,
-    STRATEGY_HELP,
-    TASK_HELP,
-    CsvHandOpt,
-    EvaluatorKind,
-    Format,
-    HandOpt,
-    ReadStoreOpt,
-    StoreOpt,
-    UsageError,
-    _check_output,
-    _cost_model,
-    _csv_hand,
-    _evaluator_kind,
-    _hand,
-    _make_dir,
-    _open_existing_store,
-    _open_store,
-    _option_error,
-    _pipeline_config,
-    _root,
-    _seeds,
-    _split,
-    _store_path,
-    _study_hand,
-    _study_tasks,
-    _transfer_pairs,
-    _version,
-    app,
-    configs_app,
-    err,
-    out,
-)
-from tactopt.cli.study import (  # noqa: F401 (re-exported: tactopt.cli.X)
-    _pipeline,
-    _pipeline_progress,
-    _print_estimate_line,
-    estimate,
-    guide,
-    pipeline,
-    report,
-)
-from tactopt.cli.train import (  # noqa: F401 (re-exported: tactopt.cli.X)
-    MAX_EVAL_EPISODES,
-    _evaluate_hand_spec,
-    evaluate,
-    robustness,
-    run_cmd,
-    runs,
-    train,
-)
+import tactopt.cli.asktell  # noqa: F401 (each module registers its commands on the app)
+import tactopt.cli.look  # noqa: F401
+import tactopt.cli.train  # noqa: F401
+from tactopt.cli.asktell import PredictModelOpt, importance, suggest  # noqa: F401 (re-exported)
+from tactopt.cli.options import _OPENED, EvaluatorKind, _pipeline_config, app, err  # noqa: F401 (re-exported)
+from tactopt.cli.study import _pipeline
 from tactopt.errors import (
     STORAGE_EXIT,
     EvaluationError,

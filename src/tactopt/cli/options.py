@@ -12,10 +12,8 @@ from pathlib import Path
 
 import typer
 
-from tactopt.errors import (
-    InputError,
-    storage_error,
-)
+from tactopt.errors import InputError, storage_error
+from tactopt.method import Method
 from tactopt.report.text import err, out  # noqa: F401 (the CLI's two consoles, for its modules)
 from tactopt.version import __version__
 
@@ -101,6 +99,69 @@ StoreOpt = typer.Option(
     DEFAULT_STORE, "--store", metavar="PATH", help="SQLite results store (created if missing)."
 )
 ReadStoreOpt = typer.Option(DEFAULT_STORE, "--store", metavar="PATH", help="SQLite results store to read.")
+
+# The options of a study, one declaration each for `pipeline` and `estimate` (its plan), so the
+# two read the same values the same way and say the same in --help.
+TaskOpt = typer.Option(
+    "block", metavar="TASK", help=f"Task of stages 1-2, importance and cost gap ({TASK_HELP})."
+)
+BudgetOpt = typer.Option("quick", metavar="BUDGET", help=f"Training budget of each run: {BUDGET_HELP}.")
+EvaluatorOpt = typer.Option(
+    "rl",
+    metavar="NAME",
+    help="rl (real training), synthetic (known answer, labelled SYNTHETIC) or amortized.",
+)
+SeedsOpt = typer.Option("0,1,2", metavar="LIST", help="Comma-separated seeds, each once.")
+StrategyOpt = typer.Option(None, metavar="NAME", help=f"{STRATEGY_HELP}.")
+MaxEvalsOpt = typer.Option(
+    None, min=1, max=MAX_EVALS, metavar="N", help="Stage-2 evaluations at most (design included; default 24)."
+)
+BatchSizeOpt = typer.Option(
+    1, min=1, max=MAX_BATCH, metavar="N", help="Configurations per stage-2 round (q), for parallel workers."
+)
+VerifyTasksOpt = typer.Option(
+    None,
+    metavar="TASKS",
+    help="Tasks of the D-group checks and t-tests (default block,egg,pen; other hands: --task).",
+)
+TransferOpt = typer.Option(
+    "", metavar="PAIRS", help="Zero-shot transfer pairs SOURCE:TARGET, e.g. block:pentagonal-prism."
+)
+TransferEpisodesOpt = typer.Option(
+    1000, min=50, metavar="N", help="rl only: trials per transferred policy, a multiple of 50."
+)
+AmortizedEpisodesOpt = typer.Option(
+    100, min=50, metavar="N", help="amortized only: episodes per configuration, a multiple of 50."
+)
+MethodOpt = typer.Option(Method.default, "--method", help=METHOD_HELP)
+Stage1Opt = typer.Option(
+    None, metavar="CONFIGS", help="Stage-1 configurations, comma-separated; default A92,A62,A39,A29,A21,A0."
+)
+RunsBudgetOpt = typer.Option(
+    None,
+    "--runs-budget",
+    min=1,
+    max=MAX_RUNS_BUDGET,
+    metavar="N",
+    help="Stage 2's budget in training runs, instead of --max-evals.",
+)
+CrossRobotOpt = typer.Option(
+    "",
+    "--cross-robot",
+    metavar="HANDS",
+    help="Also train the ranking on these hands, e.g. allegro,leap (Sec. V-C; rl/amortized).",
+)
+RetrainsOpt = typer.Option(0, "--retrains", min=0, metavar="K", help=f"K {RETRAINS_HELP}.")
+StudyHandOpt = typer.Option(
+    None,
+    "--hand",
+    metavar="HAND",
+    help="The robot (see `tactopt hands`; default shadow); stage 1 is its base and A0.",
+)
+ExecutorOpt = typer.Option("pool", metavar="NAME", help=f"rl only: {EXECUTOR_HELP}.")
+JobsOpt = typer.Option(
+    None, "--jobs", "-j", min=1, metavar="N", help="rl only: runs at once (default: cores)."
+)
 
 
 def _version(value: bool) -> None:

@@ -10,21 +10,31 @@ from pathlib import Path
 import typer
 
 from tactopt.cli.options import (
-    BUDGET_HELP,
-    EXECUTOR_HELP,
-    MAX_BATCH,
-    MAX_EVALS,
-    MAX_RUNS_BUDGET,
-    METHOD_HELP,
-    RETRAINS_HELP,
-    STRATEGY_HELP,
-    TASK_HELP,
+    AmortizedEpisodesOpt,
+    BatchSizeOpt,
+    BudgetOpt,
+    CrossRobotOpt,
     DeviceOpt,
     EvaluatorKind,
+    EvaluatorOpt,
+    ExecutorOpt,
     Format,
+    JobsOpt,
+    MaxEvalsOpt,
+    MethodOpt,
     ReadStoreOpt,
+    RetrainsOpt,
+    RunsBudgetOpt,
     RunsPerGpuOpt,
+    SeedsOpt,
+    Stage1Opt,
     StoreOpt,
+    StrategyOpt,
+    StudyHandOpt,
+    TaskOpt,
+    TransferEpisodesOpt,
+    TransferOpt,
+    VerifyTasksOpt,
     _as_options,
     _check_output,
     _cost_model,
@@ -38,9 +48,7 @@ from tactopt.cli.options import (
     err,
     out,
 )
-from tactopt.errors import (
-    TactoptError,
-)
+from tactopt.errors import TactoptError
 from tactopt.method import Method
 from tactopt.report.text import (
     line_progress,
@@ -54,44 +62,16 @@ from tactopt.report.text import (
 
 @app.command(epilog="details (each option): docs/cli.md#pipeline")
 def pipeline(
-    task: str = typer.Option(
-        "block", metavar="TASK", help=f"Task of stages 1-2, importance and cost gap ({TASK_HELP})."
-    ),
-    budget: str = typer.Option(
-        "quick", metavar="BUDGET", help=f"Training budget of each evaluation: {BUDGET_HELP}."
-    ),
-    evaluator: str = typer.Option(
-        "rl",
-        metavar="NAME",
-        help="rl (real training), synthetic (known answer, labelled SYNTHETIC) or amortized.",
-    ),
-    seeds: str = typer.Option("0,1,2", metavar="LIST", help="Comma-separated seeds, each once."),
-    strategy: str | None = typer.Option(None, metavar="NAME", help=f"{STRATEGY_HELP}."),
-    max_evals: int | None = typer.Option(
-        None,
-        min=1,
-        max=MAX_EVALS,
-        metavar="N",
-        help="Stage-2 evaluations at most (design included; default 24).",
-    ),
-    batch_size: int = typer.Option(
-        1,
-        min=1,
-        max=MAX_BATCH,
-        metavar="N",
-        help="Configurations per stage-2 round (q), for parallel workers.",
-    ),
-    verify_tasks: str | None = typer.Option(
-        None,
-        metavar="TASKS",
-        help="Tasks of the D-group checks and t-tests (default block,egg,pen; other hands: --task).",
-    ),
-    transfer: str = typer.Option(
-        "", metavar="PAIRS", help="Zero-shot transfer pairs SOURCE:TARGET, e.g. block:pentagonal-prism."
-    ),
-    transfer_episodes: int = typer.Option(
-        1000, min=50, metavar="N", help="rl only: trials per transferred policy, a multiple of 50."
-    ),
+    task: str = TaskOpt,
+    budget: str = BudgetOpt,
+    evaluator: str = EvaluatorOpt,
+    seeds: str = SeedsOpt,
+    strategy: str | None = StrategyOpt,
+    max_evals: int | None = MaxEvalsOpt,
+    batch_size: int = BatchSizeOpt,
+    verify_tasks: str | None = VerifyTasksOpt,
+    transfer: str = TransferOpt,
+    transfer_episodes: int = TransferEpisodesOpt,
     landscape: int = typer.Option(
         0, min=0, metavar="N", help="Synthetic evaluator only: the landscape's seed."
     ),
@@ -101,13 +81,11 @@ def pipeline(
         help="Per-channel costs (TOML/JSON: costs = {Thumb1 = 2.0, ...}, exponent = 1.5).",
     ),
     cost_exponent: float = typer.Option(1.0, metavar="X", help="Super-linear cost exponent (1 = linear)."),
-    executor: str = typer.Option("pool", metavar="NAME", help=f"rl only: {EXECUTOR_HELP}."),
+    executor: str = ExecutorOpt,
     address: str | None = typer.Option(
         None, metavar="ADDR", help="rl + ray only: 'auto' or HOST:PORT of a running cluster."
     ),
-    jobs: int | None = typer.Option(
-        None, "--jobs", "-j", min=1, metavar="N", help="rl only: runs at once (default: cores)."
-    ),
+    jobs: int | None = JobsOpt,
     device: str = DeviceOpt,
     runs_per_gpu: int = RunsPerGpuOpt,
     store: str = StoreOpt,
@@ -119,46 +97,19 @@ def pipeline(
     ),
     mask_dist: str = typer.Option(
         "keep-p",
-        "--mask-dist",
         metavar="DIST",
         help="amortized only: keep-p, keep-p:LOW:HIGH, uniform or list:CFG;... (as train's).",
     ),
-    amortized_episodes: int = typer.Option(
-        100,
-        min=50,
-        metavar="N",
-        help="amortized only: episodes per configuration, a multiple of 50.",
-    ),
+    amortized_episodes: int = AmortizedEpisodesOpt,
     source: str | None = typer.Option(
         None, metavar="KEY", help="amortized only: a complete conditioned run to use instead of training one."
     ),
-    method: Method = typer.Option(Method.default, "--method", help=METHOD_HELP),
-    stage1: str | None = typer.Option(
-        None,
-        metavar="CONFIGS",
-        help="Stage-1 configurations, comma-separated; default A92,A62,A39,A29,A21,A0.",
-    ),
-    runs_budget: int | None = typer.Option(
-        None,
-        "--runs-budget",
-        min=1,
-        max=MAX_RUNS_BUDGET,
-        metavar="N",
-        help="Stage 2's budget in training runs, instead of --max-evals.",
-    ),
-    cross_robot: str = typer.Option(
-        "",
-        "--cross-robot",
-        metavar="HANDS",
-        help="Also train the ranking on these hands, e.g. allegro,leap (Sec. V-C; rl/amortized).",
-    ),
-    retrains: int = typer.Option(0, "--retrains", min=0, metavar="K", help=f"K {RETRAINS_HELP}."),
-    hand: str | None = typer.Option(
-        None,
-        "--hand",
-        metavar="HAND",
-        help="The robot (see `tactopt hands`; default shadow); stage 1 is its base and A0.",
-    ),
+    method: Method = MethodOpt,
+    stage1: str | None = Stage1Opt,
+    runs_budget: int | None = RunsBudgetOpt,
+    cross_robot: str = CrossRobotOpt,
+    retrains: int = RetrainsOpt,
+    hand: str | None = StudyHandOpt,
 ):
     """Run the whole selection pipeline, resumably.
 
@@ -278,43 +229,25 @@ def _pipeline_progress(kind: EvaluatorKind):
 
 @app.command(epilog="details: docs/cli.md#estimate")
 def estimate(
-    task: str = typer.Option("block", metavar="TASK", help=f"The study's main task ({TASK_HELP})."),
-    budget: str = typer.Option(
-        "quick", metavar="BUDGET", help=f"Training budget of each run: {BUDGET_HELP}."
-    ),
-    evaluator: str = typer.Option("rl", metavar="NAME", help="rl, synthetic or amortized (as pipeline's)."),
-    seeds: str = typer.Option("0,1,2", metavar="LIST", help="Comma-separated seeds, each once."),
-    strategy: str | None = typer.Option(None, metavar="NAME", help=f"{STRATEGY_HELP}."),
-    max_evals: int | None = typer.Option(
-        None, min=1, max=MAX_EVALS, metavar="N", help="Stage-2 evaluations at most (default 24)."
-    ),
-    batch_size: int = typer.Option(
-        1, min=1, max=MAX_BATCH, metavar="N", help="Configurations per stage-2 round (q)."
-    ),
-    verify_tasks: str | None = typer.Option(
-        None, metavar="TASKS", help="Tasks of the D-group checks (default block,egg,pen)."
-    ),
-    transfer: str = typer.Option("", metavar="PAIRS", help="Zero-shot transfer pairs SOURCE:TARGET."),
-    transfer_episodes: int = typer.Option(1000, min=50, metavar="N", help="Trials per transferred policy."),
-    amortized_episodes: int = typer.Option(
-        100, min=50, metavar="N", help="amortized only: episodes per configuration."
-    ),
-    method: Method = typer.Option(Method.default, "--method", help=METHOD_HELP),
-    stage1: str | None = typer.Option(
-        None, metavar="CONFIGS", help="Stage-1 configurations, comma-separated."
-    ),
-    runs_budget: int | None = typer.Option(
-        None, "--runs-budget", min=1, max=MAX_RUNS_BUDGET, metavar="N", help="Stage 2's budget in runs."
-    ),
-    cross_robot: str = typer.Option(
-        "", "--cross-robot", metavar="HANDS", help="Cross-robot hands, e.g. allegro."
-    ),
-    retrains: int = typer.Option(0, "--retrains", min=0, metavar="K", help=f"K {RETRAINS_HELP}."),
-    hand: str | None = typer.Option(None, "--hand", metavar="HAND", help="The robot (default shadow)."),
-    executor: str = typer.Option("pool", metavar="NAME", help=f"How runs would run here: {EXECUTOR_HELP}."),
-    jobs: int | None = typer.Option(
-        None, "--jobs", "-j", min=1, metavar="N", help="Runs at once here (default: cores)."
-    ),
+    task: str = TaskOpt,
+    budget: str = BudgetOpt,
+    evaluator: str = EvaluatorOpt,
+    seeds: str = SeedsOpt,
+    strategy: str | None = StrategyOpt,
+    max_evals: int | None = MaxEvalsOpt,
+    batch_size: int = BatchSizeOpt,
+    verify_tasks: str | None = VerifyTasksOpt,
+    transfer: str = TransferOpt,
+    transfer_episodes: int = TransferEpisodesOpt,
+    amortized_episodes: int = AmortizedEpisodesOpt,
+    method: Method = MethodOpt,
+    stage1: str | None = Stage1Opt,
+    runs_budget: int | None = RunsBudgetOpt,
+    cross_robot: str = CrossRobotOpt,
+    retrains: int = RetrainsOpt,
+    hand: str | None = StudyHandOpt,
+    executor: str = ExecutorOpt,
+    jobs: int | None = JobsOpt,
     workers: int | None = typer.Option(
         None, "--workers", min=0, metavar="N", help="Also project onto N machines like this one (Ray)."
     ),

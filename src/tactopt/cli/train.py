@@ -6,14 +6,9 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import typer
 
-from tactopt.store.base import RunState
-
-if TYPE_CHECKING:  # numpy-backed: not imported for `--help`
-    pass
 from tactopt.cli.options import (
     BUDGET_HELP,
     EXECUTOR_HELP,
@@ -33,6 +28,7 @@ from tactopt.cli.options import (
     out,
 )
 from tactopt.report.text import print_record, print_robustness, runs_table
+from tactopt.store.base import RunState
 
 
 @app.command(epilog="details: docs/cli.md#train")
@@ -70,27 +66,15 @@ def train(
 
     One (task, configuration, seed, budget). Resumes from the last checkpoint if the run
     was interrupted; a complete run is not redone."""
-    from tactopt.conditioning import MaskDistribution
-    from tactopt.configs import resolve
-    from tactopt.envs.tasks import task_hand
-    from tactopt.runner import RunOptions, make_spec, train_one
-    from tactopt.training import get_budget
+    from tactopt.runner import RunOptions, make_spec, train_spec
 
-    # parsed once, here; the runner gets the objects. Task, configuration, budget, mask
-    # distribution and options checked: the store is untouched. The task's hand says what a
-    # configuration name means (A17 on allegro-cube)
-    if task.lower().endswith(".toml"):  # a hand spec: the cube task on its hand
-        from tactopt.envs.spec_tasks import register_cube_task
-        from tactopt.hands.spec import load_hand_spec
-
-        task = register_cube_task(load_hand_spec(task)).name
-    cfg, bud = resolve(config, hand=task_hand(task)), get_budget(budget)
-    conditioning = MaskDistribution.parse(mask_dist) if conditioned else None
+    # every value read and checked into the spec (a hand spec task registered, the
+    # configuration read as the task's hand's): the store is untouched until then
     options = RunOptions(
         env_procs=env_procs, tensorboard=tensorboard, progress=True, device=device, stepper=stepper
     )
-    make_spec(task, cfg, seed, bud, conditioning=conditioning)
-    rec = train_one(task, cfg, seed, bud, _open_store(store), options, conditioning=conditioning)
+    spec = make_spec(task, config, seed, budget, conditioning=mask_dist if conditioned else None)
+    rec = train_spec(spec, _open_store(store), options)
     print_record(rec)
     if rec.state.value != "complete":
         raise typer.Exit(1)
@@ -285,11 +269,7 @@ def robustness(
     channel: its numbers are marked out of distribution. A run of a store: the result is
     kept in the store, where the report shows it."""
     from tactopt.analysis import robustness as R
-    from tactopt.conditioning import presence
-    from tactopt.configs import resolve
-    from tactopt.envs.tasks import task_hand
     from tactopt.training.policy import load_policy
-    from tactopt.training.spec import spec_config
 
     # every value checked before anything is evaluated
     mode_list = R.parse_modes(modes)
@@ -298,37 +278,18 @@ def robustness(
     is_file = Path(run).exists() or run.endswith((".pt", ".pth"))
     st = None if is_file else _open_existing_store(store)
     policy = load_policy(run, store=st)
-    layout = R.policy_layout(policy)
-    base = spec_config(policy.spec)
-    if config is None:
-        chosen = base
-    else:
-        chosen = resolve(config, hand=task_hand(policy.task))
-        if layout.conditioned:
-            presence(base, chosen)  # a channel outside the base: an error naming it
-        elif chosen.channel_names != base.channel_names:
-            raise R.RobustnessError(
-                f"run {policy.key} is not conditioned: it is tested on its own configuration "
-                f"{base.name}, not {chosen.name}"
-            )
-    channels = chosen.channel_names
-    if not channels:
-        raise R.RobustnessError(f"configuration {chosen.name!r} has no channel that could fail")
-    runner = R.env_runner(policy)
-    with err.status(f"evaluating {len(channels) * len(mode_list) + 1} failure cases x {episodes} episodes"):
-        costs = R.failure_costs(
-            runner,
+    chosen = R.config_under_test(policy, config)
+    n = len(chosen.channel_names) * len(mode_list) + 1
+    with err.status(f"evaluating {n} failure cases x {episodes} episodes"):
+        costs, exp = R.measure(
             policy,
-            layout,
-            channels,
+            chosen,
             mode_list,
+            failure_p=failure_p,
+            flicker_q=flicker_q,
             episodes=episodes,
+            patterns=patterns,
             seed=seed,
-            q=flicker_q,
-            present=channels,
-        )
-        exp = R.expected_success(
-            runner, policy, layout, channels, failure_p, patterns=patterns, episodes=episodes, seed=seed
         )
     result = R.result_dict(policy, chosen.name, costs, exp)
     if st is not None and not getattr(st, "readonly", False):

@@ -4,8 +4,10 @@ A hand spec (:mod:`tactopt.hands.spec`) with ``object = "cube"`` and ``goal = "o
 gets the Allegro and LEAP hands' task (:mod:`tactopt.envs.cube`: rotate the cube about z,
 100 steps of 0.04 s, success within 0.1 rad) on its own model, once
 :func:`register_cube_task` has added it to :data:`tactopt.envs.TASKS` and Gymnasium's
-registry (``Tactopt<Hand>Cube_{Boolean,Continuous}TouchSensors-v1``). ``tactopt train --task
-myhand.toml`` does that. The model must hold the cube the way the packaged models do: a free
+registry (``Tactopt<Hand>Cube_{Boolean,Continuous}TouchSensors-v1``). A task given as
+``myhand.toml`` does that (:func:`task_name`, which :func:`tactopt.runner.make_spec` calls, so
+``tactopt train --task myhand.toml`` and ``tactopt.train("myhand.toml", ...)`` both work). The
+model must hold the cube the way the packaged models do: a free
 body ``object`` with joint ``object:joint`` and a geom ``object``, and one actuator per joint.
 
 The task is registered in the process that loaded the spec. A run of it carries the spec's
@@ -62,6 +64,15 @@ def _check_cube_model(h: Hand) -> None:
         )
     if not touch_sensor_names(m):
         raise HandError(f"{where}: the model has no <touch> sensor")
+
+
+def task_name(task: str) -> str:
+    """A task's name, where ``task`` may also be a hand spec file ``NAME.toml``: its hand is
+    loaded and its cube task registered (:func:`register_cube_task`), and that task's name
+    returned. Any other text is returned as it is (:func:`tactopt.envs.resolve_task` checks it)."""
+    if str(task).lower().endswith(".toml"):
+        return register_cube_task(load_hand_spec(task)).name
+    return task
 
 
 def register_cube_task(hand: str | Hand) -> Task:

@@ -31,7 +31,7 @@ from tactopt.runner.options import Executor, RunOptions, RunOptionsError, option
 from tactopt.runner.plan import Plan, PlanError, load_plan, run_plan
 from tactopt.runner.progress import JobStatus, ProgressCallback, RichProgress, job_status
 from tactopt.runner.specs import make_spec
-from tactopt.store import RunRecord, Store
+from tactopt.store import RunRecord, RunSpec, Store
 from tactopt.training import Budget, DDPGHerArgs
 
 __all__ = [
@@ -64,6 +64,7 @@ __all__ = [
     "run_plan",
     "run_specs",
     "train_one",
+    "train_spec",
 ]
 
 
@@ -101,7 +102,15 @@ def train_one(
         ``failed`` and its traceback in ``error`` (as :func:`run_specs` does).
     """
     options = options_from(options, legacy, "train_one")
-    spec = make_spec(task, config, seed, budget, args=args, conditioning=conditioning)
+    return train_spec(
+        make_spec(task, config, seed, budget, args=args, conditioning=conditioning), store, options
+    )
+
+
+def train_spec(spec: RunSpec, store: Store, options: RunOptions | None = None) -> RunRecord:
+    """:func:`train_one` of a spec already made (:func:`make_spec`): the CLI reads and checks
+    every value into the spec before it opens the store, then trains it here."""
+    options = options or RunOptions()
     job = options.resolved(artifacts_root_for(store, options.artifacts_root), 1)
     store.submit(spec)
     with _Progress(options.progress) as callback:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from tactopt.configs import Config, is_named, resolve
 from tactopt.envs import TouchMode, resolve_task
+from tactopt.envs.spec_tasks import task_name
 from tactopt.envs.tasks import task_hand
 from tactopt.errors import InputError
 from tactopt.store import RunSpec
@@ -23,7 +24,9 @@ def make_spec(
 
     Parameters
     ----------
-    task : short task name (:data:`tactopt.envs.TASKS`); unknown -> ``ValueError`` listing them.
+    task : short task name (:data:`tactopt.envs.TASKS`), or a hand spec file ``NAME.toml`` (its
+        cube task, registered: :func:`tactopt.envs.spec_tasks.task_name`); unknown ->
+        ``ValueError`` listing them.
     config : configuration spec (``A21``, ``A21[Thumb2,Ring2]``, a mask, a config file) or a
         :class:`tactopt.configs.Config`; stored under its canonical name, and, unless that name
         alone rebuilds it (:func:`tactopt.configs.is_named`), with its channels' sensors in
@@ -43,6 +46,7 @@ def make_spec(
     A :class:`RunSpec` whose ``params`` hold the budget's numbers, the hyperparameters and the
     number of channels, so its key changes whenever any of them does.
     """
+    task = task_name(task)  # a hand spec NAME.toml: its cube task, registered here
     resolve_task(task)
     hand = task_hand(task)  # once: every use below reads this one Hand
     cfg = resolve(config, hand=hand)  # a config of another hand: error naming it

@@ -7,7 +7,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import tactopt.runner as runner  # its module attributes: a test or a plug-in may replace run_specs
-from tactopt.analysis.evaluators.base import ConfigResult, EvalRequest, config_name, seed_result
+from tactopt.analysis.evaluators.base import ConfigResult, EvalRequest, seed_result
 from tactopt.errors import EvaluationError
 from tactopt.store import RunState, Store
 from tactopt.training.transfer import run_zero_shot

@@ -120,7 +120,9 @@ class Retraining(Stage):
         done: list[tuple[dict, ConfigResult]] = []
 
         def retrain(entries: list[dict]) -> None:
-            reqs = [EvalRequest(ctx.config(e["config"]), self.task, tuple(ctx.seeds), ctx.budget) for e in entries]
+            reqs = [
+                EvalRequest(ctx.config(e["config"]), self.task, tuple(ctx.seeds), ctx.budget) for e in entries
+            ]
             res = retrain_ev.evaluate(reqs)
             ctx.n_evaluations += len(res)
             for e, r in zip(entries, res):
