@@ -18,8 +18,8 @@ def test_pipeline_runs_every_stage_and_stores_json(store):
     r = run_pipeline(store, strategy="plackett_burman", max_evals=24, **KW)
     d = store.get_meta("pipeline", r.id)
     assert d == json.loads(json.dumps(r.data))
-    assert d["schema"] == "tactopt.pipeline/2" and d["provenance"]["synthetic"] is True
-    assert d["schema_version"] == 2 and d["stage1"]["configs"][0]["fidelity"] == "synthetic"
+    assert d["schema"] == "tactopt.pipeline/3" and d["provenance"]["synthetic"] is True
+    assert d["schema_version"] == 3 and d["stage1"]["configs"][0]["fidelity"] == "synthetic"
     s1 = {c["config"]: c for c in d["stage1"]["configs"]}
     assert list(s1) == ["A92", "A62", "A39", "A29", "A21", "A0"]
     smax = max(c["mean_success"] for c in s1.values())

@@ -147,7 +147,7 @@ def test_a_stored_v1_result_reads_with_fidelity_and_datetimes():
     raw = _v1()
     r = PipelineResult.from_dict(raw)
     assert raw["schema"] == "tactopt.pipeline/1"  # the stored dict is left as it was
-    assert r.schema == SCHEMA and r.schema_version == 2 and r.id == raw["id"]
+    assert r.schema == SCHEMA and r.schema_version == 3 and r.id == raw["id"]
     assert r.stage1.fidelity == r.importance.fidelity == r.cost_gap.fidelity == "synthetic"
     assert {row.fidelity for by in r.verification.values() for row in by.values()} == {"synthetic"}
     assert (

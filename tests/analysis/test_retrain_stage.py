@@ -62,7 +62,7 @@ def _retrained_runs(store):
 def test_retrains_are_chosen_trained_told_and_stored(tmp_path):
     st = open_store(tmp_path / "s.db")
     run = PipelineStudy(st, _config(3), TwoFidelities(st)).run()
-    mf = run.result.multifidelity
+    mf = run.result.retrain
     assert [r.label for r in mf.retrained] == ["A21", "A0", "M1"]
     assert mf.retrained[2].config not in ("A21", "A0") and mf.retrains == 3
     assert mf.used and mf.min_retrains == MIN_RETRAINS and mf.fidelity == "amortized+retrained"
@@ -83,10 +83,15 @@ def test_retrains_are_chosen_trained_told_and_stored(tmp_path):
     assert {p.config for p in mf.predictions} == set(amort) and mf.n_amortized == len(amort)
     # the stored JSON reads back as the same typed section; a result without it stays readable
     back = PipelineResult.from_dict(run.data)
-    assert back.multifidelity == mf
+    assert back.retrain == mf
     d = dict(run.data)
-    d.pop("multifidelity")
-    assert PipelineResult.from_dict(d).multifidelity is None
+    d.pop("retrain")
+    assert PipelineResult.from_dict(d).retrain is None
+    # a version-2 result, whose section had the strategy's name, reads as the stage's
+    v2 = {**d, "schema": "tactopt.pipeline/2", "schema_version": 2, "multifidelity": run.data["retrain"]}
+    assert (
+        PipelineResult.from_dict(v2).retrain == mf and "multifidelity" in v2
+    )  # the stored dict left as it is
     # the report says which fidelity each number shows
     from tactopt.report import build_report
 
@@ -101,7 +106,7 @@ def test_below_the_minimum_the_result_says_why_not(tmp_path):
     # through the Python API's run_pipeline, which passes retrains to the config
     kw = {k: getattr(_config(1), k) for k in ("stage1_configs", "verify_baselines", "verify_tasks")}
     run = run_pipeline(st, "block", "smoke", TwoFidelities(st), seeds=(0,), n_bootstrap=10, retrains=1, **kw)
-    mf = run.result.multifidelity
+    mf = run.result.retrain
     assert [r.label for r in mf.retrained] == ["A21"] and not mf.used
     assert f"below the {MIN_RETRAINS}" in mf.reason
 
@@ -110,7 +115,7 @@ def test_without_retrains_nothing_changes(tmp_path):
     st = open_store(tmp_path / "s.db")
     cfg = _config(0)
     run = PipelineStudy(st, cfg, TwoFidelities(st)).run()
-    assert run.result.multifidelity is None and "multifidelity" not in run.data
+    assert run.result.retrain is None and "retrain" not in run.data
     assert _retrained_runs(st) == []
     # the id of a study without retrains is what it was before the option existed
     assert "retrains" not in str(cfg.pipeline_id(TwoFidelities(st)))
@@ -133,7 +138,7 @@ def test_an_interrupted_retrain_stage_resumes_without_redoing_finished_retrains(
     mf = (
         PipelineStudy(st, _config(4), TwoFidelities(st, on_retrain=lambda s: computed.append(s.config)))
         .run()
-        .result.multifidelity
+        .result.retrain
     )
     assert [r.label for r in mf.retrained] == ["A21", "A0", "M1", "M2"]
     # the two finished retrains are read back; the interrupted one and the last are trained
@@ -141,7 +146,7 @@ def test_an_interrupted_retrain_stage_resumes_without_redoing_finished_retrains(
     assert computed == [mf.retrained[2].config, mf.retrained[3].config]
     # and the same result as an uninterrupted study
     st2 = open_store(tmp_path / "t.db")
-    ref = PipelineStudy(st2, _config(4), TwoFidelities(st2)).run().result.multifidelity
+    ref = PipelineStudy(st2, _config(4), TwoFidelities(st2)).run().result.retrain
     assert [r.config for r in ref.retrained] == [r.config for r in mf.retrained]
     np.testing.assert_allclose([c.coef for c in ref.channels], [c.coef for c in mf.channels])
 
@@ -170,7 +175,7 @@ def test_used_bias_corrected_effects_choose_the_d_groups_and_draw_the_cost_gap(t
 
     st = open_store(tmp_path / "s.db")
     run = PipelineStudy(st, _config(3), TwoFidelities(st)).run()
-    res, mf = run.result, run.result.multifidelity
+    res, mf = run.result, run.result.retrain
     assert mf.used
     coef = np.array([{c.name: c.coef for c in mf.channels}[n] for n in A21_CHANNELS])
     # D1..D6 are the bias-corrected effects' groups, not the amortized Lasso's (which differ here)

@@ -429,7 +429,7 @@ def test_run_with_a_failed_run_exits_1(tmp_path, monkeypatch, capsys):
 def test_train_failed_run_exits_1(tmp_path, monkeypatch, capsys):
     import tactopt.runner
 
-    monkeypatch.setattr(tactopt.runner, "train_spec", lambda *a, **k: _record("failed", "boom"))
+    monkeypatch.setattr(tactopt.runner, "run_spec", lambda *a, **k: _record("failed", "boom"))
     rc = main(["train", "--budget", "smoke", "--store", str(tmp_path / "s.db")])
     assert rc == 1 and "failed" in capsys.readouterr().out
 

@@ -36,7 +36,7 @@ def test_demo_with_two_retrains(tmp_path, monkeypatch, capsys):
     )
     (pid,) = st.meta_keys("pipeline")
     d = st.get_meta("pipeline", pid)
-    mf = d["multifidelity"]
+    mf = d["retrain"]
     assert mf["retrains"] == 2 and mf["used"] is True and mf["fidelity"] == "amortized+retrained"
     by = {r.key: r for r in retrained}
     for row in mf["retrained"]:

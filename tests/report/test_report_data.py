@@ -47,10 +47,10 @@ def _store_with_v1(path, evaluator: str = "synthetic") -> SQLiteStore:
 def test_a_result_stored_by_the_previous_schema_is_reported(tmp_path):
     st = _store_with_v1(tmp_path / "v1.db")
     d = load_report_data(st)
-    assert d.result.schema_version == 2 and set(D.figure_fidelity(d).values()) - {"unknown"} == {"SYNTHETIC"}
+    assert d.result.schema_version == 3 and set(D.figure_fidelity(d).values()) - {"unknown"} == {"SYNTHETIC"}
     assert d.tasks == ("block", "egg")  # the transfer target joins the verified tasks
     page = build_report(st, tmp_path / "out").read_text()
-    assert d.pipeline_id in page and "tactopt.pipeline/2" in page
+    assert d.pipeline_id in page and "tactopt.pipeline/3" in page
 
 
 def test_amortized_figures_say_which_parts_were_retrained(tmp_path):

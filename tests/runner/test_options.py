@@ -147,7 +147,7 @@ def test_the_cli_passes_resolved_objects_down(tmp_path, monkeypatch):
         seen["run"] = (plan, options)
         return []
 
-    monkeypatch.setattr(tactopt.runner, "train_spec", fake_train_spec)
+    monkeypatch.setattr(tactopt.runner, "run_spec", fake_train_spec)
     monkeypatch.setattr(tactopt.runner, "run_plan", fake_run_plan)
     db = str(tmp_path / "s.db")
     main(["train", "--config", "A21[Thumb2]", "--budget", "smoke", "--store", db, "--env-procs", "1"])

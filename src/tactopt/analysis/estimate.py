@@ -56,7 +56,7 @@ from scipy import optimize
 from scipy import stats as st
 
 from tactopt.analysis.study import PipelineConfig, study_strategy
-from tactopt.configs import config_to_mask, mask_to_config, resolve
+from tactopt.configs import builtin, config_to_mask, mask_to_config, resolve
 from tactopt.errors import InputError
 from tactopt.hands import get_hand
 from tactopt.runner import Executor
@@ -282,7 +282,7 @@ def plan_study(
     if c.runs_budget is not None:
         plan = c.stage2_plan
         n_cfg, spc = plan["n_configs"], plan["seeds_per_config"]
-        told = anchors  # stage 1's base and A0 are told as measured (Sampling._tell_stage1)
+        told = anchors  # stage 1's base and A0 are told as measured (Design._tell_stage1)
         exact, note = False, f"at most {c.runs_budget} runs: {n_cfg} configurations x {spc} seeds"
     else:
         n_cfg, spc = c.max_evals, S
@@ -903,7 +903,7 @@ def _design_rows(config: PipelineConfig) -> tuple[np.ndarray | None, np.ndarray 
     c, hand = config, get_hand(config.hand)
     S = len(c.seeds)
     anchors = [x for x in (hand.base_config, "A0") if x in c.stage1_configs]
-    rows = {tuple(config_to_mask(resolve(x, hand)).astype(int)): S for x in anchors}
+    rows = {tuple(config_to_mask(builtin(x, hand)).astype(int)): S for x in anchors}
     if c.runs_budget is not None:
         n2, spc = c.stage2_plan["n_configs"], c.stage2_plan["seeds_per_config"]
         n, n_obs = len(rows) + n2, len(rows) * S + n2 * spc
@@ -959,7 +959,7 @@ def detectable_effect(
             f"{math.sqrt(noise.episode_var):.3f}: the seed sd beyond it is estimated as 0"
         )
     amortized = c.evaluator == "amortized"
-    base = resolve("A21") if amortized else None
+    base = builtin("A21") if amortized else None
     a, z = _pair(c)
 
     def var(name: str, sd: float, scale: float = 1.0) -> float:

@@ -23,8 +23,8 @@ The stages are objects of :mod:`tactopt.analysis.stages`, run by
 :class:`tactopt.analysis.study.PipelineStudy` from a validated
 :class:`~tactopt.analysis.study.PipelineConfig`; :func:`run_pipeline` is the keyword-argument
 entry point over them. The stored result is a :class:`tactopt.analysis.result.PipelineResult`
-(schema ``tactopt.pipeline/2``; the fields, their fidelity and the migration of
-``tactopt.pipeline/1`` results are documented there).
+(schema ``tactopt.pipeline/3``; the fields, their fidelity and the migration of
+older results are documented there).
 """
 
 from __future__ import annotations
@@ -154,7 +154,7 @@ def run_pipeline(
     retrains : int
         Amortized evaluator only: after stage 2, this many configurations chosen by the
         multi-fidelity strategy are retrained by the evaluator's fallback (result
-        ``multifidelity``, :mod:`tactopt.analysis.stages.retrain`); 0 (default) for none.
+        ``retrain``, :mod:`tactopt.analysis.stages.retrain`); 0 (default) for none.
 
     Returns
     -------

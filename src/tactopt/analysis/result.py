@@ -6,7 +6,11 @@ back. The report (:mod:`tactopt.report.data`) reads exactly this type.
 
 Schema versions
 ---------------
-``tactopt.pipeline/2`` (``schema_version = 2``, written now)
+``tactopt.pipeline/3`` (``schema_version = 3``, written now)
+    Version 2 with its ``multifidelity`` section named ``retrain``, as the stage that writes
+    it (:mod:`tactopt.analysis.stages.retrain`, id ``retrain``, class ``Retrain``).
+``tactopt.pipeline/2`` (read, migrated on read by :func:`migrate`: ``multifidelity`` becomes
+``retrain``)
     Every section whose numbers come from an evaluator says their *fidelity*
     (:class:`Fidelity`): ``retrained`` (a policy trained per configuration, the paper's
     protocol), ``amortized`` (one configuration-conditioned policy evaluated under each
@@ -14,7 +18,7 @@ Schema versions
     landscape). A section mixing two says both, e.g. ``amortized+retrained`` (the amortized
     evaluator retrains configurations outside its base). ``cross_robot`` is new.
     ``multifidelity`` (optional, :class:`MultiFidelity`): written only by a study with
-    ``retrains > 0``; a result without it reads as before, and an older reader ignores it.
+    ``retrains > 0``; a result without it reads as before.
 ``tactopt.pipeline/1`` (read, migrated on read by :func:`migrate`)
     The same fields without ``fidelity`` and ``cross_robot``. Fidelity is filled in from
     the evaluator: ``synthetic`` -> synthetic, ``rl`` -> retrained, ``amortized`` ->
@@ -45,10 +49,10 @@ import numpy as np
 
 from tactopt.errors import InputError
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 SCHEMA = f"tactopt.pipeline/{SCHEMA_VERSION}"
 #: Schema strings this module reads (older ones are migrated on read).
-READABLE_SCHEMAS = ("tactopt.pipeline/1", SCHEMA)
+READABLE_SCHEMAS = ("tactopt.pipeline/1", "tactopt.pipeline/2", SCHEMA)
 
 
 class ResultSchemaError(InputError):
@@ -364,7 +368,7 @@ class PipelineResult:
     paper_cost_gap: Mapping[str, Any] | None = _omit_none(default=None)  # method paper only
     runs_budget: int | None = _omit_none(default=None)  # stage 2's budget in training runs, if given
     # the retrain stage (``--retrains K``): absent without retrains, and in results written before it
-    multifidelity: MultiFidelity | None = _omit_none(default=None)
+    retrain: MultiFidelity | None = _omit_none(default=None)
     # the robot of a study of another hand than the Shadow (``--hand allegro``): its masks are
     # over that hand's base channels; absent for the Shadow Hand, and in results written before
     hand: str | None = _omit_none(default=None)
@@ -416,15 +420,26 @@ _RETRAINED_BY_AMORTIZED = ("A92", "A62", "A39", "A29")
 
 
 def migrate(d: Mapping) -> dict:
-    """A stored result dict in the current schema (``tactopt.pipeline/1`` gains fidelity)."""
+    """A stored result dict in the current schema (``tactopt.pipeline/1`` gains fidelity,
+    ``tactopt.pipeline/2``'s ``multifidelity`` is named ``retrain``)."""
     if not isinstance(d, Mapping):
         raise ResultSchemaError(f"a pipeline result must be a JSON object, got {type(d).__name__}")
     schema = d.get("schema")
     if schema == SCHEMA:
         return dict(d)
-    if schema != "tactopt.pipeline/1":
+    if schema not in READABLE_SCHEMAS:
         raise ResultSchemaError(f"schema {schema!r}: this version reads {list(READABLE_SCHEMAS)}")
     d = json.loads(json.dumps(d))  # a deep copy: the caller's dict is left as stored
+    if schema == "tactopt.pipeline/1":
+        _fidelity_from_evaluator(d)
+    if "multifidelity" in d:  # version 2's name of the retrain stage's section
+        d["retrain"] = d.pop("multifidelity")
+    d["schema"], d["schema_version"] = SCHEMA, SCHEMA_VERSION
+    return d
+
+
+def _fidelity_from_evaluator(d: dict) -> None:
+    """Version 1 -> 2: every section's fidelity, from the evaluator that wrote it (in place)."""
     ev = d.get("evaluator")
 
     def fid(config: str, source_task: str | None = None) -> str:
@@ -456,8 +471,6 @@ def migrate(d: Mapping) -> dict:
         r["fidelity"] = combine_fidelity(by[x]["fidelity"] for x in (r["a"], r["b"]) if x in by)
     if isinstance(d.get("cost_gap"), Mapping):
         d["cost_gap"]["fidelity"] = imp_fid
-    d["schema"], d["schema_version"] = SCHEMA, SCHEMA_VERSION
-    return d
 
 
 # -- JSON <-> dataclasses (generic, driven by the type hints above) --------------------------

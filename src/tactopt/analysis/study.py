@@ -36,10 +36,10 @@ from tactopt.analysis.stages import (
     CoarsePruning,
     CostGapStage,
     CrossRobotStage,
+    Design,
     ImportanceStage,
     ProgressFn,
-    Retraining,
-    Sampling,
+    Retrain,
     Statistics,
     StudyContext,
     Transfer,
@@ -682,8 +682,8 @@ class PipelineStudy:
         strat = study_strategy(c)
         self.stages = {
             "stage1": CoarsePruning(c.task, c.stage1_configs),
-            "design": Sampling(c.task, strat, c.batch_size, c.max_evals, c.paper, c.runs_budget),
-            "retrain": Retraining(c.task, c.retrains, c.batch_size, c.random_state),
+            "design": Design(c.task, strat, c.batch_size, c.max_evals, c.paper, c.runs_budget),
+            "retrain": Retrain(c.task, c.retrains, c.batch_size, c.random_state),
             "importance": ImportanceStage(c.alpha, c.n_bootstrap, c.random_state, c.paper),
             "verification": Verification(c.task, c.verify_tasks, c.verify_baselines),
             "transfer": Transfer(c.task, (), c.verify_baselines, c.transfer),
@@ -732,15 +732,15 @@ class PipelineStudy:
         self._enter("stage1")
         s1, stage1 = st["stage1"].run(ctx)
         self._enter("design")
-        sampling = st["design"].run(ctx, s1)
+        design = st["design"].run(ctx, s1)
         if c.retrains:  # full retrains chosen by the multi-fidelity strategy (issue 13 item 4)
             self._enter("retrain")
-        retrained = st["retrain"].run(ctx, s1, sampling.results)
+        retrained = st["retrain"].run(ctx, s1, design.results)
         # the bias-corrected effects, once there are enough retrains to fix the scale between
         # the fidelities, choose D1..D6 and draw the guide (tactopt.analysis.stages.retrain)
         corrected = retrained.model if retrained is not None and retrained.section.used else None
         self._enter("importance")
-        imp = st["importance"].run(ctx, s1, sampling, corrected)
+        imp = st["importance"].run(ctx, s1, design, corrected)
         self._enter("verification")
         ver = st["verification"].run(ctx, imp.groups)
         if c.transfer:
@@ -750,16 +750,16 @@ class PipelineStudy:
         stats_df, stats = st["stats"].run(ver)
         self._enter("cost_gap")
         gap = st["cost_gap"].run(
-            ctx, s1, sampling, imp, ver, corrected, retrained.results if retrained is not None else ()
+            ctx, s1, design, imp, ver, corrected, retrained.results if retrained is not None else ()
         )
-        labels = {r.label: r.config for r in sampling.rows}
+        labels = {r.label: r.config for r in design.rows}
         labels.update({lab: g.config for lab, g in imp.section.groups.items()})
         if c.cross_robot:  # trains runs (Sec. V-C); else it only reads the store
             self._enter("cross_robot")
         cross = st["cross_robot"].run(ctx, imp, labels)
-        result = self._result(stage1, sampling, imp, ver, stats, gap, cross, t0)
+        result = self._result(stage1, design, imp, ver, stats, gap, cross, t0)
         if retrained is not None:
-            result = dataclasses.replace(result, multifidelity=retrained.section)
+            result = dataclasses.replace(result, retrain=retrained.section)
         data = result.to_dict()
         self.store.put_meta("pipeline", self.id, data)
         self.stage = "done"
@@ -767,11 +767,11 @@ class PipelineStudy:
         ctx.emit("stage", name="done", pipeline=self.id)
         return StudyRun(result, data, imp.model, gap.cost_gap, stats_df, st["design"].strategy)
 
-    def _result(self, stage1, sampling, imp, ver, stats, gap, cross, t0) -> PipelineResult:
+    def _result(self, stage1, design, imp, ver, stats, gap, cross, t0) -> PipelineResult:
         c, ev = self.config, self.evaluator
         land = getattr(ev, "landscape", None)
         t1 = time.time()
-        al = sampling.active_learning
+        al = design.active_learning
         return PipelineResult(
             id=self.id,
             method=c.method.value,
@@ -786,7 +786,7 @@ class PipelineStudy:
             transfer=c.transfer,
             runs_budget=c.runs_budget,
             stage1=stage1,
-            design=tuple(sampling.rows),
+            design=tuple(design.rows),
             active_learning=al,
             importance=imp.section,
             verification=ver.rows,

@@ -66,7 +66,7 @@ def train(
 
     One (task, configuration, seed, budget). Resumes from the last checkpoint if the run
     was interrupted; a complete run is not redone."""
-    from tactopt.runner import RunOptions, make_spec, train_spec
+    from tactopt.runner import RunOptions, make_spec, run_spec
 
     # every value read and checked into the spec (a hand spec task registered, the
     # configuration read as the task's hand's): the store is untouched until then
@@ -74,7 +74,7 @@ def train(
         env_procs=env_procs, tensorboard=tensorboard, progress=True, device=device, stepper=stepper
     )
     spec = make_spec(task, config, seed, budget, conditioning=mask_dist if conditioned else None)
-    rec = train_spec(spec, _open_store(store), options)
+    rec = run_spec(spec, _open_store(store), options)
     print_record(rec)
     if rec.state.value != "complete":
         raise typer.Exit(1)

@@ -27,7 +27,7 @@ from tactopt.analysis.importance import POSTERIOR_BAND
 from tactopt.analysis.result import BIAS_CORRECTED, combine_fidelity
 from tactopt.analysis.robustness import ChannelCost, cost_text, separable_costs
 from tactopt.analysis.signal import next_steps
-from tactopt.configs import ConfigError, resolve
+from tactopt.configs import ConfigError, builtin
 from tactopt.errors import storage_error
 from tactopt.report import builders as B
 from tactopt.report import data as D
@@ -388,7 +388,7 @@ def _summary(v: _View) -> str:
         ("evaluated configurations", str(len(d.designs))),
         ("recommended (cost-effective)", rec),
     ]
-    mf = d.result.multifidelity
+    mf = d.result.retrain
     if mf is not None:  # the retrain stage: which numbers are retrained, which amortized
         pairs.insert(
             -1, ("retrained configurations", f"{mf.retrains} (fidelity retrained; the rest amortized)")
@@ -616,7 +616,7 @@ def _uses(v: _View) -> str:
 
 def _multifidelity(v: _View) -> str:
     """The retrain stage (``--retrains K``): retrained vs amortized, and the bias-corrected effects."""
-    mf = v.data.result.multifidelity
+    mf = v.data.result.retrain
     if mf is None:
         return ""
     stamp = f' <span class="fidelity">Fidelity: {_e(D.fidelity_label(mf.fidelity))}.</span>'
@@ -688,7 +688,7 @@ def _site_colors(v: _View) -> tuple[dict[str, tuple[float, ...]], str]:
     from matplotlib.colors import to_rgba
 
     h = D.study_hand(v.data)
-    base = resolve(h.base_config, h.name)
+    base = builtin(h.base_config, h)
     if v.signal.separable:
         imp = B.importance_data(v.data.importance, synthetic=v.syn).as_mapping()
         finite = [abs(x) for x in imp.values() if x is not None and np.isfinite(x)]

@@ -332,8 +332,8 @@ def print_demo_summary(result: PipelineResult, store: str) -> None:
     for c in sig.get("checks", []):
         if c.get("passed") is False and not c.get("advisory"):
             out.print(f"  {c['name']}: {c['detail']}", highlight=False, soft_wrap=True)
-    if result.multifidelity is not None:  # the retrains: measured successes, not a ranking
-        print_multifidelity(result.multifidelity, ranking=False)
+    if result.retrain is not None:  # the retrains: measured successes, not a ranking
+        print_multifidelity(result.retrain, ranking=False)
     paper = get_budget("paper").train_env_steps()
     out.print(
         f"  touch does not change success measurably at {steps:,} env steps; the paper's effect is "
@@ -370,8 +370,8 @@ def print_pipeline_summary(result: PipelineResult, store: str) -> None:
         steps,
         rule=imp.classify,
     )
-    if result.multifidelity is not None:
-        print_multifidelity(result.multifidelity)
+    if result.retrain is not None:
+        print_multifidelity(result.retrain)
     print_cost_gap(result.cost_gap, result.paper_cost_gap)
     if result.active_learning.stop_detail:
         out.print(f"stage 2 stopped: {result.active_learning.stop_detail}", highlight=False)

@@ -62,9 +62,9 @@ __all__ = [
     "make_spec",
     "run_job",
     "run_plan",
+    "run_spec",
     "run_specs",
     "train_one",
-    "train_spec",
 ]
 
 
@@ -102,14 +102,15 @@ def train_one(
         ``failed`` and its traceback in ``error`` (as :func:`run_specs` does).
     """
     options = options_from(options, legacy, "train_one")
-    return train_spec(
+    return run_spec(
         make_spec(task, config, seed, budget, args=args, conditioning=conditioning), store, options
     )
 
 
-def train_spec(spec: RunSpec, store: Store, options: RunOptions | None = None) -> RunRecord:
-    """:func:`train_one` of a spec already made (:func:`make_spec`): the CLI reads and checks
-    every value into the spec before it opens the store, then trains it here."""
+def run_spec(spec: RunSpec, store: Store, options: RunOptions | None = None) -> RunRecord:
+    """:func:`train_one` of a spec already made (:func:`make_spec`), in this process (what
+    :func:`run_specs` does through an executor): the CLI reads and checks every value into
+    the spec before it opens the store, then trains it here."""
     options = options or RunOptions()
     job = options.resolved(artifacts_root_for(store, options.artifacts_root), 1)
     store.submit(spec)

@@ -10,9 +10,9 @@ module (= id)     class                 what it does
 ================  ====================  ===================================================
 ``stage1``        ``CoarsePruning``     A92, A62, A39, A29, A21, A0; ``P = S / S_max``
                                         (Sec. IV-A, Eq. 1)
-``design``        ``Sampling``          the strategy's initial design and acquisitions
+``design``        ``Design``            the strategy's initial design and acquisitions
                                         (Sec. IV-B)
-``retrain``       ``Retraining``        ``retrains`` full retrains chosen by the
+``retrain``       ``Retrain``           ``retrains`` full retrains chosen by the
                                         multi-fidelity strategy (amortized evaluator only)
 ``importance``    ``ImportanceStage``   Lasso on every A21 subset measured (Sec. IV-C, Eq. 4)
 ``verification``  ``Verification``,     D1..D6 with the baselines on ``verify_tasks``
@@ -52,9 +52,9 @@ from tactopt.analysis.stages.cross_robot import (
     hand_comparisons,
     hand_runs,
 )
-from tactopt.analysis.stages.design import Sampling, SamplingOutput
+from tactopt.analysis.stages.design import Design, DesignOutput
 from tactopt.analysis.stages.importance import ImportanceOutput, ImportanceStage
-from tactopt.analysis.stages.retrain import Retraining, RetrainOutput, a21_mask, n_amortized_configs
+from tactopt.analysis.stages.retrain import Retrain, RetrainOutput, a21_mask, n_amortized_configs
 from tactopt.analysis.stages.stage1 import CoarsePruning
 from tactopt.analysis.stages.stats import Statistics
 from tactopt.analysis.stages.verification import Transfer, Verification, VerificationOutput
@@ -69,9 +69,9 @@ __all__ = [
     "ImportanceStage",
     "ProgressFn",
     "RetrainOutput",
-    "Retraining",
-    "Sampling",
-    "SamplingOutput",
+    "Retrain",
+    "Design",
+    "DesignOutput",
     "Stage",
     "Statistics",
     "StudyContext",

@@ -23,7 +23,7 @@ from tactopt.analysis.result import (
 )
 from tactopt.analysis.signal import SignalVerdict, anchor_pairs, assess_signal
 from tactopt.analysis.stages.base import Stage, StudyContext
-from tactopt.analysis.stages.design import SamplingOutput
+from tactopt.analysis.stages.design import DesignOutput
 from tactopt.analysis.stages.importance import ImportanceOutput
 from tactopt.analysis.surrogate import masks_to_ints
 from tactopt.hands import get_hand
@@ -51,7 +51,7 @@ class CostGapStage(Stage):
         self,
         ctx: StudyContext,
         stage1,
-        sampling: SamplingOutput,
+        design: DesignOutput,
         imp: ImportanceOutput,
         ver,
         corrected=None,
@@ -73,7 +73,7 @@ class CostGapStage(Stage):
         h = get_hand(ctx.hand)
         measured = {int(masks_to_ints(ctx.mask(n))[0]): v for n, v in measured_main.items()}
         # issue 13 item 7: never report noise as a finding; the verdict gates the recommendation
-        main_results = [*stage1, *sampling.results]
+        main_results = [*stage1, *design.results]
         signal = assess_signal(
             {r.config: r.successes for r in main_results},
             eval_epochs={r.config: r.eval_matrix for r in main_results},

@@ -18,7 +18,7 @@ from tactopt.configs import mask_to_config, mask_to_string
 
 
 @dataclass
-class SamplingOutput:
+class DesignOutput:
     rows: list[DesignRow]
     results: list[ConfigResult]
     active_learning: ActiveLearning
@@ -28,7 +28,7 @@ _HISTORIES = ("max_std_history", "mean_std_history", "length_scale_history")
 
 
 @dataclass
-class Sampling(Stage):
+class Design(Stage):
     """Stage 2: ask/tell with the strategy; the design asked so far is replayed on resume."""
 
     task: str
@@ -53,7 +53,7 @@ class Sampling(Stage):
         else:  # a state written before strategies had a state_dict: the GP diagnostics only
             self._legacy_histories = dict(state.get("active_learning", {}))
 
-    def run(self, ctx: StudyContext, stage1: Sequence[ConfigResult]) -> SamplingOutput:
+    def run(self, ctx: StudyContext, stage1: Sequence[ConfigResult]) -> DesignOutput:
         strat, hand = self.strategy, ctx.hand
         if self.paper:  # A21 and A0 are evaluated configurations: they train the GP too
             for r in stage1:
@@ -96,7 +96,7 @@ class Sampling(Stage):
             ctx.checkpoint()  # before evaluating: resume re-asks nothing
             for m, e, r in zip(masks, entries, evaluate(entries)):  # the asked mask, not re-read
                 told(e, r, m)
-        return SamplingOutput(rows, results, self._active_learning(results))
+        return DesignOutput(rows, results, self._active_learning(results))
 
     def _tell_stage1(self, strat: Strategy, stage1: Sequence[ConfigResult], ctx: StudyContext) -> None:
         """Tell stage 1's A21 and A0 as measured: a budget in runs buys stage 2's new runs only.

@@ -20,7 +20,7 @@ from tactopt.analysis.result import (
     combine_fidelity,
 )
 from tactopt.analysis.stages.base import Stage, StudyContext
-from tactopt.analysis.stages.design import SamplingOutput
+from tactopt.analysis.stages.design import DesignOutput
 from tactopt.hands import get_hand
 
 
@@ -45,7 +45,7 @@ class ImportanceStage(Stage):
     paper: bool = False
     name = "importance"
 
-    def run(self, ctx: StudyContext, stage1, sampling: SamplingOutput, corrected=None) -> ImportanceOutput:
+    def run(self, ctx: StudyContext, stage1, design: DesignOutput, corrected=None) -> ImportanceOutput:
         """The Lasso and D1..D6; with ``corrected`` the D-groups come from its effects.
 
         ``corrected`` is the retrain stage's fitted
@@ -56,7 +56,7 @@ class ImportanceStage(Stage):
         """
         h = get_hand(ctx.hand)
         by_conf = {r.config: r for r in stage1 if r.config in (h.base_config, "A0")}
-        by_conf.update({r.config: r for r in sampling.results})
+        by_conf.update({r.config: r for r in design.results})
         X, y, g = [], [], []
         for i, (name, r) in enumerate(by_conf.items()):
             m = ctx.mask(name)

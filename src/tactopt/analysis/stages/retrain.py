@@ -81,7 +81,7 @@ class RetrainOutput:
 
 
 @dataclass
-class Retraining(Stage):
+class Retrain(Stage):
     """Retrain ``retrains`` configurations chosen by the multi-fidelity strategy (see the module docstring)."""
 
     task: str
@@ -99,7 +99,7 @@ class Retraining(Stage):
         self.asked = [dict(e) for e in state.get("asked", [])]
 
     def run(
-        self, ctx: StudyContext, stage1: Sequence[ConfigResult], sampling_results: Sequence[ConfigResult]
+        self, ctx: StudyContext, stage1: Sequence[ConfigResult], design_results: Sequence[ConfigResult]
     ) -> RetrainOutput | None:
         """Ask, retrain and tell ``retrains`` configurations; None when ``retrains`` is 0."""
         if not self.retrains:
@@ -110,7 +110,7 @@ class Retraining(Stage):
                 f"retrains: evaluator {getattr(ctx.evaluator, 'name', '?')!r} has no retraining fallback"
             )
         low: dict[str, ConfigResult] = {}
-        for r in (*stage1, *sampling_results):
+        for r in (*stage1, *design_results):
             if ctx.fidelity(r.config) == Fidelity.amortized and ctx.subset_mask(r.config) is not None:
                 low[r.config] = r
         strat = make_retrain_strategy(
@@ -226,4 +226,4 @@ def n_amortized_configs(stage1_configs: Sequence[str], n_stage2: int) -> int:
     return max(sum(a21_mask(c) is not None for c in stage1_configs), int(n_stage2))
 
 
-__all__ = ["RetrainOutput", "Retraining", "a21_mask", "n_amortized_configs"]
+__all__ = ["RetrainOutput", "Retrain", "a21_mask", "n_amortized_configs"]
