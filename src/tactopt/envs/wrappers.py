@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from tactopt.configs import Config, resolve
+from tactopt.configs import Config, is_named, resolve
 from tactopt.hands import get_hand
 from tactopt.sensors import SensorSet
 
@@ -36,13 +36,9 @@ def _resolve_config(config) -> Config:
 
 
 def _config_arg(config: Config) -> str | dict:
-    """``config`` as a JSON-able argument: its name where that resolves to it, else its dict."""
-    try:
-        if config.hand == "shadow" and resolve(config.name) == config:
-            return config.name
-    except (ValueError, OSError):  # a name from a file, not resolvable on its own
-        pass
-    return config.to_dict()
+    """``config`` as a JSON-able argument: its name where that alone rebuilds it
+    (:func:`tactopt.configs.is_named`; a config file's is sent as its dict), else its dict."""
+    return config.name if config.hand == "shadow" and is_named(config) else config.to_dict()
 
 
 class ConfiguredTouchObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
