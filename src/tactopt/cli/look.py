@@ -5,17 +5,9 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import typer
-from rich.table import Table
 
-from tactopt.errors import (
-    storage_error,
-)
-
-if TYPE_CHECKING:  # numpy-backed: not imported for `--help`
-    pass
 from tactopt.cli.options import (
     Format,
     HandOpt,
@@ -28,7 +20,8 @@ from tactopt.cli.options import (
     configs_app,
     out,
 )
-from tactopt.report.text import listing
+from tactopt.errors import storage_error
+from tactopt.report.text import listing, print_config, print_configs, print_hands, print_sensors
 
 
 @app.command(epilog="details: docs/cli.md#sensors")
@@ -41,29 +34,10 @@ def sensors(
     The Shadow Hand's 92 (or --hand's), each with finger, segment, face, category,
     observation index and site position (palm frame; metres in JSON, mm in the table)."""
     h = _hand(hand)
-    s = h.sensors
     if fmt is Format.json:
-        print(json.dumps([x.to_dict() for x in s], indent=2))
+        print(json.dumps([x.to_dict() for x in h.sensors], indent=2))
         return
-    t = Table(
-        title=f"{len(s)} touch sensors (robot0:TS_*)"
-        if h.name == "shadow"
-        else f"{h.name}: {len(s)} touch sensors"
-    )
-    for col in ("#", "name", "finger", "segment", "face", "category", "obs", "position (mm)"):
-        t.add_column(col)
-    for x in s:
-        t.add_row(
-            str(x.touch_index),
-            x.short,
-            x.finger.value,
-            x.segment.value,
-            x.face.value,
-            x.category.value,
-            str(x.obs_index),
-            ",".join(f"{1000 * v:.0f}" for v in x.position),
-        )
-    out.print(t)
+    print_sensors(h)
 
 
 @app.command("hands", epilog="details: docs/cli.md#hands")
@@ -74,46 +48,16 @@ def hands_cmd(
     fmt: Format = typer.Option(Format.table, "--format", help="A table or JSON."),
 ):
     """The robot hands: sensors, channels, configurations, tasks."""
-    from tactopt.envs.tasks import TASKS
-    from tactopt.hands import HandError, hands
+    from tactopt.envs.tasks import hand_rows
     from tactopt.hands.spec import load_hand_spec
 
     for p in spec:  # every spec checked before anything is shown
         load_hand_spec(p)
-    rows = []
-    for h in hands():
-        try:
-            info = {
-                "touch_sensors": len(h.sensors),
-                "channels": h.n_channels,
-                "configs": list(h.config_names),
-            }
-        except HandError as e:  # a built-in hand whose model file is missing: say so, list the rest
-            info = {"touch_sensors": None, "channels": None, "configs": [], "problem": str(e)}
-        tasks = [t.name for t in TASKS.values() if t.hand == h.name]
-        rows.append({**h.to_dict(), **info, "tasks": tasks})
+    rows = hand_rows()
     if fmt is Format.json:
         print(json.dumps(rows, indent=2))
         return
-    out.print(
-        listing(
-            "hands",
-            [
-                (
-                    r["name"],
-                    r["description"],
-                    [
-                        ("fingers", ", ".join(r["fingers"])),
-                        ("touch sensors", "-" if r["touch_sensors"] is None else str(r["touch_sensors"])),
-                        ("channels", "-" if r["channels"] is None else str(r["channels"])),
-                        ("configs", ", ".join(r["configs"]) or r.get("problem", "")),
-                        ("tasks", ", ".join(r["tasks"]) or "-"),
-                    ],
-                )
-                for r in rows
-            ],
-        )
-    )
+    print_hands(rows)
 
 
 @configs_app.command("list", epilog="details: docs/cli.md#configs-list")
@@ -121,46 +65,7 @@ def configs_list(hand: str | None = HandOpt):
     """The built-in configurations and how to name subsets.
 
     The Shadow Hand's are the paper's (Section IV-A); with --hand, that hand's."""
-    from tactopt import configs as C
-
-    h = _hand(hand) if hand is not None else None  # a hand spec is read once
-    if h is not None and h.name != "shadow":
-        t = Table(title=f"built-in configurations of {h.name}")
-        for col in ("name", "channels", "raw sensors", "rule"):
-            t.add_column(col, justify="right" if col in ("channels", "raw sensors") else "left")
-        for n in h.config_names:
-            c = C.builtin(n, h)
-            rule = "no touch (proprioception only)" if n == "A0" else "every channel of the hand"
-            t.add_row(n, str(c.n_channels), str(len(c.sensor_names)), rule)
-        out.print(t)
-        out.print(
-            f"Subsets: '{h.base_config}[{h.channel_names[0]},{h.channel_names[-1]}]' or a {h.n_channels}-character"
-            " 0/1 mask in the order " + ",".join(h.channel_names) + "; files: NAME.toml / NAME.json."
-        )
-        return
-
-    t = Table(title="built-in configurations")
-    t.add_column("name")
-    t.add_column("channels", justify="right")
-    t.add_column("raw sensors", justify="right")
-    t.add_column("rule")
-    rules = {
-        "A92": "every sensor its own channel",
-        "A62": "dorsal sensors removed",
-        "A39": "front sensors of each phalanx merged",
-        "A29": "joint spheres removed except fingertips",
-        "A21": "palm + metacarpal merged into Palm",
-        "A0": "no touch (proprioception only)",
-    }
-    for n in C.BUILTIN_NAMES:
-        c = C.builtin(n)
-        t.add_row(n, str(c.n_channels), str(len(c.sensor_names)), rules[n])
-    out.print(t)
-    out.print(
-        "Subsets: 'A21[Thumb2,Ring2]' or a 21-character 0/1 mask in the order "
-        + ",".join(C.A21_CHANNELS)
-        + "; files: NAME.toml / NAME.json."
-    )
+    print_configs(_hand(hand))
 
 
 @configs_app.command("show", epilog="details: docs/cli.md#configs-show")
@@ -174,18 +79,13 @@ def configs_show(
     """One configuration's channels and their raw sensors.
 
     Each channel is the OR of its raw sensors."""
-    from tactopt import configs as C
+    from tactopt.configs import resolve
 
-    c = C.resolve(name, hand=_hand(hand) if hand is not None else None)
+    c = resolve(name, hand=_hand(hand) if hand is not None else None)
     if fmt is Format.json:
         print(json.dumps(c.to_dict(), indent=2))
         return
-    t = Table(title=f"{c.name}: {c.n_channels} channels")
-    t.add_column("channel")
-    t.add_column("raw sensors")
-    for ch in c.channels:
-        t.add_row(ch.name, ", ".join(s.removeprefix("robot0:TS_") for s in ch.sensors))
-    out.print(t)
+    print_config(c)
 
 
 @app.command(epilog="details: docs/cli.md#export")

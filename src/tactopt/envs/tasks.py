@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tactopt.errors import InputError
-from tactopt.hands import Hand, get_hand
+from tactopt.hands import Hand, HandError, get_hand, hands
 
 
 class TouchMode(str, enum.Enum):
@@ -124,3 +124,20 @@ def task_hand(task: str) -> Hand:
 
 def env_id(task: str, touch: TouchMode | str = TouchMode.BOOLEAN, dense: bool = False) -> str:
     return resolve_task(task).env_id(TouchMode(touch), dense)
+
+
+def hand_rows() -> list[dict]:
+    """Every registered hand as a JSON-able row: its facts, sensors, channels, configurations
+    and tasks (`tactopt hands`). A hand whose model cannot be read says why in ``problem``."""
+    rows = []
+    for h in hands():
+        try:
+            info = {
+                "touch_sensors": len(h.sensors),
+                "channels": h.n_channels,
+                "configs": list(h.config_names),
+            }
+        except HandError as e:  # a built-in hand whose model file is missing: say so, list the rest
+            info = {"touch_sensors": None, "channels": None, "configs": [], "problem": str(e)}
+        rows.append({**h.to_dict(), **info, "tasks": [t.name for t in TASKS.values() if t.hand == h.name]})
+    return rows

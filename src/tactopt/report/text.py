@@ -589,3 +589,88 @@ def guide_table(guide) -> Table:
             row.append(f"{robust[k].mean:.3f} \u00b1 {robust[k].se:.3f}")
         t.add_row(*row)
     return t
+
+
+# -- lookups: `sensors`, `hands`, `configs list|show` ------------------------------------------
+
+#: What each of the paper's configurations keeps (Sec. IV-A), as `tactopt configs list` says it.
+CONFIG_RULES = {
+    "A92": "every sensor its own channel",
+    "A62": "dorsal sensors removed",
+    "A39": "front sensors of each phalanx merged",
+    "A29": "joint spheres removed except fingertips",
+    "A21": "palm + metacarpal merged into Palm",
+    "A0": "no touch (proprioception only)",
+}
+
+
+def print_sensors(hand) -> None:
+    """A hand's touch sensors: finger, segment, face, category, observation index, position (mm)."""
+    s = hand.sensors
+    title = (
+        f"{len(s)} touch sensors (robot0:TS_*)"
+        if hand.name == "shadow"
+        else f"{hand.name}: {len(s)} touch sensors"
+    )
+    t = Table(title=title)
+    for col in ("#", "name", "finger", "segment", "face", "category", "obs", "position (mm)"):
+        t.add_column(col)
+    for x in s:
+        pos = ",".join(f"{1000 * v:.0f}" for v in x.position)
+        t.add_row(str(x.touch_index), x.short, x.finger.value, x.segment.value, x.face.value, x.category.value, str(x.obs_index), pos)  # fmt: skip
+    out.print(t)
+
+
+def print_hands(rows: Sequence[Mapping]) -> None:
+    """`tactopt hands`: one entry per hand (the rows of :func:`tactopt.envs.tasks.hand_rows`)."""
+
+    def dash(v) -> str:
+        return "-" if v is None else str(v)
+
+    entries = [
+        (
+            r["name"],
+            r["description"],
+            [
+                ("fingers", ", ".join(r["fingers"])),
+                ("touch sensors", dash(r["touch_sensors"])),
+                ("channels", dash(r["channels"])),
+                ("configs", ", ".join(r["configs"]) or r.get("problem", "")),
+                ("tasks", ", ".join(r["tasks"]) or "-"),
+            ],
+        )
+        for r in rows
+    ]
+    out.print(listing("hands", entries))
+
+
+def print_configs(hand) -> None:
+    """`tactopt configs list`: a hand's built-in configurations and how to name subsets."""
+    from tactopt.configs import builtin
+
+    shadow = hand.name == "shadow"
+    t = Table(title="built-in configurations" + ("" if shadow else f" of {hand.name}"))
+    for col in ("name", "channels", "raw sensors", "rule"):
+        t.add_column(col, justify="right" if col in ("channels", "raw sensors") else "left")
+    for n in hand.config_names:
+        c = builtin(n, hand)
+        rule = CONFIG_RULES[n] if shadow else CONFIG_RULES["A0"] if n == "A0" else "every channel of the hand"
+        t.add_row(n, str(c.n_channels), str(len(c.sensor_names)), rule)
+    out.print(t)
+    first, last = hand.channel_names[0], hand.channel_names[-1]
+    example = "A21[Thumb2,Ring2]" if shadow else f"{hand.base_config}[{first},{last}]"
+    out.print(
+        f"Subsets: '{example}' or a {hand.n_channels}-character 0/1 mask in the order "
+        + ",".join(hand.channel_names)
+        + "; files: NAME.toml / NAME.json."
+    )
+
+
+def print_config(c) -> None:
+    """`tactopt configs show`: one configuration's channels, each the OR of its raw sensors."""
+    t = Table(title=f"{c.name}: {c.n_channels} channels")
+    t.add_column("channel")
+    t.add_column("raw sensors")
+    for ch in c.channels:
+        t.add_row(ch.name, ", ".join(s.removeprefix("robot0:TS_") for s in ch.sensors))
+    out.print(t)
