@@ -75,11 +75,13 @@ from sklearn.base import BaseEstimator
 from sklearn.linear_model import Lasso
 from sklearn.utils.validation import check_is_fitted
 
+from tactopt.analysis import paper as paper_method
 from tactopt.analysis.csvio import read_runs_csv
 from tactopt.analysis.strategies import classify_posterior, ols_effects
 from tactopt.configs import A21_CHANNELS, N_A21, mask_to_config, mask_to_string
 from tactopt.errors import InputError
 from tactopt.hands import Hand, get_hand
+from tactopt.method import Method, parse_method
 
 BENEFICIAL, DETRIMENTAL, REDUNDANT = "beneficial", "detrimental", "redundant"
 GROUP_NAMES = ("D1", "D2", "D3", "D4", "D5", "D6")
@@ -784,10 +786,13 @@ def multitask_importance_from_csv(
     random_state: int = 0,
     classify: str | None = None,
     hand: str | Hand | None = None,
+    method: str | Method = Method.default,
 ) -> dict:
     """Multi-task importance (:class:`MultiTaskImportance`) from ``runs.csv`` with a ``task`` column.
 
     ``hand``: whose configurations the rows are (default the Shadow Hand's A21 subsets).
+    ``method="paper"``: Sec. IV-C's ``lambda`` and sign partition (``alpha`` and ``classify``
+    are then ignored), as :func:`~tactopt.analysis.asktell.importance_from_csv` does.
     ``classify``: the three-way rule; by default as the single-task analysis chooses
     (:func:`~tactopt.analysis.asktell.importance_from_csv`): ``"posterior"`` when a
     (task, configuration) has one seed, where the bootstrap can only resample
@@ -812,6 +817,8 @@ def multitask_importance_from_csv(
     """
     if mode not in MULTI_TASK_MODES:
         raise InputError(f"unknown multi-task mode {mode!r}; choose one of {list(MULTI_TASK_MODES)}")
+    if parse_method(method) is Method.paper:
+        alpha, classify = paper_method.ALPHA, paper_method.CLASSIFY
     h = get_hand(hand)
     names = h.channel_names
     table = read_runs_csv(path, hand=h)

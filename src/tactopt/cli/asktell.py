@@ -5,15 +5,9 @@ from __future__ import annotations
 import enum
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import typer
-from rich.table import Table
 
-from tactopt.method import Method
-
-if TYPE_CHECKING:  # numpy-backed: not imported for `--help`
-    pass
 from tactopt.cli.options import (
     MAX_BATCH,
     MAX_BOOTSTRAP,
@@ -28,9 +22,9 @@ from tactopt.cli.options import (
     _as_options,
     _csv_hand,
     app,
-    out,
 )
-from tactopt.report.text import print_csv_importance, print_json
+from tactopt.method import Method
+from tactopt.report.text import print_csv_importance, print_json, print_predictions
 
 
 @app.command(epilog="details: docs/cli.md#suggest")
@@ -110,6 +104,7 @@ def importance(
 
     Lasso importance (Eq. 4), the three-way partition and D1..D6."""
     from tactopt.analysis.asktell import importance_from_csv
+    from tactopt.analysis.importance import multitask_importance_from_csv
 
     if not runs_csv.exists():  # a directory, binary file ... are named by read_runs_csv
         raise UsageError(f"runs file {str(runs_csv)!r} does not exist")
@@ -117,7 +112,9 @@ def importance(
     if multi_task is not None:
         if task is not None:
             raise UsageError("--task and --multi-task exclude each other (--multi-task uses every task)")
-        res = _multitask_importance(runs_csv, multi_task, n_bootstrap, method, hand)
+        res = multitask_importance_from_csv(
+            runs_csv, mode=multi_task.value, n_bootstrap=n_bootstrap, hand=hand, method=method
+        )
     else:
         res = importance_from_csv(runs_csv, n_bootstrap=n_bootstrap, task=task, method=method, hand=hand)
     if four_finger:
@@ -128,18 +125,6 @@ def importance(
         print_json(res)
     else:
         print_csv_importance(res)
-
-
-def _multitask_importance(
-    runs_csv: Path, mode: MultiTask, n_bootstrap: int, method: Method, hand: str
-) -> dict:
-    from tactopt.analysis import paper as paper_method
-    from tactopt.analysis.importance import multitask_importance_from_csv
-
-    paper = {"alpha": paper_method.ALPHA, "classify": paper_method.CLASSIFY} if method is Method.paper else {}
-    return multitask_importance_from_csv(
-        runs_csv, mode=mode.value, n_bootstrap=n_bootstrap, hand=hand, **paper
-    )
 
 
 class PredictModelOpt(str, enum.Enum):
@@ -177,9 +162,4 @@ def predict(
     if fmt is Format.json:
         print(json.dumps([p.to_dict() for p in preds], indent=2))
         return
-    t = Table(title=f"predicted success ({model.value}, 95% interval) from {runs_csv}")
-    for c in ("config", "mean", "interval", "trained"):
-        t.add_column(c)
-    for p in preds:
-        t.add_row(p.config, f"{p.mean:.3f}", f"[{p.lo:.3f}, {p.hi:.3f}]", "yes" if p.trained else "no")
-    out.print(t)
+    print_predictions(preds, model.value, runs_csv)

@@ -674,3 +674,13 @@ def print_config(c) -> None:
     for ch in c.channels:
         t.add_row(ch.name, ", ".join(s.removeprefix("robot0:TS_") for s in ch.sensors))
     out.print(t)
+
+
+def print_predictions(preds, model: str, runs_csv) -> None:
+    """`tactopt predict`: each layout's predicted success with its 95% interval."""
+    t = Table(title=f"predicted success ({model}, 95% interval) from {runs_csv}")
+    for c in ("config", "mean", "interval", "trained"):
+        t.add_column(c)
+    for p in preds:
+        t.add_row(p.config, f"{p.mean:.3f}", f"[{p.lo:.3f}, {p.hi:.3f}]", "yes" if p.trained else "no")
+    out.print(t)
