@@ -328,6 +328,9 @@ def test_the_python_api_builds_and_checks_the_evaluators_as_the_cli_does(tmp_pat
         ({"method": "paper", "max_evals": 5}, "max_evals", "does not apply to method 'paper'"),
         ({"method": "paper", "runs_budget": 12}, "runs_budget", "does not apply to method 'paper'"),
         ({"strategy": "uncertainty", "max_evals": 500}, "max_evals", "max_evals 500"),
+        ({"task": "blok"}, "task", "unknown task 'blok'"),
+        ({"verify_tasks": ("block", "eg")}, "verify_tasks", "unknown task 'eg'"),
+        ({"transfer": (("block", "capsul"),)}, "transfer", "unknown task 'capsul'"),
     ],
 )
 def test_the_python_api_refuses_what_the_cli_refuses(kwargs, field, words):

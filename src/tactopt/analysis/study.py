@@ -304,10 +304,8 @@ class PipelineConfig:
         fields_tasks += [("transfer", t) for p in self.transfer for t in p]
         for name, t in fields_tasks:
             try:
-                owner = task_hand(t).name
+                owner = task_hand(t).name  # an unregistered task: an error listing the tasks
             except InputError as e:
-                if h.name == "shadow":  # the Shadow's synthetic tasks need no registered env
-                    continue
                 raise PipelineConfigError(name, str(e)) from None
             if owner != h.name:
                 raise PipelineConfigError(

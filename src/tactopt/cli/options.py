@@ -344,7 +344,7 @@ def _pipeline_config(
             task=task,
             evaluator=kind.value,
             seeds=_seeds(seeds),
-            **_study_tasks(task, verify_tasks, transfer),
+            **_study_tasks(verify_tasks, transfer),
             landscape=landscape if kind is EvaluatorKind.synthetic else None,
             stage1_configs=None if stage1 is None else tuple(_split(stage1)),
             cross_robot=tuple(_split(cross_robot)),
@@ -370,17 +370,14 @@ def _as_options():
         raise _option_error(e) from None
 
 
-def _study_tasks(task: str, verify_tasks: str | None, transfer: str) -> dict:
-    """``--verify-tasks`` and ``--transfer`` parsed (PipelineConfig fields); every task named is a known one.
-
-    ``--verify-tasks`` not given stays None: PipelineConfig fills in the hand's default.
-    """
-    from tactopt.envs import resolve_task
-
-    verify, pairs = _split(verify_tasks or ""), _transfer_pairs(transfer)
-    for t in [task, *verify, *(x for p in pairs for x in p)]:
-        resolve_task(t)  # PipelineConfig takes any name; the env registry knows the tasks
-    return {"verify_tasks": None if verify_tasks is None else tuple(verify), "transfer": pairs}
+def _study_tasks(verify_tasks: str | None, transfer: str) -> dict:
+    """``--verify-tasks`` and ``--transfer`` split (PipelineConfig fields, which it checks);
+    ``--verify-tasks`` not given stays None: PipelineConfig fills in the hand's default."""
+    verify = _split(verify_tasks or "")
+    return {
+        "verify_tasks": None if verify_tasks is None else tuple(verify),
+        "transfer": _transfer_pairs(transfer),
+    }
 
 
 def _transfer_pairs(text: str) -> tuple[tuple[str, str], ...]:
