@@ -30,7 +30,6 @@ that, runs are listed by configuration only).
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import time
@@ -170,7 +169,11 @@ def summary(a) -> None:
         means = ", ".join(f"{k} {got[k]['mean']:.3f}" for k in LABELS)
         statements.append(
             f"{hand}: {order} (means {means}); "
-            + (f"separated at 95%: {', '.join(sep)}" if sep else "no step separated at 95% (seed-level t-tests)")
+            + (
+                f"separated at 95%: {', '.join(sep)}"
+                if sep
+                else "no step separated at 95% (seed-level t-tests)"
+            )
             + f"; paper: {PAPER_ORDER}"
         )
     d = {
@@ -191,7 +194,9 @@ def summary(a) -> None:
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("part", choices=("part", "summary"), help="part: run (or resume) the study; summary: the JSON")
+    p.add_argument(
+        "part", choices=("part", "summary"), help="part: run (or resume) the study; summary: the JSON"
+    )
     p.add_argument("--store", type=Path, default=STORE)
     p.add_argument("--out", type=Path, default=OUT)
     a = p.parse_args(argv)
