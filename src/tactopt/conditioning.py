@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tactopt.configs import Config, resolve
+from tactopt.configs import Config, canonical_name, resolve
 from tactopt.errors import InputError
 
 #: Mixed into each episode's reset seed to draw its subset (a stream separate from the env's).
@@ -137,7 +137,7 @@ class ConditionedConfig:
 
     Parameters
     ----------
-    base : the configuration whose channel layout the observation keeps.
+    base : the configuration whose channel layout the observation keeps (or its name, read here).
     dist : the per-episode subset distribution; ``list`` entries must be subsets of ``base``.
     """
 
@@ -161,7 +161,7 @@ class ConditionedConfig:
     @classmethod
     def fixed(cls, base: Config | str, config: Config | str) -> ConditionedConfig:
         """Every episode with exactly ``config`` present (how a configuration is evaluated)."""
-        return cls(resolve(base), MaskDistribution("list", subsets=(resolve(config).name,)))
+        return cls(base, MaskDistribution("list", subsets=(canonical_name(config),)))  # base: __post_init__
 
     @property
     def n_channels(self) -> int:

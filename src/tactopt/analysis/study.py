@@ -56,7 +56,7 @@ from tactopt.analysis.strategies import (
     runs_plan,
 )
 from tactopt.conditioning import ConditionedConfig, MaskDistribution
-from tactopt.configs import ConfigError, canonical_name, resolve
+from tactopt.configs import ConfigError, canonical_name
 from tactopt.envs.tasks import task_hand
 from tactopt.errors import FieldError, InputError
 from tactopt.hands import get_hand
@@ -576,7 +576,7 @@ def check_evaluator_options(
                 f"{amortized['episodes']}: use a multiple of 50 (the t-tests' 50 blocks)",
             )
         # an unsamplable distribution (or a list entry outside the base) fails here
-        ConditionedConfig(resolve(amortized["base"]), MaskDistribution.parse(amortized["mask_dist"]))
+        ConditionedConfig(amortized["base"], MaskDistribution.parse(amortized["mask_dist"]))
 
 
 def make_study_evaluator(

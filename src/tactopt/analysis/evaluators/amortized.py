@@ -35,7 +35,6 @@ from tactopt.analysis.evaluators.base import (
     config_name,
 )
 from tactopt.conditioning import ConditionedConfig, MaskDistribution, presence
-from tactopt.configs import resolve
 from tactopt.errors import EvaluationError, InputError
 
 # SourceRunError and check_source live in the runner, whose `evaluate` jobs check the source
@@ -166,7 +165,7 @@ class AmortizedEvaluator:
             mask_dist = MaskDistribution.from_dict(self.source.spec.params["conditioning"])
         elif not isinstance(mask_dist, MaskDistribution):
             mask_dist = MaskDistribution.parse(str(mask_dist))
-        self.conditioned = ConditionedConfig(resolve(base), mask_dist)  # validates
+        self.conditioned = ConditionedConfig(base, mask_dist)  # reads and validates the base
         self.base = self.conditioned.base
         self.mask_dist = mask_dist
         self.episodes, self.episode_seed = int(episodes), int(episode_seed)
