@@ -128,7 +128,9 @@ def test_the_pipeline_runs_on_amortized_estimates(source):
         def evaluate(self, requests):
             self.asked += [r.config.name for r in requests]  # a request carries its Config
             return [
-                ConfigResult(r.config.name, r.task, r.budget, (SeedResult(r.config.name, r.task, 0, 0.1, (0.1,) * 50),))
+                ConfigResult(
+                    r.config.name, r.task, r.budget, (SeedResult(r.config.name, r.task, 0, 0.1, (0.1,) * 50),)
+                )
                 for r in requests
             ]
 

@@ -9,8 +9,9 @@ import pytest
 from scipy.stats import spearmanr
 from sklearn.linear_model import Lasso
 
+from tactopt.analysis.asktell import multitask_importance_from_csv
 from tactopt.analysis.designs import plackett_burman
-from tactopt.analysis.importance import MultiTaskImportance, multitask_importance_from_csv
+from tactopt.analysis.importance import MultiTaskImportance
 from tactopt.cli import main
 from tactopt.configs import A21_CHANNELS, N_A21
 from tactopt.errors import InputError

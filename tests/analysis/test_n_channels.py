@@ -265,7 +265,8 @@ def test_synthetic_evaluator_of_allegro(tmp_path):
 
 
 def test_multitask_importance_over_17_channels(tmp_path):
-    from tactopt.analysis.importance import MultiTaskImportance, multitask_importance_from_csv
+    from tactopt.analysis.asktell import multitask_importance_from_csv
+    from tactopt.analysis.importance import MultiTaskImportance
     from tactopt.configs import mask_to_config
 
     rng = np.random.default_rng(6)

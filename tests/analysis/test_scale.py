@@ -9,7 +9,7 @@ from sklearn.linear_model import Lasso
 
 from tactopt.analysis import csvio
 from tactopt.analysis.asktell import _observations
-from tactopt.analysis.importance import LassoImportance, _BinaryMoments, _group_rows
+from tactopt.analysis.importance import LassoImportance, _BinaryMoments, group_rows
 from tactopt.analysis.strategies import STRATEGIES, make_strategy
 from tactopt.analysis.surrogate import masks_to_ints
 from tactopt.configs import A21_CHANNELS, config_to_mask, mask_to_config, mask_to_string, resolve
@@ -139,7 +139,7 @@ def test_csv_fast_path_leaves_the_unusual_to_resolve(tmp_path, cfg):
 def test_group_rows_numbers_configurations_as_unique_rows_does():
     X, _ = _rows(6, n=300, n_distinct=80)
     ref = np.unique(X.astype(np.int8), axis=0, return_inverse=True)[1].ravel()
-    np.testing.assert_array_equal(_group_rows(X.astype(float)), ref)
+    np.testing.assert_array_equal(group_rows(X.astype(float)), ref)
 
 
 def test_point_estimate_is_the_plain_config_mean_fit():

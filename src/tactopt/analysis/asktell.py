@@ -16,7 +16,13 @@ import numpy as np
 
 from tactopt.analysis import paper as paper_method
 from tactopt.analysis.csvio import read_runs_csv
-from tactopt.analysis.importance import LassoImportance, verification_groups
+from tactopt.analysis.importance import (
+    MULTI_TASK_MODES,
+    LassoImportance,
+    MultiTaskImportance,
+    group_rows,
+    verification_groups,
+)
 from tactopt.analysis.signal import anchor_pairs, assess_signal
 from tactopt.analysis.strategies import (
     DEFAULT_STRATEGY,
@@ -268,4 +274,93 @@ def importance_from_csv(
     )
 
 
-__all__ = ["importance_from_csv", "suggest_from_csv"]
+def multitask_importance_from_csv(
+    path,
+    mode: str = "shared",
+    alpha: float = 0.001,
+    n_bootstrap: int = 200,
+    random_state: int = 0,
+    classify: str | None = None,
+    hand: str | Hand | None = None,
+    method: str | Method = Method.default,
+) -> dict:
+    """Multi-task importance (:class:`MultiTaskImportance`) from ``runs.csv`` with a ``task`` column.
+
+    ``hand``: whose configurations the rows are (default the Shadow Hand's A21 subsets).
+    ``method="paper"``: Sec. IV-C's ``lambda`` and sign partition (``alpha`` and ``classify``
+    are then ignored), as :func:`~tactopt.analysis.asktell.importance_from_csv` does.
+    ``classify``: the three-way rule; by default as the single-task analysis chooses
+    (:func:`~tactopt.analysis.asktell.importance_from_csv`): ``"posterior"`` when a
+    (task, configuration) has one seed, where the bootstrap can only resample
+    configurations, else ``"interval"`` (the seed bootstrap).
+
+    Returns
+    -------
+    dict
+        ``{"mode", "tasks", "offsets": {task: b0}, "channels": [{"name", "coef",
+        "normalized", "class", "ci", "rank"[, "per_task"]}], "ranking": [names],
+        "groups": {"D1": [names], ...}, "group_configs": {"D1": name} (shared mode; the
+        thresholds of D2/D3 are in coefficient units, which the pooled normalized score of
+        per-task mode is not),
+        "n_configs", "n_observations", "ignored_rows", "classify"}`` (``classify``: the rule
+        the classes came from, after any fallback, as ``partition_rule_``)
+
+    Raises
+    ------
+    InputError
+        On a malformed file (:class:`~tactopt.analysis.csvio.RunsCSVError`), no A21 rows,
+        a row without a task, or an unknown ``mode``.
+    """
+    if mode not in MULTI_TASK_MODES:
+        raise InputError(f"unknown multi-task mode {mode!r}; choose one of {list(MULTI_TASK_MODES)}")
+    if parse_method(method) is Method.paper:
+        alpha, classify = paper_method.ALPHA, paper_method.CLASSIFY
+    h = get_hand(hand)
+    names = h.channel_names
+    table = read_runs_csv(path, hand=h)
+    if len(table) == 0:
+        raise InputError(f"{path}: no runs of {h.base_config} subsets to analyse")
+    missing = [r for r, t in zip(table.rows, table.tasks) if t is None]
+    if missing:
+        raise InputError(
+            f"{path}: row {missing[0]} has no task; a multi-task analysis needs a 'task' on every row"
+        )
+    if classify is None:
+        # the rule choice of importance_from_csv and ImportanceStage, per (task, configuration)
+        task_id = np.unique(np.asarray(table.tasks, dtype=str), return_inverse=True)[1].ravel()
+        _, n_seeds = np.unique(np.c_[task_id, group_rows(table.masks)], axis=0, return_counts=True)
+        classify = "posterior" if (n_seeds < 2).any() else "interval"
+    try:
+        imp = MultiTaskImportance(
+            mode=mode,
+            alpha=alpha,
+            n_bootstrap=n_bootstrap,
+            random_state=random_state,
+            classify=classify,
+            n_channels=h.n_channels,
+        ).fit(table.masks.astype(float), table.success, table.tasks)
+    except ValueError as e:
+        raise InputError(f"{path}: {e}") from None
+    rank_of = {int(j): k + 1 for k, j in enumerate(imp.ranking_)}
+    channels = imp.channels(names)
+    for j, c in enumerate(channels):
+        c["rank"] = rank_of[j]
+    out = {
+        "mode": mode,
+        "tasks": imp.tasks_,
+        "offsets": imp.offsets_,
+        "channels": channels,
+        "ranking": [names[j] for j in imp.ranking_],
+        "n_configs": imp.n_configs_,
+        "n_observations": imp.n_observations_,
+        "ignored_rows": list(table.ignored),
+        "classify": imp.partition_rule_,
+    }
+    if mode == "shared":
+        groups = verification_groups(imp.coef_)
+        out["groups"] = {k: [names[j] for j in np.flatnonzero(m)] for k, m in groups.items()}
+        out["group_configs"] = {k: mask_to_config(m, h).name for k, m in groups.items()}
+    return out
+
+
+__all__ = ["importance_from_csv", "multitask_importance_from_csv", "suggest_from_csv"]

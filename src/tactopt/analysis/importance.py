@@ -75,13 +75,9 @@ from sklearn.base import BaseEstimator
 from sklearn.linear_model import Lasso
 from sklearn.utils.validation import check_is_fitted
 
-from tactopt.analysis import paper as paper_method
-from tactopt.analysis.csvio import read_runs_csv
 from tactopt.analysis.strategies import classify_posterior, ols_effects
 from tactopt.configs import A21_CHANNELS, N_A21, mask_to_config, mask_to_string
-from tactopt.errors import InputError
 from tactopt.hands import Hand, get_hand
-from tactopt.method import Method, parse_method
 
 BENEFICIAL, DETRIMENTAL, REDUNDANT = "beneficial", "detrimental", "redundant"
 GROUP_NAMES = ("D1", "D2", "D3", "D4", "D5", "D6")
@@ -94,7 +90,7 @@ POSTERIOR_BAND = 0.01
 RESAMPLING = ("auto", "seeds", "configurations")
 
 
-def _group_rows(X: np.ndarray) -> np.ndarray:
+def group_rows(X: np.ndarray) -> np.ndarray:
     """Group id per row: identical masks share a configuration.
 
     Ids follow the rows' lexicographic order (column 0 first), as ``np.unique(X, axis=0)``
@@ -218,11 +214,7 @@ class LassoImportance(BaseEstimator):
             raise ValueError(f"unknown classify {self.classify!r}; choose one of {rules}")
         if self.resample not in RESAMPLING:
             raise ValueError(f"unknown resample {self.resample!r}; choose one of {list(RESAMPLING)}")
-        g = (
-            _group_rows(X)
-            if groups is None
-            else np.unique(np.asarray(groups), return_inverse=True)[1].ravel()
-        )
+        g = group_rows(X) if groups is None else np.unique(np.asarray(groups), return_inverse=True)[1].ravel()
         # Rows sorted by configuration: configuration i holds ys[starts[i] : starts[i] + sizes[i]].
         # Array operations over all rows, not a scan of all rows per configuration.
         order = np.argsort(g, kind="stable")
@@ -681,9 +673,7 @@ class MultiTaskImportance(BaseEstimator):
         self.tasks_, t_of_row = (list(v) for v in np.unique(tasks.astype(str), return_inverse=True))
         t_of_row = np.asarray(t_of_row).ravel()
         cfg = (
-            _group_rows(X)
-            if groups is None
-            else np.unique(np.asarray(groups), return_inverse=True)[1].ravel()
+            group_rows(X) if groups is None else np.unique(np.asarray(groups), return_inverse=True)[1].ravel()
         )
         # a configuration is one (task, configuration) pair: its rows are that task's seeds
         g = np.unique(np.c_[t_of_row, cfg], axis=0, return_inverse=True)[1].ravel()
@@ -776,92 +766,3 @@ class MultiTaskImportance(BaseEstimator):
             for j, c in enumerate(out):
                 c["per_task"] = {t: float(self.task_coef_[i, j]) for i, t in enumerate(self.tasks_)}
         return out
-
-
-def multitask_importance_from_csv(
-    path,
-    mode: str = "shared",
-    alpha: float = 0.001,
-    n_bootstrap: int = 200,
-    random_state: int = 0,
-    classify: str | None = None,
-    hand: str | Hand | None = None,
-    method: str | Method = Method.default,
-) -> dict:
-    """Multi-task importance (:class:`MultiTaskImportance`) from ``runs.csv`` with a ``task`` column.
-
-    ``hand``: whose configurations the rows are (default the Shadow Hand's A21 subsets).
-    ``method="paper"``: Sec. IV-C's ``lambda`` and sign partition (``alpha`` and ``classify``
-    are then ignored), as :func:`~tactopt.analysis.asktell.importance_from_csv` does.
-    ``classify``: the three-way rule; by default as the single-task analysis chooses
-    (:func:`~tactopt.analysis.asktell.importance_from_csv`): ``"posterior"`` when a
-    (task, configuration) has one seed, where the bootstrap can only resample
-    configurations, else ``"interval"`` (the seed bootstrap).
-
-    Returns
-    -------
-    dict
-        ``{"mode", "tasks", "offsets": {task: b0}, "channels": [{"name", "coef",
-        "normalized", "class", "ci", "rank"[, "per_task"]}], "ranking": [names],
-        "groups": {"D1": [names], ...}, "group_configs": {"D1": name} (shared mode; the
-        thresholds of D2/D3 are in coefficient units, which the pooled normalized score of
-        per-task mode is not),
-        "n_configs", "n_observations", "ignored_rows", "classify"}`` (``classify``: the rule
-        the classes came from, after any fallback, as ``partition_rule_``)
-
-    Raises
-    ------
-    InputError
-        On a malformed file (:class:`~tactopt.analysis.csvio.RunsCSVError`), no A21 rows,
-        a row without a task, or an unknown ``mode``.
-    """
-    if mode not in MULTI_TASK_MODES:
-        raise InputError(f"unknown multi-task mode {mode!r}; choose one of {list(MULTI_TASK_MODES)}")
-    if parse_method(method) is Method.paper:
-        alpha, classify = paper_method.ALPHA, paper_method.CLASSIFY
-    h = get_hand(hand)
-    names = h.channel_names
-    table = read_runs_csv(path, hand=h)
-    if len(table) == 0:
-        raise InputError(f"{path}: no runs of {h.base_config} subsets to analyse")
-    missing = [r for r, t in zip(table.rows, table.tasks) if t is None]
-    if missing:
-        raise InputError(
-            f"{path}: row {missing[0]} has no task; a multi-task analysis needs a 'task' on every row"
-        )
-    if classify is None:
-        # the rule choice of importance_from_csv and ImportanceStage, per (task, configuration)
-        task_id = np.unique(np.asarray(table.tasks, dtype=str), return_inverse=True)[1].ravel()
-        _, n_seeds = np.unique(np.c_[task_id, _group_rows(table.masks)], axis=0, return_counts=True)
-        classify = "posterior" if (n_seeds < 2).any() else "interval"
-    try:
-        imp = MultiTaskImportance(
-            mode=mode,
-            alpha=alpha,
-            n_bootstrap=n_bootstrap,
-            random_state=random_state,
-            classify=classify,
-            n_channels=h.n_channels,
-        ).fit(table.masks.astype(float), table.success, table.tasks)
-    except ValueError as e:
-        raise InputError(f"{path}: {e}") from None
-    rank_of = {int(j): k + 1 for k, j in enumerate(imp.ranking_)}
-    channels = imp.channels(names)
-    for j, c in enumerate(channels):
-        c["rank"] = rank_of[j]
-    out = {
-        "mode": mode,
-        "tasks": imp.tasks_,
-        "offsets": imp.offsets_,
-        "channels": channels,
-        "ranking": [names[j] for j in imp.ranking_],
-        "n_configs": imp.n_configs_,
-        "n_observations": imp.n_observations_,
-        "ignored_rows": list(table.ignored),
-        "classify": imp.partition_rule_,
-    }
-    if mode == "shared":
-        groups = verification_groups(imp.coef_)
-        out["groups"] = {k: [names[j] for j in np.flatnonzero(m)] for k, m in groups.items()}
-        out["group_configs"] = {k: mask_to_config(m, h).name for k, m in groups.items()}
-    return out

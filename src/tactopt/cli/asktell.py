@@ -103,8 +103,7 @@ def importance(
     """Tell: per-sensor Lasso importance and D-groups from a CSV.
 
     Lasso importance (Eq. 4), the three-way partition and D1..D6."""
-    from tactopt.analysis.asktell import importance_from_csv
-    from tactopt.analysis.importance import multitask_importance_from_csv
+    from tactopt.analysis.asktell import importance_from_csv, multitask_importance_from_csv
 
     if not runs_csv.exists():  # a directory, binary file ... are named by read_runs_csv
         raise UsageError(f"runs file {str(runs_csv)!r} does not exist")
