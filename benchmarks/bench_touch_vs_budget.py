@@ -222,9 +222,28 @@ def statement(rows: list[dict]) -> str:
         f" (se {d['se_paired_episodes']:.3f} over episodes, {d['seed_level_se']:.3f} over seeds;"
         f" separated at 95% beyond +-{margin(d):.3f})"
     )
+    signs = _sign_run(full)
     if not sep:
-        return head + f"; no snapshot up to {last['env_steps']:,} env steps separates A92 from A0"
-    return head + f"; separated at {', '.join(f'{s:,}' for s in sep)} env steps"
+        return head + f"; no snapshot up to {last['env_steps']:,} env steps separates A92 from A0" + signs
+    return head + f"; separated at {', '.join(f'{s:,}' for s in sep)} env steps" + signs
+
+
+def _sign_run(full: list[dict]) -> str:
+    """The run of last snapshots (two or more) where A92 > A0 on every seed, said with its range:
+    a consistent sign the seed-level rule cannot yet call separated, not a test of its own
+    (snapshots of one run are not independent)."""
+    start = len(full)
+    while start > 0 and min(full[start - 1]["A92_minus_A0"]["seed_level"]) > 0:
+        start -= 1
+    tail = full[start:]
+    if len(tail) < 2:
+        return ""
+    d = [x for r in tail for x in r["A92_minus_A0"]["seed_level"]]
+    return (
+        f"; from {tail[0]['env_steps']:,} env steps on, every snapshot has A92 > A0 on every seed"
+        f" (seed-level differences {min(d):+.3f} to {max(d):+.3f}; snapshots of one run are not"
+        " independent, so this is a consistent sign, not a separate test)"
+    )
 
 
 def plot(res: dict, path: Path) -> None:
