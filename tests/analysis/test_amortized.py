@@ -158,3 +158,27 @@ def test_the_pipeline_runs_on_amortized_estimates(source):
     assert {r.spec.params["source_key"] for r in amortized} == {src.key}  # no second source trained
     assert {r.spec.config for r in amortized} >= {d["config"] for d in res.data["design"]}
     assert len(res.data["stats"]) > 0  # the t-tests pair 50 blocks of every configuration
+
+
+def test_another_hands_configuration_is_never_amortized_even_by_a_shared_name(source):
+    """The cross-robot stage's Allegro A0 is not the Shadow Hand's A0: it goes to the fallback
+    (it went to the Shadow source and failed building a spec of A21 on allegro-cube)."""
+    from tactopt.analysis.evaluators import ConfigResult, EvalRequest, SeedResult
+    from tactopt.configs import resolve
+
+    class Fallback:
+        name, synthetic, asked = "rl", False, []
+
+        def evaluate(self, requests):
+            self.asked += [(r.config.hand, r.config.name, r.task) for r in requests]
+            per = (SeedResult(r.config.name, r.task, 0, 0.2, (0.2,) * 50) for r in requests)
+            return [ConfigResult(r.config.name, r.task, r.budget, (p,)) for r, p in zip(requests, per)]
+
+    st, _ = source
+    fallback = Fallback()
+    ev = AmortizedEvaluator(st, episodes=50, fallback=fallback, executor="inline", procs=1)
+    allegro_a0 = resolve("A0", hand="allegro")
+    assert ev.amortizable(resolve("A0")) and ev.amortizable("A0")
+    assert not ev.amortizable(allegro_a0)
+    (r,) = ev.evaluate([EvalRequest(allegro_a0, "allegro-cube", (0,), "smoke")])
+    assert fallback.asked == [("allegro", "A0", "allegro-cube")] and r.mean == 0.2

@@ -35,6 +35,7 @@ from tactopt.analysis.evaluators.base import (
     config_name,
 )
 from tactopt.conditioning import ConditionedConfig, MaskDistribution, presence
+from tactopt.configs import Config
 from tactopt.errors import EvaluationError, InputError
 
 # SourceRunError and check_source live in the runner, whose `evaluate` jobs check the source
@@ -198,8 +199,14 @@ class AmortizedEvaluator:
         }
 
     def amortizable(self, config, source_task: str | None = None) -> bool:
-        """Whether ``config`` is a subset of the base (and not a transfer request)."""
+        """Whether ``config`` is a subset of the base (and not a transfer request).
+
+        A :class:`Config` of another hand never is, even where its name reads as one of the
+        base's (the Allegro's ``A0`` is not the Shadow Hand's: the cross-robot stage's runs
+        go to the fallback)."""
         if source_task is not None:
+            return False
+        if isinstance(config, Config) and config.hand != self.base.hand:
             return False
         try:
             presence(self.base, config_name(config))

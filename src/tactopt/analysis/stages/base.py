@@ -26,7 +26,7 @@ def base_of(hand: str) -> str:
     return get_hand(hand).base_config
 
 
-def fidelity_of(ev: Evaluator, config: str, source_task: str | None = None) -> str:
+def fidelity_of(ev: Evaluator, config: str | Config, source_task: str | None = None) -> str:
     """The fidelity of ``ev``'s numbers for one request (see :class:`Fidelity`)."""
     if getattr(ev, "synthetic", False):
         return Fidelity.synthetic
@@ -103,7 +103,7 @@ class StudyContext:
             self.emit("evaluated", config=r.config, task=task, mean=r.mean)
         return res
 
-    def fidelity(self, config: str, source_task: str | None = None) -> str:
+    def fidelity(self, config: str | Config, source_task: str | None = None) -> str:
         return fidelity_of(self.evaluator, config, source_task)
 
 

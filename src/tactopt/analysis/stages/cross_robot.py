@@ -133,10 +133,11 @@ class CrossRobotStage(Stage):
             by_name = dict(zip(distinct, ctx.evaluate(distinct, task)))
             for k, cfg in lab.items():
                 r = by_name[cfg]
-                runs.append(CrossRobotRun(h.name, k, tuple(r.successes.tolist()), ctx.fidelity(cfg)))
+                fid = ctx.fidelity(ctx.config(cfg, h.name))  # the hand's, not a Shadow name's
+                runs.append(CrossRobotRun(h.name, k, tuple(r.successes.tolist()), fid))
             samples = {task: {k: by_name[cfg].eval_matrix for k, cfg in lab.items()}}
             _, rows = significance_table(samples, cross_robot_comparisons(h.base_config))
-            fid = combine_fidelity(ctx.fidelity(c) for c in distinct)
+            fid = combine_fidelity(ctx.fidelity(ctx.config(c, h.name)) for c in distinct)
             stats += [StatRow(**r, fidelity=fid) for r in rows]
             tasks[h.name], refs[h.name], hand_labels[h.name] = task, h.base_config, lab
         return CrossRobot(
