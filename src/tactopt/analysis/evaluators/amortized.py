@@ -32,7 +32,7 @@ from tactopt.analysis.evaluators.base import (
     EvalRequest,
     Evaluator,
     SeedResult,
-    config_name,
+    as_config,
 )
 from tactopt.conditioning import ConditionedConfig, MaskDistribution, presence
 from tactopt.configs import Config
@@ -209,7 +209,7 @@ class AmortizedEvaluator:
         if isinstance(config, Config) and config.hand != self.base.hand:
             return False
         try:
-            presence(self.base, config_name(config))
+            presence(self.base, as_config(config, hand=self.base.hand))
         except InputError:
             return False
         return True
@@ -222,7 +222,7 @@ class AmortizedEvaluator:
         """
         for c in configs:
             if self.fallback is None:
-                presence(self.base, config_name(c))  # raises, naming the configuration
+                presence(self.base, as_config(c, hand=self.base.hand))  # raises, naming the configuration
         if self.source is not None and task is not None and task != self.source.spec.task:
             raise InputError(
                 f"task {task!r}: source run {self.source.key} was trained on {self.source.spec.task!r}"
@@ -350,9 +350,9 @@ class AmortizedEvaluator:
         in this process, with this evaluator's loaded policy and env pool kept between
         configurations.
         """
-        name = config_name(config)
-        presence(self.base, name)  # a subset of the base, or an InputError naming it
-        spec = amortized_spec(source, name, self.episodes, self.episode_seed)
+        config = as_config(config, hand=self.base.hand)
+        presence(self.base, config)  # a subset of the base, or an InputError naming it
+        spec = amortized_spec(source, config.name, self.episodes, self.episode_seed)
         rec = self.store.get(spec.key)
         if rec is not None and rec.state is RunState.COMPLETE:
             return rec
@@ -373,7 +373,7 @@ class AmortizedEvaluator:
                 raise InputError(
                     f"the amortized evaluator has no zero-shot transfer ({r.source_task} -> {r.task})"
                 )
-            presence(self.base, r.config.name)  # raises, naming the configuration
+            presence(self.base, r.config)  # raises, naming the configuration
         for i in amort:
             self.check([requests[i].config], requests[i].task)
 

@@ -18,7 +18,7 @@ from tactopt.analysis.evaluators.base import (
     seed_result,
 )
 from tactopt.analysis.landscape import COARSE_CHANNELS, SyntheticLandscape
-from tactopt.configs import config_to_mask, resolve
+from tactopt.configs import Config, config_to_mask
 from tactopt.envs.tasks import TASKS
 from tactopt.errors import EvaluationError, InputError, StorageError
 from tactopt.hands import Hand, get_hand
@@ -115,10 +115,10 @@ class SyntheticEvaluator:
         """The registered tasks whose robot is this evaluator's hand."""
         return [t.name for t in TASKS.values() if t.hand == self.hand.name]
 
-    def _mask(self, name: str):
-        if name in COARSE_CHANNELS and self.hand.name == "shadow":
-            return None, COARSE_CHANNELS[name]
-        m = config_to_mask(resolve(name, self.hand))
+    def _mask(self, config: Config):
+        if config.name in COARSE_CHANNELS and self.hand.name == "shadow":
+            return None, COARSE_CHANNELS[config.name]
+        m = config_to_mask(config)
         return m.astype(float), int(m.sum())
 
     def _claim_or_wait(self, spec: RunSpec):
@@ -155,7 +155,8 @@ class SyntheticEvaluator:
                 )
             time.sleep(self.poll_s)
 
-    def _run_one(self, spec: RunSpec) -> SeedResult:
+    def _run_one(self, spec: RunSpec, config: Config) -> SeedResult:
+        """``spec``'s result; ``config`` is its configuration (the request's, not re-read)."""
         rec = self._claim_or_wait(spec)
         if rec is not None:
             return seed_result(rec)
@@ -163,7 +164,7 @@ class SyntheticEvaluator:
         try:
             if self.on_evaluate is not None:
                 self.on_evaluate(spec)
-            x, n_ch = self._mask(spec.config)
+            x, n_ch = self._mask(config)
             out = self.landscape.simulate(spec.config, x, n_ch, spec.task, spec.seed, spec.params["n_epochs"])
             if self.log_epochs:
                 for e, v in enumerate(out["curve"]):
@@ -198,7 +199,8 @@ class SyntheticEvaluator:
         out = []
         for r in requests:
             per = tuple(
-                self._run_one(self.spec(r.config, r.task, s, r.budget, r.source_task)) for s in r.seeds
+                self._run_one(self.spec(r.config, r.task, s, r.budget, r.source_task), r.config)
+                for s in r.seeds
             )
             out.append(ConfigResult(config=r.config.name, task=r.task, budget=r.budget, per_seed=per))
         return out
