@@ -11,8 +11,8 @@ itself, in pipeline order (the README's "Python API" section runs them end to en
   :class:`RunOptions`, :func:`get_budget`, :class:`Budget`;
 * evaluation: :func:`load_policy`, :func:`evaluate` (a loaded policy),
   :func:`evaluate_policy` (any ``policy(o, g) -> u``), :func:`standard_error`;
-* the selection pipeline: :class:`PipelineConfig` (validated once) and :func:`run_study`,
-  giving a :class:`StudyRun` whose ``result`` is the typed :class:`PipelineResult`;
+* the selection pipeline: :class:`PipelineConfig` (validated once) and :class:`Pipeline`,
+  giving a :class:`PipelineRun` whose ``result`` is the typed :class:`PipelineResult`;
   :func:`run_pipeline` (the same from keyword arguments), :class:`SyntheticEvaluator`,
   :class:`SyntheticLandscape`, :func:`make_evaluator`;
 * ask/tell strategies: :func:`make_strategy` (``ask`` / ``tell`` / ``tell_many`` /
@@ -67,11 +67,10 @@ _LAZY: dict[str, str] = {
     "load_policy": "tactopt.training.policy",
     "evaluate": "tactopt.training.policy",
     # the selection pipeline
-    "PipelineConfig": "tactopt.analysis.study",
-    "PipelineConfigError": "tactopt.analysis.study",
-    "run_study": "tactopt.analysis.study",
-    "StudyRun": "tactopt.analysis.study",
-    "PipelineStudy": "tactopt.analysis.study",
+    "PipelineConfig": "tactopt.analysis.pipeline",
+    "PipelineConfigError": "tactopt.analysis.pipeline",
+    "PipelineRun": "tactopt.analysis.pipeline",
+    "Pipeline": "tactopt.analysis.pipeline",
     "PipelineResult": "tactopt.analysis.result",
     "run_pipeline": "tactopt.analysis.pipeline",
     "SyntheticEvaluator": "tactopt.analysis.evaluators",

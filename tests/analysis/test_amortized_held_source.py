@@ -66,9 +66,9 @@ def test_a_holder_that_records_nothing_is_a_clear_error_exit_1(tmp_path, capsys,
             raise EvaluationError("run x is held by worker y")
 
         # the command line prints such an error as one line, exit 1, not as a bug
-        import tactopt.analysis.study as study
+        import tactopt.analysis.pipeline as pipeline
 
-        monkeypatch.setattr(study, "run_study", boom)
+        monkeypatch.setattr(pipeline.Pipeline, "run", boom)
         rc = cli.main(["demo", "--store", str(tmp_path / "d.db"), "--out", str(tmp_path / "r")])
         err = capsys.readouterr().err
         assert rc == 1 and "error: run x is held by worker y" in err and "internal error" not in err

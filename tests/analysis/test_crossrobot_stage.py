@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from tactopt.analysis.evaluators import RLEvaluator
-from tactopt.analysis.stages import CrossRobotStage, StudyContext, hand_runs
+from tactopt.analysis.stages import CrossRobotStage, PipelineContext, hand_runs
 from tactopt.analysis.stats import paired_ttest
 from tactopt.report import builders as B
 from tactopt.store import open_store
@@ -25,7 +25,7 @@ RANKING = np.full(21, 0.01)  # every channel helps: D1 = all 17, D6 = none
 
 def _stage(tmp_path, hand: str, seeds: tuple[int, ...]):
     store = open_store(tmp_path / "xr.db")
-    ctx = StudyContext(
+    ctx = PipelineContext(
         store=store,
         evaluator=RLEvaluator(store, executor="inline"),
         seeds=seeds,

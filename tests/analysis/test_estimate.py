@@ -13,7 +13,7 @@ from scipy import stats as st
 from tactopt.analysis import estimate as E
 from tactopt.analysis.designs import plackett_burman
 from tactopt.analysis.evaluators import SyntheticEvaluator
-from tactopt.analysis.study import PipelineConfig, PipelineStudy
+from tactopt.analysis.pipeline import Pipeline, PipelineConfig
 from tactopt.store import open_store
 from tactopt.training.budget import get_budget
 
@@ -147,8 +147,8 @@ def test_the_plan_counts_what_the_pipeline_submits(tmp_path, strategy, max_evals
     )
     store = open_store(tmp_path / "s.db")
     ev = _Recording(SyntheticEvaluator(store))
-    PipelineStudy(store, cfg, ev, ev.progress).run()
-    plan = E.plan_study(cfg)
+    Pipeline(store, cfg, ev, ev.progress).run()
+    plan = E.plan_pipeline(cfg)
     by_stage = {s.stage: s for s in plan.stages}
     trained: set = set()
     for name in ("stage1", "design", "verification", "transfer"):
@@ -200,7 +200,7 @@ def test_the_paper_study_plan():
     """The done-criterion's study: 6 x 3 stage-1 runs, at most 20 x 3 in stage 2, D-groups on block
     and all nine configurations on egg and pen."""
     cfg = PipelineConfig(task="block", budget="paper", method="paper", seeds=(0, 1, 2), evaluator="rl")
-    plan = E.plan_study(cfg)
+    plan = E.plan_pipeline(cfg)
     by = {s.stage: s for s in plan.stages}
     assert (by["stage1"].training_runs, by["design"].training_runs) == (18, 60)
     assert by["verification"].training_runs == 6 * 3 + 2 * 9 * 3
@@ -219,7 +219,7 @@ def test_the_amortized_demo_trains_one_conditioned_run():
         verify_baselines=("A21", "A0"),
         verify_tasks=("block-rotate-z",),
     )
-    plan = E.plan_study(cfg)
+    plan = E.plan_pipeline(cfg)
     assert plan.training_runs == 1  # `tactopt demo`: one conditioned run, every evaluation amortized
     # A21, A0; 23 new design configurations (PB24's A0 is stage 1's); D1..D6: 100 episodes each
     assert plan.episodes == (2 + 23 + 6) * 100
@@ -270,8 +270,8 @@ def test_calibrate_times_this_machine():
 def test_time_runs_each_batch_on_the_jobs_and_projects_onto_workers():
     cal = _calibration()
     cfg = PipelineConfig(task="block", budget="quick", evaluator="rl", seeds=(0, 1, 2))
-    plan = E.plan_study(cfg)
-    t = E.study_time(plan, cal, jobs=2, workers=4)
+    plan = E.plan_pipeline(cfg)
+    t = E.pipeline_time(plan, cal, jobs=2, workers=4)
     run_s = plan.run.env_steps / 500.0 + plan.run.grad_steps * cal.learner_batch_s(plan.run.batch)
     assert t.run_s == pytest.approx(run_s)
     assert t.core_hours == pytest.approx(plan.training_runs * run_s / 3600)
@@ -289,7 +289,7 @@ def test_the_batched_executor_is_timed_with_its_measured_factors(tmp_path):
 
     cal = _calibration()
     cfg = PipelineConfig(task="block", budget="quick", evaluator="rl", seeds=(0, 1, 2))
-    plan = E.plan_study(cfg)
+    plan = E.plan_pipeline(cfg)
     (tmp_path / "batched.json").write_text(
         json.dumps(
             {
@@ -308,21 +308,21 @@ def test_the_batched_executor_is_timed_with_its_measured_factors(tmp_path):
             }
         )
     )
-    t = E.study_time(plan, cal, jobs=2, results_dir=tmp_path, executor=Executor.BATCHED)
+    t = E.pipeline_time(plan, cal, jobs=2, results_dir=tmp_path, executor=Executor.BATCHED)
     r = plan.run
     assert (r.batch, r.envs) == (512, 4)  # quick: the 512 and 4 rows
     want = (r.train_env_steps / 1.1 + r.test_env_steps + r.eval_env_steps) / 500.0
     want += r.grad_steps * cal.learner_batch_s(r.batch) / 0.8
     assert t.run_s == pytest.approx(want) and t.batched["learner"] == 0.8 and t.batched["collect"] == 1.1
-    pool = E.study_time(plan, cal, jobs=2, results_dir=tmp_path)
+    pool = E.pipeline_time(plan, cal, jobs=2, results_dir=tmp_path)
     assert pool.batched is None and pool.run_s == pytest.approx(cal.run_seconds(r))
-    none = E.study_time(plan, cal, jobs=2, results_dir=tmp_path / "nothing", executor=Executor.BATCHED)
+    none = E.pipeline_time(plan, cal, jobs=2, results_dir=tmp_path / "nothing", executor=Executor.BATCHED)
     assert none.batched is None and none.run_s == pool.run_s
 
 
 def test_the_estimate_is_a_stable_json_dict(tmp_path):
     cfg = PipelineConfig(task="block", budget="paper", method="paper", seeds=(0, 1, 2), evaluator="rl")
-    est = E.estimate_study(cfg, calibration=_calibration(), workers=3)
+    est = E.estimate_pipeline(cfg, calibration=_calibration(), workers=3)
     d = json.loads(json.dumps(est.to_dict(), allow_nan=False))
     assert d["schema"] == E.SCHEMA
     assert set(d) >= {"study", "run", "stages", "totals", "time", "detectable", "budget_curve", "gpu"}
@@ -343,16 +343,16 @@ def test_seed_noise_and_the_gap_come_from_a_store_with_two_seeds(tmp_path):
 
     ev.evaluate([EvalRequest(c, "block", (0, 1, 2), "smoke") for c in ("A92", "A21", "A0")])
     cfg = PipelineConfig(task="block", budget="smoke", evaluator="synthetic", seeds=(0, 1))
-    est = E.estimate_study(cfg, store=store, store_name="s.db")
+    est = E.estimate_pipeline(cfg, store=store, store_name="s.db")
     assert est.detectable.noise_source.startswith("measured in s.db: A92 3 seeds")
     assert est.measured_gap.pair == ("A92", "A0") and est.measured_gap.seeds == (3, 3)
     with pytest.raises(E.EstimateError, match="holds no runs of task 'egg'"):
-        E.estimate_study(PipelineConfig(task="egg", budget="smoke", evaluator="synthetic"), store=store)
+        E.estimate_pipeline(PipelineConfig(task="egg", budget="smoke", evaluator="synthetic"), store=store)
 
 
 def test_without_any_seed_noise_the_mde_is_said_to_be_a_lower_bound(tmp_path):
     cfg = PipelineConfig(task="block", budget="quick", evaluator="rl", seeds=(0, 1, 2))
-    est = E.estimate_study(cfg, results_dir=tmp_path)
+    est = E.estimate_pipeline(cfg, results_dir=tmp_path)
     assert est.detectable.noise_source == "unknown" and est.detectable.seed_sd is None
     assert any("lower bound" in n for n in est.detectable.notes)
     assert est.time is None and est.gpu is None

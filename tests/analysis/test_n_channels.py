@@ -12,8 +12,8 @@ import pytest
 from tactopt.analysis.designs import anchors, b_design, design_for_budget, plackett_burman
 from tactopt.analysis.importance import LassoImportance, _BinaryMoments, groups_to_dict, verification_groups
 from tactopt.analysis.landscape import SyntheticLandscape
+from tactopt.analysis.pipeline import Pipeline, PipelineConfig, PipelineConfigError
 from tactopt.analysis.strategies import STRATEGIES, make_strategy, ols_effects
-from tactopt.analysis.study import PipelineConfig, PipelineConfigError, run_study
 from tactopt.analysis.surrogate import GPSurrogate, ints_to_masks, linear_scores, masks_to_ints
 from tactopt.configs import A21_CHANNELS, config_to_mask, resolve
 from tactopt.hands import get_hand
@@ -234,7 +234,7 @@ def test_rl_study_of_allegro_trains_a17_subsets_of_allegro_cube(tmp_path, monkey
         task="allegro-cube", budget="smoke", evaluator="rl", hand="allegro", seeds=(0,), max_evals=14,
         n_bootstrap=20,
     )  # fmt: skip
-    run = run_study(open_store(tmp_path / "s.db"), cfg)
+    run = Pipeline(open_store(tmp_path / "s.db"), cfg).run()
     assert specs and {sp.task for sp in specs} == {"allegro-cube"}
     assert {sp.params.get("hand") for sp in specs} == {"allegro"}
     for sp in specs:  # every configuration is A17, A0 or an A17 subset

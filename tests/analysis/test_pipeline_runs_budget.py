@@ -9,8 +9,7 @@ from tactopt.analysis.asktell import suggest_from_csv
 from tactopt.analysis.evaluators import SyntheticEvaluator
 from tactopt.analysis.importance import LassoImportance
 from tactopt.analysis.landscape import SyntheticLandscape
-from tactopt.analysis.pipeline import run_pipeline
-from tactopt.analysis.study import PipelineConfig, PipelineConfigError
+from tactopt.analysis.pipeline import PipelineConfig, PipelineConfigError, run_pipeline
 
 KW = dict(budget="smoke", n_bootstrap=10, verify_tasks=("block",), seeds=(0, 1))
 

@@ -10,10 +10,9 @@ import pytest
 
 from tactopt.analysis.evaluators import SyntheticEvaluator
 from tactopt.analysis.landscape import SyntheticLandscape
-from tactopt.analysis.pipeline import run_pipeline
+from tactopt.analysis.pipeline import Pipeline, PipelineConfig, PipelineConfigError, run_pipeline
 from tactopt.analysis.result import SCHEMA, PipelineResult, ResultSchemaError, migrate
 from tactopt.analysis.strategies import make_strategy
-from tactopt.analysis.study import PipelineConfig, PipelineConfigError, PipelineStudy
 from tactopt.errors import InputError
 from tactopt.method import Method
 
@@ -66,7 +65,7 @@ def test_a_budget_the_evaluator_cannot_run_is_refused_before_the_store_is_touche
     import tactopt.analysis.evaluators as E
 
     monkeypatch.setattr(E, "SYNTHETIC_EPOCHS", {"smoke": 60})  # a preset without a synthetic twin
-    monkeypatch.setattr("tactopt.analysis.study.SYNTHETIC_EPOCHS", E.SYNTHETIC_EPOCHS)
+    monkeypatch.setattr("tactopt.analysis.pipeline.SYNTHETIC_EPOCHS", E.SYNTHETIC_EPOCHS)
     with pytest.raises(PipelineConfigError, match="^budget: 'quick' has no synthetic counterpart"):
         run_pipeline(store, budget="quick", evaluator="synthetic")
     assert store.meta_keys("pipeline_state") == [] and store.runs() == []
@@ -94,7 +93,7 @@ OLD_IDS = {"shadow": "p-4f0827db840d", "paper": "p-4c3b0345f60d", "allegro-rl": 
 
 
 def test_hand_defaults_fill_in_the_fields_left_at_none_and_keep_the_ids():
-    from tactopt.analysis.study import STAGE1_CONFIGS, VERIFY_BASELINES, make_pipeline_evaluator
+    from tactopt.analysis.pipeline import STAGE1_CONFIGS, VERIFY_BASELINES, make_pipeline_evaluator
 
     ev = SyntheticEvaluator(None, SyntheticLandscape(seed=0))
     cfg = PipelineConfig()
@@ -238,7 +237,7 @@ def test_resume_from_a_state_written_before_stage_state_dicts(store, store_facto
     with pytest.raises(Interrupted):
         run_pipeline(store, evaluator=SyntheticEvaluator(store, land, on_evaluate=boom), **kw)
     cfg = PipelineConfig(**kw)
-    pid = PipelineStudy(store, cfg, SyntheticEvaluator(store, land)).id
+    pid = Pipeline(store, cfg, SyntheticEvaluator(store, land)).id
     new = store.get_meta("pipeline_state", pid)
     sampling = new["stages"]["design"]
     old = {
@@ -290,7 +289,7 @@ def test_the_python_api_builds_and_checks_the_evaluators_as_the_cli_does(tmp_pat
     """An amortized study from Python gets the rl retraining fallback with the same run
     options, and a bad option is refused by the library, naming its field, as on the CLI."""
     from tactopt.analysis.evaluators import AmortizedEvaluator, RLEvaluator
-    from tactopt.analysis.study import PipelineConfig, PipelineConfigError, make_pipeline_evaluator
+    from tactopt.analysis.pipeline import PipelineConfig, PipelineConfigError, make_pipeline_evaluator
     from tactopt.store import open_store
 
     st = open_store(tmp_path / "s.db")

@@ -13,10 +13,9 @@ import pytest
 from tactopt.analysis.evaluators import SyntheticEvaluator
 from tactopt.analysis.landscape import SyntheticLandscape
 from tactopt.analysis.multifidelity import MIN_RETRAINS
-from tactopt.analysis.pipeline import run_pipeline
+from tactopt.analysis.pipeline import Pipeline, PipelineConfig, PipelineConfigError, run_pipeline
 from tactopt.analysis.result import PipelineResult
 from tactopt.analysis.stages.retrain import a21_mask
-from tactopt.analysis.study import PipelineConfig, PipelineConfigError, PipelineStudy
 from tactopt.store import open_store
 
 
@@ -61,7 +60,7 @@ def _retrained_runs(store):
 
 def test_retrains_are_chosen_trained_told_and_stored(tmp_path):
     st = open_store(tmp_path / "s.db")
-    run = PipelineStudy(st, _config(3), TwoFidelities(st)).run()
+    run = Pipeline(st, _config(3), TwoFidelities(st)).run()
     mf = run.result.retrain
     assert [r.label for r in mf.retrained] == ["A21", "A0", "M1"]
     assert mf.retrained[2].config not in ("A21", "A0") and mf.retrains == 3
@@ -114,7 +113,7 @@ def test_below_the_minimum_the_result_says_why_not(tmp_path):
 def test_without_retrains_nothing_changes(tmp_path):
     st = open_store(tmp_path / "s.db")
     cfg = _config(0)
-    run = PipelineStudy(st, cfg, TwoFidelities(st)).run()
+    run = Pipeline(st, cfg, TwoFidelities(st)).run()
     assert run.result.retrain is None and "retrain" not in run.data
     assert _retrained_runs(st) == []
     # the id of a study without retrains is what it was before the option existed
@@ -132,11 +131,11 @@ def test_an_interrupted_retrain_stage_resumes_without_redoing_finished_retrains(
             raise KeyboardInterrupt  # killed while training the third retrain
 
     with pytest.raises(KeyboardInterrupt):
-        PipelineStudy(st, _config(4), TwoFidelities(st, on_retrain=stop_at_third)).run()
+        Pipeline(st, _config(4), TwoFidelities(st, on_retrain=stop_at_third)).run()
     first = list(computed)
     computed.clear()
     mf = (
-        PipelineStudy(st, _config(4), TwoFidelities(st, on_retrain=lambda s: computed.append(s.config)))
+        Pipeline(st, _config(4), TwoFidelities(st, on_retrain=lambda s: computed.append(s.config)))
         .run()
         .result.retrain
     )
@@ -146,7 +145,7 @@ def test_an_interrupted_retrain_stage_resumes_without_redoing_finished_retrains(
     assert computed == [mf.retrained[2].config, mf.retrained[3].config]
     # and the same result as an uninterrupted study
     st2 = open_store(tmp_path / "t.db")
-    ref = PipelineStudy(st2, _config(4), TwoFidelities(st2)).run().result.retrain
+    ref = Pipeline(st2, _config(4), TwoFidelities(st2)).run().result.retrain
     assert [r.config for r in ref.retrained] == [r.config for r in mf.retrained]
     np.testing.assert_allclose([c.coef for c in ref.channels], [c.coef for c in mf.channels])
 
@@ -174,7 +173,7 @@ def test_used_bias_corrected_effects_choose_the_d_groups_and_draw_the_cost_gap(t
     from tactopt.configs import A21_CHANNELS, config_to_mask, mask_to_config, resolve
 
     st = open_store(tmp_path / "s.db")
-    run = PipelineStudy(st, _config(3), TwoFidelities(st)).run()
+    run = Pipeline(st, _config(3), TwoFidelities(st)).run()
     res, mf = run.result, run.result.retrain
     assert mf.used
     coef = np.array([{c.name: c.coef for c in mf.channels}[n] for n in A21_CHANNELS])
@@ -232,7 +231,7 @@ def test_without_used_retrains_the_groups_and_cost_gap_are_the_lassos(tmp_path, 
     from tactopt.configs import mask_to_config
 
     st = open_store(tmp_path / "s.db")
-    run = PipelineStudy(st, _config(retrains), TwoFidelities(st)).run()
+    run = Pipeline(st, _config(retrains), TwoFidelities(st)).run()
     res = run.result
     assert res.importance.groups_from is None and res.cost_gap.scale is None
     assert "groups_from" not in run.data["importance"] and "scale" not in run.data["cost_gap"]

@@ -11,9 +11,8 @@ import json
 import pytest
 
 import tactopt.cli as cli
-from tactopt.analysis.pipeline import run_pipeline
+from tactopt.analysis.pipeline import prepare_pipeline, run_pipeline
 from tactopt.analysis.result import PipelineResult
-from tactopt.analysis.study import make_study_evaluator
 from tactopt.configs import A21_CHANNELS
 from tactopt.report import text
 from tactopt.store import open_store
@@ -139,7 +138,7 @@ def test_a_source_run_gives_the_study_its_seed_and_a_retraining_fallback(tmp_pat
         max_evals=24, batch_size=1, verify_tasks="block-rotate-z", landscape=0, cost_model=None,
     )  # fmt: skip
     rl = dict(executor="inline", jobs=1, progress=False, transfer_episodes=1000, address=None)
-    ev, config = make_study_evaluator(config, open_store(db), rl, {"episodes": 50, "source": src.key})
+    ev, config = prepare_pipeline(config, open_store(db), rl, {"episodes": 50, "source": src.key})
     assert config.seeds == (7,) and ev.source.key == src.key
     assert isinstance(ev.fallback, RLEvaluator) and ev.fallback.executor == "inline"
     assert [r.key for r in open_store(db).runs()] == [src.key]  # nothing else written

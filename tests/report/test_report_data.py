@@ -99,7 +99,7 @@ def test_the_report_reads_the_study_hand_from_the_result(tmp_path, stored):
     raw = st.get_meta("pipeline", PIPELINE_ID)
     st.put_meta("pipeline", PIPELINE_ID, {**raw, "hand": stored})
     d = load_report_data(st)
-    assert D.study_hand(d).name == "shadow" and D.hand_channels(d) == A21_CHANNELS
+    assert D.pipeline_hand(d).name == "shadow" and D.hand_channels(d) == A21_CHANNELS
     page = build_report(st, tmp_path / "out").read_text()
     assert "in % of the reference (A92 where evaluated" in page
     assert (tmp_path / "out" / "figures" / "fig6c_hand_A21.png").exists()

@@ -24,11 +24,10 @@ from tactopt.analysis.evaluators import (
 )
 from tactopt.analysis.importance import LassoImportance, verification_groups
 from tactopt.analysis.landscape import SyntheticLandscape
-from tactopt.analysis.pipeline import PipelineResult, run_pipeline
+from tactopt.analysis.pipeline import Pipeline, PipelineConfig, PipelineResult, PipelineRun, run_pipeline
 from tactopt.analysis.predict import Prediction, PredictModel, predict_configs
 from tactopt.analysis.stats import paired_ttest, seed_level_ttest, significance_table, stars
 from tactopt.analysis.strategies import DEFAULT_STRATEGY, STRATEGIES, Strategy, make_strategy
-from tactopt.analysis.study import PipelineConfig, PipelineStudy, StudyRun, run_study
 from tactopt.analysis.surrogate import GPSurrogate
 
 __all__ = [
@@ -52,9 +51,8 @@ __all__ = [
     "SyntheticLandscape",
     "PipelineResult",
     "PipelineConfig",
-    "PipelineStudy",
-    "StudyRun",
-    "run_study",
+    "Pipeline",
+    "PipelineRun",
     "importance_from_csv",
     "run_pipeline",
     "suggest_from_csv",

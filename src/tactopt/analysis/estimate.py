@@ -1,17 +1,17 @@
-"""What a study will cost and what it can detect, said before anything is trained (issue 24).
+"""What a pipeline will cost and what it can detect, said before anything is trained (issue 24).
 
-:func:`estimate_study` takes the :class:`~tactopt.analysis.study.PipelineConfig` that
-``tactopt pipeline`` would run and returns a frozen :class:`StudyEstimate`:
+:func:`estimate_pipeline` takes the :class:`~tactopt.analysis.pipeline.PipelineConfig` that
+``tactopt pipeline`` would run and returns a frozen :class:`PipelineEstimate`:
 
-* **the plan** (:func:`plan_study`): training runs, evaluation-only episodes and env steps, stage
-  by stage, counted from the same stage objects and strategy the study runs
-  (:func:`~tactopt.analysis.study.study_strategy`). A run already trained by an earlier
+* **the plan** (:func:`plan_pipeline`): training runs, evaluation-only episodes and env steps, stage
+  by stage, counted from the same stage objects and strategy the pipeline runs
+  (:func:`~tactopt.analysis.pipeline.pipeline_strategy`). A run already trained by an earlier
   stage (same configuration, task, seed and budget) is read back from the store, not trained
   again, and is not counted twice. Where a stage's configurations are only chosen while it
   runs (the D-groups come from the importance fit, the GP's acquisitions from the values
   told), the count is an upper bound (``exact=False``): a D-group that turns out equal to a
   configuration measured before costs nothing.
-* **the time** (:func:`study_time`): from this machine's throughput, measured by
+* **the time** (:func:`pipeline_time`): from this machine's throughput, measured by
   :func:`calibrate` (env steps of the batched stepper with the actor's forward pass, and
   learner batches at two batch sizes, a few seconds) and cached by :func:`cached_calibration`
   per CPU model, core count and tactopt version. A run's time is extrapolated linearly from
@@ -20,8 +20,8 @@
   projection: that many times this machine's measured throughput, no scheduling overhead.
 * **the detectable effect** (:func:`detectable_effect`): from the seed noise (:class:`SeedNoise`:
   a store's runs, else the committed benchmark, else unknown), the episode noise of the
-  study's evaluation episodes, and the design, the smallest A92-A0 difference and the
-  smallest per-channel effect the study separates at 95 % (two-sided) with 80 % power, the
+  pipeline's evaluation episodes, and the design, the smallest A92-A0 difference and the
+  smallest per-channel effect the pipeline separates at 95 % (two-sided) with 80 % power, the
   power for the paper's effect sizes on block, and what more seeds or episodes would change.
 
 The noise model, per training run ``r`` of configuration ``c`` (Sec. IV-D's final success,
@@ -55,7 +55,7 @@ import numpy as np
 from scipy import optimize
 from scipy import stats as st
 
-from tactopt.analysis.study import PipelineConfig, study_strategy
+from tactopt.analysis.pipeline import PipelineConfig, pipeline_strategy
 from tactopt.configs import builtin, config_to_mask, mask_to_config, resolve
 from tactopt.errors import InputError
 from tactopt.hands import get_hand
@@ -146,7 +146,7 @@ class RunShape:
 
 @dataclass(frozen=True)
 class StageCost:
-    """What one stage of the study trains and evaluates.
+    """What one stage of the pipeline trains and evaluates.
 
     ``submitted`` counts the (configuration, task, seed) evaluations the stage asks the
     evaluator for; ``training_runs`` those that train (a run an earlier stage trained is read
@@ -166,7 +166,7 @@ class StageCost:
 
 
 @dataclass(frozen=True)
-class StudyPlan:
+class PipelinePlan:
     """Every stage's cost at one budget; totals over the stages."""
 
     stages: tuple[StageCost, ...]
@@ -213,18 +213,18 @@ def _rounds(n_configs: int, per_round: int, seeds: int) -> tuple[int, ...]:
     return (per_round * seeds,) * full + ((rest * seeds,) if rest else ())
 
 
-def plan_study(
+def plan_pipeline(
     config: PipelineConfig,
     amortized_episodes: int = 100,
     transfer_episodes: int = 1000,
     amortized_base: str = "A21",
-) -> StudyPlan:
-    """The training runs and episodes of each stage of ``config``'s study.
+) -> PipelinePlan:
+    """The training runs and episodes of each stage of ``config``'s pipeline.
 
     Parameters
     ----------
     config : PipelineConfig
-        The study, as ``tactopt pipeline`` parses it.
+        The pipeline, as ``tactopt pipeline`` parses it.
     amortized_episodes : int
         Episodes per amortized evaluation (``--amortized-episodes``).
     transfer_episodes : int
@@ -234,7 +234,7 @@ def plan_study(
 
     Returns
     -------
-    StudyPlan
+    PipelinePlan
     """
     c = config
     run = RunShape.of(get_budget(c.budget))
@@ -277,7 +277,7 @@ def plan_study(
 
     # stage 2 (Sec. IV-B): the strategy's initial design first (less what is told before it
     # starts), then its acquisitions, asked batch_size at a time
-    strat = study_strategy(c)
+    strat = pipeline_strategy(c)
     anchors = {get_hand(hand).base_config, "A0"} & set(s1)
     if c.runs_budget is not None:
         plan = c.stage2_plan
@@ -337,7 +337,7 @@ def plan_study(
         stages.append(
             StageCost("cross_robot", k * S, k * S, 0, False, (4 * S,) * len(c.cross_robot), "D6 may equal A0")
         )
-    return StudyPlan(tuple(stages), run, simulated=c.evaluator == "synthetic")
+    return PipelinePlan(tuple(stages), run, simulated=c.evaluator == "synthetic")
 
 
 # -- calibration: this machine's throughput ----------------------------------------------------
@@ -517,7 +517,7 @@ def cached_calibration(recalibrate: bool = False, path: Path | None = None) -> t
 
 
 @dataclass(frozen=True)
-class StudyTime:
+class PipelineTime:
     """The plan's time on this machine, from its calibration, and the N-worker projection."""
 
     run_s: float
@@ -540,7 +540,7 @@ BATCHED_FILE = "batched.json"
 
 
 def batched_factors(run: RunShape, results_dir: Path = RESULTS_DIR) -> dict | None:
-    """The measured speed of a batched study against its runs apart (``bench_batched.py``):
+    """The measured speed of a batched pipeline against its runs apart (``bench_batched.py``):
     the learner's at the measured batch nearest ``run.batch`` and the joint stepper's at the
     measured envs a run nearest the run's; None where ``batched.json`` lacks either."""
     try:
@@ -567,14 +567,14 @@ def _wall_s(stage: StageCost, run_s: float, episode_s: float, jobs: int) -> floa
     return sum(math.ceil(b / jobs) * run_s for b in stage.batches) + stage.episodes * episode_s
 
 
-def study_time(
-    plan: StudyPlan,
+def pipeline_time(
+    plan: PipelinePlan,
     cal: Calibration,
     jobs: int,
     workers: int | None = None,
     results_dir: Path = RESULTS_DIR,
     executor: Executor = Executor.POOL,
-) -> StudyTime:
+) -> PipelineTime:
     """Core-hours and wall hours of ``plan`` with ``jobs`` runs at once, and on ``workers`` machines.
 
     Each run takes one core (the pool executor's ``env_procs = cores / jobs``, and as many
@@ -603,7 +603,7 @@ def study_time(
     w_wall = None
     if workers:
         w_wall = sum(_wall_s(s, run_s, episode_s, jobs * workers) for s in plan.stages) / 3600
-    return StudyTime(
+    return PipelineTime(
         run_s=run_s,
         episode_s=episode_s,
         core_hours=core_s / 3600,
@@ -711,7 +711,7 @@ def noise_from_store(
     """The pooled between-seed sd of the store's runs of ``task`` at ``budget``.
 
     Configurations with at least 2 complete seeds count, among the runs of ``evaluator``
-    (``rl``: retrained; ``synthetic``: a synthetic study's; conditioned runs never count:
+    (``rl``: retrained; ``synthetic``: a synthetic pipeline's; conditioned runs never count:
     they are not one policy trained per configuration). None when there are none.
     """
     by: dict[str, list[tuple[float, int | None]]] = {}
@@ -838,7 +838,7 @@ def orthogonal_channel_se(n_observations: int, sigma: float) -> float:
 
 @dataclass(frozen=True)
 class PaperEffect:
-    """One of the paper's block differences and this study's power for it."""
+    """One of the paper's block differences and this pipeline's power for it."""
 
     label: str
     delta: float
@@ -858,13 +858,13 @@ class WhatIf:
 
 @dataclass(frozen=True)
 class Detectable:
-    """The smallest differences the study separates at 95 % with 80 % power (module docstring)."""
+    """The smallest differences the pipeline separates at 95 % with 80 % power (module docstring)."""
 
     pair: tuple[str, str]
     seeds: tuple[int, int]
     success: float
     episodes: int
-    """evaluation episodes behind each run's final success at the study's budget"""
+    """evaluation episodes behind each run's final success at the pipeline's budget"""
     seed_sd: float | None
     seed_sd_upper: float | None
     noise_source: str
@@ -896,7 +896,7 @@ def _pair(config: PipelineConfig) -> tuple[str, str]:
 def _design_rows(config: PipelineConfig) -> tuple[np.ndarray | None, np.ndarray | None, int, int, str]:
     """The importance fit's configurations: stage 1's base and A0, then stage 2's.
 
-    Returns the rows and their seeds when the whole design is known before the study runs
+    Returns the rows and their seeds when the whole design is known before the pipeline runs
     (else None, None), the number of configurations and of observations (at most), and how
     the design is known, in words.
     """
@@ -908,7 +908,7 @@ def _design_rows(config: PipelineConfig) -> tuple[np.ndarray | None, np.ndarray 
         n2, spc = c.stage2_plan["n_configs"], c.stage2_plan["seeds_per_config"]
         n, n_obs = len(rows) + n2, len(rows) * S + n2 * spc
         return None, None, n, n_obs, f"{n} configurations at most, chosen as the budget strategy runs"
-    strat = study_strategy(c)
+    strat = pipeline_strategy(c)
     _, X = strat.initial_design()
     n2 = c.max_evals
     told = set(rows) if c.paper else set()
@@ -920,7 +920,7 @@ def _design_rows(config: PipelineConfig) -> tuple[np.ndarray | None, np.ndarray 
         w = np.array(list(rows.values()))
         return np.array(list(rows)), w, len(rows), int(w.sum()), "the design itself"
     n = len(rows) + n2 - len(first)
-    return None, None, n, n * S, f"{n} configurations at most, some chosen while the study runs"
+    return None, None, n, n * S, f"{n} configurations at most, some chosen while the pipeline runs"
 
 
 def detectable_effect(
@@ -928,7 +928,7 @@ def detectable_effect(
     noise: SeedNoise | None,
     amortized_episodes: int = 100,
 ) -> Detectable:
-    """The smallest A92-A0 difference and per-channel effect ``config``'s study separates.
+    """The smallest A92-A0 difference and per-channel effect ``config``'s pipeline separates.
 
     Parameters
     ----------
@@ -1097,7 +1097,7 @@ def budget_curve(budget: str, results_dir: Path = RESULTS_DIR) -> str:
 
 @dataclass(frozen=True)
 class MeasuredGap:
-    """A difference of two configurations measured in the given store at the study's budget."""
+    """A difference of two configurations measured in the given store at the pipeline's budget."""
 
     pair: tuple[str, str]
     diff: float
@@ -1107,12 +1107,12 @@ class MeasuredGap:
 
 
 @dataclass(frozen=True)
-class StudyEstimate:
-    """:func:`estimate_study`'s result; :meth:`to_dict` is the ``--format json`` form."""
+class PipelineEstimate:
+    """:func:`estimate_pipeline`'s result; :meth:`to_dict` is the ``--format json`` form."""
 
     config: PipelineConfig
-    plan: StudyPlan
-    time: StudyTime | None
+    plan: PipelinePlan
+    time: PipelineTime | None
     calibration: Calibration | None
     calibration_cached: bool
     detectable: Detectable
@@ -1213,7 +1213,7 @@ def check_store(store: Store, task: str, name: str = "the store") -> None:
         raise EstimateError(f"{name} holds no runs of task {task!r}")
 
 
-def estimate_study(
+def estimate_pipeline(
     config: PipelineConfig,
     *,
     store: Store | None = None,
@@ -1226,8 +1226,8 @@ def estimate_study(
     amortized_episodes: int = 100,
     transfer_episodes: int = 1000,
     results_dir: Path = RESULTS_DIR,
-) -> StudyEstimate:
-    """Plan, time and detectable effect of ``config``'s study (see the module docstring).
+) -> PipelineEstimate:
+    """Plan, time and detectable effect of ``config``'s pipeline (see the module docstring).
 
     Parameters
     ----------
@@ -1255,13 +1255,13 @@ def estimate_study(
         noise = noise_from_store(store, config.task, config.budget, store_name, kind)
         gap = measured_gap(store, _pair(config), config.task, config.budget, kind)
     noise = noise or noise_from_benchmark(results_dir)
-    plan = plan_study(config, amortized_episodes, transfer_episodes)
+    plan = plan_pipeline(config, amortized_episodes, transfer_episodes)
     cores = calibration.cores if calibration is not None else (os.cpu_count() or 1)
     n_jobs = 1 if executor is Executor.INLINE else (jobs or cores)
     timing = None
     if calibration is not None:
-        timing = study_time(plan, calibration, n_jobs, workers or None, results_dir, executor)
-    return StudyEstimate(
+        timing = pipeline_time(plan, calibration, n_jobs, workers or None, results_dir, executor)
+    return PipelineEstimate(
         config=config,
         plan=plan,
         time=timing,
@@ -1282,7 +1282,7 @@ def format_hours(hours: float) -> str:
     return f"{hours:,.1f} h" if hours < 100 else f"{hours:,.0f} h"
 
 
-def summary_line(est: StudyEstimate) -> str:
+def summary_line(est: PipelineEstimate) -> str:
     """One line: runs, env steps, hours (when calibrated) and the detectable A92-A0 difference."""
     plan, d = est.plan, est.detectable
     at_most = "" if plan.exact else "at most "
@@ -1305,16 +1305,16 @@ __all__ = [
     "RunShape",
     "SeedNoise",
     "StageCost",
-    "StudyEstimate",
-    "StudyPlan",
-    "StudyTime",
+    "PipelineEstimate",
+    "PipelinePlan",
+    "PipelineTime",
     "cached_calibration",
     "calibrate",
     "calibration_path",
     "check_store",
     "channel_se",
     "detectable_effect",
-    "estimate_study",
+    "estimate_pipeline",
     "format_hours",
     "load_calibration",
     "machine_key",
@@ -1323,11 +1323,11 @@ __all__ = [
     "noise_from_benchmark",
     "noise_from_store",
     "orthogonal_channel_se",
-    "plan_study",
+    "plan_pipeline",
     "power_t",
     "power_z",
     "save_calibration",
     "se_difference",
-    "study_time",
+    "pipeline_time",
     "summary_line",
 ]

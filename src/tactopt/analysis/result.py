@@ -1,4 +1,4 @@
-"""What the pipeline study writes: a versioned, typed :class:`PipelineResult`.
+"""What the pipeline writes: a versioned, typed :class:`PipelineResult`.
 
 The result is a tree of frozen dataclasses; :meth:`PipelineResult.to_dict` gives the JSON
 stored in store meta ``("pipeline", <id>)`` and :meth:`PipelineResult.from_dict` reads it
@@ -17,7 +17,7 @@ Schema versions
     configuration, :mod:`tactopt.analysis.evaluators.amortized`) or ``synthetic`` (the known-answer
     landscape). A section mixing two says both, e.g. ``amortized+retrained`` (the amortized
     evaluator retrains configurations outside its base). ``cross_robot`` is new.
-    ``multifidelity`` (optional, :class:`MultiFidelity`): written only by a study with
+    ``multifidelity`` (optional, :class:`MultiFidelity`): written only by a pipeline with
     ``retrains > 0``; a result without it reads as before.
 ``tactopt.pipeline/1`` (read, migrated on read by :func:`migrate`)
     The same fields without ``fidelity`` and ``cross_robot``. Fidelity is filled in from
@@ -341,7 +341,7 @@ class Provenance:
 
 @dataclass(frozen=True)
 class PipelineResult:
-    """Everything a pipeline study produced, as stored (see the module docstring)."""
+    """Everything a pipeline produced, as stored (see the module docstring)."""
 
     id: str
     task: str
@@ -369,7 +369,7 @@ class PipelineResult:
     runs_budget: int | None = _omit_none(default=None)  # stage 2's budget in training runs, if given
     # the retrain stage (``--retrains K``): absent without retrains, and in results written before it
     retrain: MultiFidelity | None = _omit_none(default=None)
-    # the robot of a study of another hand than the Shadow (``--hand allegro``): its masks are
+    # the robot of a pipeline of another hand than the Shadow (``--hand allegro``): its masks are
     # over that hand's base channels; absent for the Shadow Hand, and in results written before
     hand: str | None = _omit_none(default=None)
     schema: str = SCHEMA
@@ -381,7 +381,7 @@ class PipelineResult:
 
     @property
     def hand_name(self) -> str:
-        """The study's robot hand (``shadow`` unless :attr:`hand` says otherwise)."""
+        """The pipeline's robot hand (``shadow`` unless :attr:`hand` says otherwise)."""
         return self.hand or "shadow"
 
     @property

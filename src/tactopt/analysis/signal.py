@@ -443,7 +443,7 @@ def next_steps(verdict: SignalVerdict, evaluator: str, budget: str, seeds: Seque
     ----------
     verdict : SignalVerdict
     evaluator : str
-        The study's evaluator (``rl``, ``amortized``, ``synthetic``).
+        The pipeline's evaluator (``rl``, ``amortized``, ``synthetic``).
     budget : str
         Its training budget.
     seeds : sequence of int

@@ -10,7 +10,7 @@ status 3; the store keeps every finished run and the rerun resumes. Any other ex
 a bug: it exits with status 1 and shows its traceback. A command whose runs failed exits
 with status 1.
 
-The commands live in modules by pipeline stage (``look``, ``train``, ``study``,
+The commands live in modules by pipeline stage (``look``, ``train``, ``selection``,
 ``asktell``) over the shared edge (``options``: the app, options, parsing) and the
 presenters (:mod:`tactopt.report.text`); this package holds the entry point and ``demo``,
 and re-exports the few names callers use (``app``, ``main``, ``DEMO``, the thin-command
@@ -31,7 +31,7 @@ import tactopt.cli.look  # noqa: F401
 import tactopt.cli.train  # noqa: F401
 from tactopt.cli.asktell import PredictModelOpt, importance, suggest  # noqa: F401 (re-exported)
 from tactopt.cli.options import _OPENED, EvaluatorKind, _pipeline_config, app, err  # noqa: F401 (re-exported)
-from tactopt.cli.study import _pipeline
+from tactopt.cli.selection import _pipeline
 from tactopt.errors import (
     STORAGE_EXIT,
     EvaluationError,

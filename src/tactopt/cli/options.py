@@ -1,5 +1,5 @@
 """The CLI's edge: the typer app, its consoles, the options and enums commands share, and the
-helpers that parse and check what the user typed (hands, seeds, stores, output paths, a study's
+helpers that parse and check what the user typed (hands, seeds, stores, output paths, a pipeline's
 options) before anything is written. Every error here is a :class:`UsageError` naming the option.
 """
 
@@ -74,7 +74,7 @@ EXECUTOR_HELP = "inline, pool, ray or batched"
 #: docs/cli.md#pipeline); `demo`'s says the same in the demo's terms.
 RETRAINS_HELP = "bias-correcting retrains (amortized), each one full training run per seed"
 #: Caps on counts that otherwise make a command run for hours: 2^21 configurations exist,
-#: but a study evaluates tens to hundreds (the paper: 24), and each suggestion costs a
+#: but a pipeline evaluates tens to hundreds (the paper: 24), and each suggestion costs a
 #: surrogate fit (uncertainty: ~1.6 s a proposal on a loaded 2-core machine, so a batch of
 #: 64 stays within minutes). Strategies may cap max_evals lower (their own error).
 MAX_EVALS = 1000
@@ -100,7 +100,7 @@ StoreOpt = typer.Option(
 )
 ReadStoreOpt = typer.Option(DEFAULT_STORE, "--store", metavar="PATH", help="SQLite results store to read.")
 
-# The options of a study, one declaration each for `pipeline` and `estimate` (its plan), so the
+# The options of a pipeline, one declaration each for `pipeline` and `estimate` (its plan), so the
 # two read the same values the same way and say the same in --help.
 TaskOpt = typer.Option(
     "block", metavar="TASK", help=f"Task of stages 1-2, importance and cost gap ({TASK_HELP})."
@@ -152,7 +152,7 @@ CrossRobotOpt = typer.Option(
     help="Also train the ranking on these hands, e.g. allegro,leap (Sec. V-C; rl/amortized).",
 )
 RetrainsOpt = typer.Option(0, "--retrains", min=0, metavar="K", help=f"K {RETRAINS_HELP}.")
-StudyHandOpt = typer.Option(
+PipelineHandOpt = typer.Option(
     None,
     "--hand",
     metavar="HAND",
@@ -208,7 +208,7 @@ CsvHandOpt = typer.Option(
 
 def _csv_hand(text: str | None, task: str | None, **shadow_only) -> str:
     """``--hand`` of suggest/importance/predict (``--task`` checked); options over A21 only refused."""
-    name = _study_hand(text, task)
+    name = _pipeline_hand(text, task)
     for flag, given in shadow_only.items():
         if given and name != "shadow":
             opt = "--method paper" if flag == "method" else "--" + flag.replace("_", "-")
@@ -216,7 +216,7 @@ def _csv_hand(text: str | None, task: str | None, **shadow_only) -> str:
     return name
 
 
-def _study_hand(text: str | None, task: str | None = None) -> str:
+def _pipeline_hand(text: str | None, task: str | None = None) -> str:
     """The registered name of ``--hand`` (default shadow); a ``--task`` of another hand is refused."""
     name = _hand(text).name
     if task is not None:
@@ -294,7 +294,7 @@ def _split(text: str) -> list[str]:
 
 
 def _seeds(text: str) -> tuple[int, ...]:
-    """``--seeds`` as integers; which seeds a study accepts is :class:`PipelineConfig`'s rule."""
+    """``--seeds`` as integers; which seeds a pipeline accepts is :class:`PipelineConfig`'s rule."""
     try:
         return tuple(int(x) for x in _split(text))
     except ValueError:
@@ -334,9 +334,9 @@ def _pipeline_config(
     hand=None,
     **fields,
 ):
-    """The study's frozen :class:`PipelineConfig` from the options (lists split, nothing
+    """The pipeline's frozen :class:`PipelineConfig` from the options (lists split, nothing
     else decided here: its errors, which name their field, name the option)."""
-    from tactopt.analysis.study import PipelineConfig
+    from tactopt.analysis.pipeline import PipelineConfig
     from tactopt.hands import get_hand
 
     with _as_options():
@@ -344,7 +344,7 @@ def _pipeline_config(
             task=task,
             evaluator=kind.value,
             seeds=_seeds(seeds),
-            **_study_tasks(verify_tasks, transfer),
+            **_pipeline_tasks(verify_tasks, transfer),
             landscape=landscape if kind is EvaluatorKind.synthetic else None,
             stage1_configs=None if stage1 is None else tuple(_split(stage1)),
             cross_robot=tuple(_split(cross_robot)),
@@ -370,7 +370,7 @@ def _as_options():
         raise _option_error(e) from None
 
 
-def _study_tasks(verify_tasks: str | None, transfer: str) -> dict:
+def _pipeline_tasks(verify_tasks: str | None, transfer: str) -> dict:
     """``--verify-tasks`` and ``--transfer`` split (PipelineConfig fields, which it checks);
     ``--verify-tasks`` not given stays None: PipelineConfig fills in the hand's default."""
     verify = _split(verify_tasks or "")

@@ -233,7 +233,7 @@ def cross_robot_table(store, result: PipelineResult, labels: dict[str, str]) -> 
     """Runs of other hands: the store's now (they may postdate the result), else the result's.
 
     A result whose cross-robot stage trained hands (``cross_robot.labels``) reads those runs
-    from the store by the hand's own labels (A17, A0, D1, D6), at the study's budget and seeds.
+    from the store by the hand's own labels (A17, A0, D1, D6), at the pipeline's budget and seeds.
     """
     records = [
         r for r in store.runs(state="complete") if (r.spec.params or {}).get("hand") not in (None, "shadow")
@@ -393,8 +393,8 @@ class GuideRow:
     source: str  # "measured" | "predicted"
 
 
-def study_hand(data: ReportData) -> Hand:
-    """The study's robot hand (:attr:`PipelineResult.hand_name`; the Shadow Hand for older results).
+def pipeline_hand(data: ReportData) -> Hand:
+    """The pipeline's robot hand (:attr:`PipelineResult.hand_name`; the Shadow Hand for older results).
 
     Parameters
     ----------
@@ -408,8 +408,8 @@ def study_hand(data: ReportData) -> Hand:
 
 
 def hand_channels(data: ReportData) -> tuple[str, ...]:
-    """The base channels of the study's hand (A21's for the Shadow Hand and older results)."""
-    return tuple(study_hand(data).channel_names)
+    """The base channels of the pipeline's hand (A21's for the Shadow Hand and older results)."""
+    return tuple(pipeline_hand(data).channel_names)
 
 
 def guide_rows(data: ReportData) -> list[GuideRow]:
@@ -523,7 +523,7 @@ ROLLOUT_SEED = 0
 class RolloutPick:
     """One configuration to show in a rollout: its measured success and the policy that acts."""
 
-    which: str  # "highest" or "lowest" measured success of the study's design
+    which: str  # "highest" or "lowest" measured success of the pipeline's design
     config: str
     mean: float
     policy: str  # the policy file
@@ -612,7 +612,7 @@ def stage1_gap(data: ReportData) -> StageGap | None:
 
 
 def estimate_command(data: ReportData) -> str:
-    """The `tactopt estimate` line for this study's task, budget, seeds and evaluator."""
+    """The `tactopt estimate` line for this pipeline's task, budget, seeds and evaluator."""
     r = data.result
     parts = ["tactopt estimate", f"--task {r.task}", f"--budget {r.budget}"]
     parts.append("--seeds " + ",".join(str(s) for s in r.seeds))
@@ -624,7 +624,7 @@ def estimate_command(data: ReportData) -> str:
 
 
 def robustness_results(store, data: ReportData) -> list[dict]:
-    """The sensor-failure results kept in the store (``tactopt robustness``) for this study's
+    """The sensor-failure results kept in the store (``tactopt robustness``) for this pipeline's
     policies: its conditioned runs, or the complete runs of its task; newest settings last."""
     ours = {r.key for r in source_runs(store, data.task)} | set(
         data.runs.loc[data.runs["task"] == data.task, "key"]

@@ -1,10 +1,10 @@
-"""The deployment guide of a stored study (Sec. VI-G): what `tactopt guide` shows, as one object.
+"""The deployment guide of a stored pipeline (Sec. VI-G): what `tactopt guide` shows, as one object.
 
-:func:`build_guide` reads a study's result from the store, re-ranks its cost gap under a
+:func:`build_guide` reads a pipeline's result from the store, re-ranks its cost gap under a
 user's cost model (performance per sensor budget does not depend on cost, so nothing is
 retrained), picks the best configuration within a sensor budget, and, given a failure
-probability, evaluates each budget's configuration with failing sensors on the study's
-configuration-conditioned run (:mod:`tactopt.analysis.robustness`). When the study's data
+probability, evaluates each budget's configuration with failing sensors on the pipeline's
+configuration-conditioned run (:mod:`tactopt.analysis.robustness`). When the pipeline's data
 cannot separate configurations (its :class:`~tactopt.analysis.signal.SignalVerdict`), the
 guide withholds every recommendation and keeps the rows in budget order, since an order of
 noise would read as a ranking. :func:`tactopt.report.text.print_guide` prints it.
@@ -30,7 +30,7 @@ from tactopt.training.policy import load_policy
 
 @dataclass(frozen=True)
 class Guide:
-    """A study's deployment guide: its cost gap (re-ranked), verdict and picks."""
+    """A pipeline's deployment guide: its cost gap (re-ranked), verdict and picks."""
 
     pipeline: str
     evaluator: str
@@ -109,16 +109,16 @@ def build_guide(
 ) -> Guide:
     """The guide of ``pipeline_id``'s result (default the latest) in ``store``.
 
-    ``cost_file`` / ``cost_exponent``: re-rank under this cost model (over the study's
+    ``cost_file`` / ``cost_exponent``: re-rank under this cost model (over the pipeline's
     hand's channels); ``sensors``: also the best configuration within that many sensors;
     ``failure_p``: also each budget's expected success when every sensor fails with this
-    probability (needs the study's conditioned run); ``progress(text)`` is a context
+    probability (needs the pipeline's conditioned run); ``progress(text)`` is a context
     manager shown while those episodes run.
     """
     check_guide_options(sensors, failure_p, cost_exponent)
     pid, result = load_pipeline_result(store, pipeline_id)
     data = result.to_dict()
-    hand = result.hand  # a study of another hand: its masks and channels (None: the Shadow)
+    hand = result.hand  # a pipeline of another hand: its masks and channels (None: the Shadow)
     custom = cost_file is not None or cost_exponent != 1.0
     cm = cost_model_for(cost_file, cost_exponent, hand) if custom else None
     sig = signal_from_result(data)
@@ -131,11 +131,11 @@ def build_guide(
 
 
 def _robustness(store, result: PipelineResult, cg: CostGap, p: float, progress) -> dict:
-    """Each budget's configuration at failure probability ``p``, on the study's conditioned run."""
-    sources = source_runs(store, result.task)  # the report's rule: the study task's, lowest seed first
+    """Each budget's configuration at failure probability ``p``, on the pipeline's conditioned run."""
+    sources = source_runs(store, result.task)  # the report's rule: the pipeline task's, lowest seed first
     if not sources:
         raise R.RobustnessError(
-            "--failure-p needs the configuration-conditioned run an amortized study was evaluated "
+            "--failure-p needs the configuration-conditioned run an amortized pipeline was evaluated "
             f"from; store {getattr(store, 'path', 'the store')!r} has none (run `tactopt pipeline "
             "--evaluator amortized` first)"
         )

@@ -402,7 +402,7 @@ def _summary(v: _View) -> str:
 
 
 def _gap_html(v: _View) -> str:
-    """What was measured against what a study would need (issue 24 item 2), beside the verdict."""
+    """What was measured against what a pipeline would need (issue 24 item 2), beside the verdict."""
     if v.syn:
         return ""
     g = D.stage1_gap(v.data)
@@ -419,7 +419,7 @@ def _gap_html(v: _View) -> str:
             f"± {g.se:.3f} (stage 1, standard error over {g.seeds[0]} and {g.seeds[1]} seeds)."
         )
     return (
-        f'<p class="note" id="measured-gap">{measured} What a study needs to separate the paper\'s '
+        f'<p class="note" id="measured-gap">{measured} What a pipeline needs to separate the paper\'s '
         f"A92 − A0 effect (its runs, hours and smallest detectable gap): "
         f"<code>{_e(D.estimate_command(v.data))}</code>.</p>"
     )
@@ -564,7 +564,7 @@ def _importance(v: _View, figs: _Figures) -> str:
         f"{_class_rule(d.result.importance)}{v.cap('fig6b')}{noise}",
         "importance bars",
     )
-    h = D.study_hand(d)
+    h = D.pipeline_hand(d)
     hand, base = h.name, h.base_config  # A21 on the Shadow Hand
     on = "" if hand == "shadow" else f" of the {_e(hand)} hand"
     # under NO SIGNAL the hand is not painted by importance: it would read as a finding
@@ -643,7 +643,7 @@ def _multifidelity(v: _View) -> str:
     return (
         f'<h3 id="retrains">Retrained configurations ({mf.retrains}, multi-fidelity strategy)</h3>'
         f'<p class="note">Column <i>retrained</i>: fidelity retrained (a full training run per seed at '
-        f"the study's budget). Column <i>amortized</i>: fidelity amortized (the conditioned policy). "
+        f"the pipeline's budget). Column <i>amortized</i>: fidelity amortized (the conditioned policy). "
         f"Column <i>bias-corrected</i>: the two-fidelity model's prediction.{stamp}</p>"
         + _table(["label", "config", "retrained", "amortized", "bias-corrected"], rows, left=2)
         + f'<h3 id="bias-corrected">Bias-corrected channel effects</h3><p class="note">{used} '
@@ -687,7 +687,7 @@ def _site_colors(v: _View) -> tuple[dict[str, tuple[float, ...]], str]:
     """
     from matplotlib.colors import to_rgba
 
-    h = D.study_hand(v.data)
+    h = D.pipeline_hand(v.data)
     base = builtin(h.base_config, h)
     if v.signal.separable:
         imp = B.importance_data(v.data.importance, synthetic=v.syn).as_mapping()
@@ -711,7 +711,7 @@ def _site_colors(v: _View) -> tuple[dict[str, tuple[float, ...]], str]:
 
 def _render_media(store, v: _View, figs: _Figures) -> _Media:
     """Render the hand and the rollouts into ``figures/`` (one child process, a few seconds)."""
-    h = D.study_hand(v.data)
+    h = D.pipeline_hand(v.data)
     colors, how = _site_colors(v)
     picks, why = D.rollout_picks(store, v.data)
     reqs = [M.hand_request(h.name, colors, figs.dir / f"hand_{h.name}.png", spec=h.source)]
@@ -783,7 +783,7 @@ def _hand(v: _View, media: _Media | None) -> str:
         return (
             '<p class="note" id="hand-skipped">The hand and the rollouts were not rendered (media off).</p>'
         )
-    h = D.study_hand(v.data)
+    h = D.pipeline_hand(v.data)
     if media.hand.ok:
         p = media.hand.path
         body = (
@@ -843,7 +843,7 @@ def _verification(v: _View, figs: _Figures) -> str:
         return '<p class="note">The pipeline result has no verification runs.</p>'
     # the hand's largest configuration is the 100 %: A92 on the Shadow Hand; another hand has
     # no A92, its all-channel base (A17)
-    ref = D.study_hand(v.data).config_names[0]
+    ref = D.pipeline_hand(v.data).config_names[0]
     perf = B.performance_data(ver, reference=ref, configs=_verification_order(ver["config"]), synthetic=v.syn)
     return figs.add(
         P.plot_performance(perf),

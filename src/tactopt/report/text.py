@@ -146,7 +146,7 @@ def print_estimate(est) -> None:
         else ""
     )
     out.print(
-        f"study: {c.task} ({c.hand}), budget {c.budget}, method {c.method.value}, strategy {c.strategy}, "
+        f"pipeline: {c.task} ({c.hand}), budget {c.budget}, method {c.method.value}, strategy {c.strategy}, "
         f"evaluator {c.evaluator}, seeds {','.join(map(str, c.seeds))}{sim}",
         highlight=False,
     )
@@ -188,7 +188,7 @@ def print_estimate(est) -> None:
             highlight=False,
         )
         out.print(
-            f"  one run {_h(t.run_s / 3600)} at one core; the study {t.core_hours:,.1f} core-hours, "
+            f"  one run {_h(t.run_s / 3600)} at one core; the pipeline {t.core_hours:,.1f} core-hours, "
             f"{_h(t.wall_hours)} wall "
             + ("with each batch of runs as one job" if t.batched else f"with {t.jobs} run(s) at once"),
             highlight=False,
@@ -337,7 +337,7 @@ def print_demo_summary(result: PipelineResult, store: str) -> None:
     paper = get_budget("paper").train_env_steps()
     out.print(
         f"  touch does not change success measurably at {steps:,} env steps; the paper's effect is "
-        f"at {paper:,} a run. What a study would cost and could detect:",
+        f"at {paper:,} a run. What a pipeline would cost and could detect:",
         highlight=False,
     )
     out.print(
@@ -352,7 +352,7 @@ def print_demo_summary(result: PipelineResult, store: str) -> None:
 
 
 def print_pipeline_summary(result: PipelineResult, store: str) -> None:
-    """What `pipeline` prints at its end, from the typed result the study stored."""
+    """What `pipeline` prints at its end, from the typed result the pipeline stored."""
     flag = " [bold yellow](SYNTHETIC evaluator)[/]" if result.evaluator == "synthetic" else ""
     out.print(f"pipeline {result.id} on {result.task} at budget {result.budget}{flag}")
     imp = result.importance

@@ -47,7 +47,7 @@ class PlanError(InputError):
 
 #: The most runs a plan may expand to unless the caller raises the cap (``tactopt run
 #: --max-runs``). The paper's largest stage is 22 configurations x 3 seeds = 66 runs; a
-#: thousand is a large study (about 1,000 core-hours at ``quick``), so a plan above it is far
+#: thousand is a large pipeline (about 1,000 core-hours at ``quick``), so a plan above it is far
 #: more often a typo (``seeds = 100000`` for ``[100000]``) than a wish, and would fill the
 #: store with pending runs before the first one trains.
 MAX_RUNS = 1000

@@ -1,7 +1,7 @@
 """Several runs' learners as one: K :class:`~tactopt.training.ddpg_her.DDPGHer` optimisation
 steps computed together, their networks stacked (issue 27, part 1).
 
-The runs of one study stage share everything but their touch channels, so their learners
+The runs of one pipeline stage share everything but their touch channels, so their learners
 differ only in the width of the observation. :class:`BatchedLearner` pads each run's input
 to the widest (zeros after its own ``o, g``) and inserts zero columns into its first layer's
 weights at the same places, then stacks the K actors, critics and targets
@@ -357,7 +357,7 @@ def train_specs_batched(
         ):
             if a != b:
                 raise InputError(
-                    f"a batched study trains runs of one {what}: {s.key} ({s.config}) differs from"
+                    f"a batched pipeline trains runs of one {what}: {s.key} ({s.config}) differs from"
                     f" {first.key} ({first.config}); batch them apart"
                 )
     dev = resolve_device(device)

@@ -271,7 +271,7 @@ class AmortizedEvaluator:
         """Wait while another live process trains one of ``specs`` (e.g. the worker of an
         earlier, interrupted call that outlived it); take the run over if that process ends.
 
-        A conditioned run takes most of a study's time, so waiting is what a rerun should do
+        A conditioned run takes most of a pipeline's time, so waiting is what a rerun should do
         (the other process's result is read back, nothing is trained twice).
         """
         import time

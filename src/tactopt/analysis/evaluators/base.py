@@ -23,7 +23,7 @@ COMPUTING: set[str] = set()
 class EvalRequest:
     """Evaluate ``config`` on ``task`` with ``seeds`` at ``budget``.
 
-    ``config`` is a :class:`~tactopt.configs.Config` (a study's stages pass the one they
+    ``config`` is a :class:`~tactopt.configs.Config` (a pipeline's stages pass the one they
     hold); a name or mask given instead is read here, once, as the configuration of the hand
     of the task its policies are trained on, so no evaluator parses it again.
     With ``source_task``, the policies are trained on ``source_task`` and deployed on
@@ -56,7 +56,7 @@ class SeedResult:
 @dataclass(frozen=True)
 class ConfigResult:
     """All seeds of one configuration on one task (``config`` by its canonical name, as the
-    study's results and the store hold it)."""
+    pipeline's results and the store hold it)."""
 
     config: str
     task: str

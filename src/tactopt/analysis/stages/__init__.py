@@ -1,6 +1,6 @@
-"""The stages of the pipeline study, one module each, named by the stage's id.
+"""The stages of the pipeline, one module each, named by the stage's id.
 
-:class:`~tactopt.analysis.study.PipelineStudy` runs them in this order (the paper's
+:class:`~tactopt.analysis.pipeline.Pipeline` runs them in this order (the paper's
 sections in brackets); each is a small object with ``run`` and ``state_dict``, takes the
 outputs of earlier stages as arguments and returns its own, so no stage reaches into
 another:
@@ -26,7 +26,7 @@ module (= id)     class                 what it does
                                         (Sec. V-C)
 ================  ====================  ===================================================
 
-``base`` holds what they share: :class:`StudyContext` (the store, the evaluator, the hand,
+``base`` holds what they share: :class:`PipelineContext` (the store, the evaluator, the hand,
 the progress callback) and the :class:`Stage` type.
 
 Every evaluation goes through the store, so a stage re-run after an interruption reads
@@ -36,9 +36,9 @@ retrain stage's (the configurations asked so far): that is what ``state_dict`` s
 """
 
 from tactopt.analysis.stages.base import (
+    PipelineContext,
     ProgressFn,
     Stage,
-    StudyContext,
     base_of,
     fidelity_of,
     run_fidelity,
@@ -74,7 +74,7 @@ __all__ = [
     "DesignOutput",
     "Stage",
     "Statistics",
-    "StudyContext",
+    "PipelineContext",
     "Transfer",
     "Verification",
     "VerificationOutput",

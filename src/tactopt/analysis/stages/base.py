@@ -1,4 +1,4 @@
-"""What every stage shares: the study's context (store, evaluator, hand, progress), the
+"""What every stage shares: the pipeline's context (store, evaluator, hand, progress), the
 ``Stage`` base type, and the fidelity a configuration was measured at.
 """
 
@@ -37,7 +37,7 @@ def fidelity_of(ev: Evaluator, config: str | Config, source_task: str | None = N
 
 
 @dataclass
-class StudyContext:
+class PipelineContext:
     """What every stage needs: the store, the evaluator, the seeds and budget, progress."""
 
     store: Store
@@ -54,7 +54,7 @@ class StudyContext:
 
     def config(self, name: str, hand: str | None = None) -> Config:
         """The :class:`Config` of a configuration named in a result (results store names), as
-        ``hand``'s (default the study's): each name is read once per study, here, for every
+        ``hand``'s (default the pipeline's): each name is read once per pipeline, here, for every
         stage and every request."""
         key = (name, hand or self.hand)
         if key not in self._configs:
@@ -90,7 +90,7 @@ class StudyContext:
         source_task: str | None = None,
         seeds: Sequence[Sequence[int]] | None = None,
     ) -> list[ConfigResult]:
-        """Evaluate ``configs`` on ``task``; ``seeds``: per configuration (default the study's)."""
+        """Evaluate ``configs`` on ``task``; ``seeds``: per configuration (default the pipeline's)."""
         per = [self.seeds] * len(configs) if seeds is None else [tuple(int(x) for x in s) for s in seeds]
         hand = task_hand(source_task or task).name  # the cross-robot stage's are another hand's
         reqs = [
@@ -108,7 +108,7 @@ class StudyContext:
 
 
 class Stage:
-    """A step of the study; ``state_dict`` holds what the store cannot give back on resume."""
+    """A step of the pipeline; ``state_dict`` holds what the store cannot give back on resume."""
 
     name = "stage"
 

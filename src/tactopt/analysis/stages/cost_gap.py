@@ -22,7 +22,7 @@ from tactopt.analysis.result import (
     combine_fidelity,
 )
 from tactopt.analysis.signal import SignalVerdict, anchor_pairs, assess_signal
-from tactopt.analysis.stages.base import Stage, StudyContext
+from tactopt.analysis.stages.base import PipelineContext, Stage
 from tactopt.analysis.stages.design import DesignOutput
 from tactopt.analysis.stages.importance import ImportanceOutput
 from tactopt.analysis.surrogate import masks_to_ints
@@ -49,7 +49,7 @@ class CostGapStage(Stage):
 
     def run(
         self,
-        ctx: StudyContext,
+        ctx: PipelineContext,
         stage1,
         design: DesignOutput,
         imp: ImportanceOutput,

@@ -14,7 +14,7 @@ from tactopt.analysis.result import (
     StatRow,
     combine_fidelity,
 )
-from tactopt.analysis.stages.base import Stage, StudyContext, run_fidelity
+from tactopt.analysis.stages.base import PipelineContext, Stage, run_fidelity
 from tactopt.analysis.stages.importance import ImportanceOutput
 from tactopt.analysis.stats import DEFAULT_COMPARISONS, significance_table
 from tactopt.hands import get_hand
@@ -48,7 +48,7 @@ def hand_runs(records, cross: CrossRobot, budget: str, seeds: Sequence[int]) -> 
     """The runs the cross-robot stage trained, read from ``records`` (the store's) by its labels.
 
     Per hand of ``cross.labels``: every label's configuration on the hand's task at ``budget``
-    with ``seeds`` (so other studies' runs in the same store do not mix in). A label with no
+    with ``seeds`` (so other pipelines' runs in the same store do not mix in). A label with no
     complete run is left out.
     """
     by: dict[tuple[str, str, str], dict[int, tuple[float, str]]] = {}
@@ -82,7 +82,7 @@ def cross_robot_comparisons(reference: str) -> tuple[tuple[str, str], ...]:
 
 
 def hand_comparisons(hand) -> tuple[tuple[str, str], ...]:
-    """The t-tests of a study of ``hand`` (a Hand or its name).
+    """The t-tests of a pipeline of ``hand`` (a Hand or its name).
 
     The paper's on the Shadow Hand (Table I); on another hand, which has no A92, the first
     two of :func:`cross_robot_comparisons`: all sensors vs D1 and D1 vs D6.
@@ -98,7 +98,7 @@ class CrossRobotStage(Stage):
     Without hands, the other hands' runs found in the store are reported as they are. With
     hands, each hand's all-sensor base (``A17``), ``A0``, ``D1`` and ``D6`` -- the groups
     of :func:`~tactopt.analysis.crossrobot.cross_robot_configs`, mapped from the Shadow Hand's
-    coefficients -- are trained on the hand's task through the study's evaluator (same budget
+    coefficients -- are trained on the hand's task through the pipeline's evaluator (same budget
     and seeds), and the paired t-tests of :func:`cross_robot_comparisons` run on the hand's
     labels. Two labels naming one configuration (D6 empty = A0) are trained once.
     """
@@ -106,7 +106,7 @@ class CrossRobotStage(Stage):
     hands: tuple[str, ...] = ()
     name = "cross_robot"
 
-    def run(self, ctx: StudyContext, imp: ImportanceOutput, labels: dict[str, str]) -> CrossRobot:
+    def run(self, ctx: PipelineContext, imp: ImportanceOutput, labels: dict[str, str]) -> CrossRobot:
         """Map the Shadow Hand's channel effects to the four-fingered hands.
 
         The effects are those that chose the Shadow Hand's D1..D6 (``imp.effects``: the Lasso,

@@ -12,7 +12,7 @@ from tactopt.analysis.result import (
     ActiveLearning,
     DesignRow,
 )
-from tactopt.analysis.stages.base import Stage, StudyContext, base_of
+from tactopt.analysis.stages.base import PipelineContext, Stage, base_of
 from tactopt.analysis.strategies import BudgetStrategy, Strategy
 from tactopt.configs import mask_to_config, mask_to_string
 
@@ -53,7 +53,7 @@ class Design(Stage):
         else:  # a state written before strategies had a state_dict: the GP diagnostics only
             self._legacy_histories = dict(state.get("active_learning", {}))
 
-    def run(self, ctx: StudyContext, stage1: Sequence[ConfigResult]) -> DesignOutput:
+    def run(self, ctx: PipelineContext, stage1: Sequence[ConfigResult]) -> DesignOutput:
         strat, hand = self.strategy, ctx.hand
         if self.paper:  # A21 and A0 are evaluated configurations: they train the GP too
             for r in stage1:
@@ -98,7 +98,7 @@ class Design(Stage):
                 told(e, r, m)
         return DesignOutput(rows, results, self._active_learning(results))
 
-    def _tell_stage1(self, strat: Strategy, stage1: Sequence[ConfigResult], ctx: StudyContext) -> None:
+    def _tell_stage1(self, strat: Strategy, stage1: Sequence[ConfigResult], ctx: PipelineContext) -> None:
         """Tell stage 1's A21 and A0 as measured: a budget in runs buys stage 2's new runs only.
 
         Without this the budget strategy's first two points (A21, A0) would be "spent" on runs

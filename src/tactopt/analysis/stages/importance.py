@@ -19,7 +19,7 @@ from tactopt.analysis.result import (
     Importance,
     combine_fidelity,
 )
-from tactopt.analysis.stages.base import Stage, StudyContext
+from tactopt.analysis.stages.base import PipelineContext, Stage
 from tactopt.analysis.stages.design import DesignOutput
 from tactopt.hands import get_hand
 
@@ -45,7 +45,7 @@ class ImportanceStage(Stage):
     paper: bool = False
     name = "importance"
 
-    def run(self, ctx: StudyContext, stage1, design: DesignOutput, corrected=None) -> ImportanceOutput:
+    def run(self, ctx: PipelineContext, stage1, design: DesignOutput, corrected=None) -> ImportanceOutput:
         """The Lasso and D1..D6; with ``corrected`` the D-groups come from its effects.
 
         ``corrected`` is the retrain stage's fitted

@@ -16,7 +16,7 @@ importance (issue 13 items 4 and 6):
    ``amortized+retrained``; each retrained row ``retrained``).
 
 Resume: the configurations asked so far are the stage's ``state_dict``, saved before they
-are trained; a resumed study replays them (complete runs are read back from the store, an
+are trained; a resumed pipeline replays them (complete runs are read back from the store, an
 interrupted one is trained again) and asks only for the rest.
 
 The bias-corrected estimates are *used* (the report's and the CLI's ranking) when
@@ -52,7 +52,7 @@ from tactopt.analysis.result import (
     RetrainRow,
     combine_fidelity,
 )
-from tactopt.analysis.stages.base import Stage, StudyContext
+from tactopt.analysis.stages.base import PipelineContext, Stage
 from tactopt.configs import A21_CHANNELS, ConfigError, config_to_mask, mask_to_config, mask_to_string, resolve
 from tactopt.errors import InputError
 
@@ -99,7 +99,7 @@ class Retrain(Stage):
         self.asked = [dict(e) for e in state.get("asked", [])]
 
     def run(
-        self, ctx: StudyContext, stage1: Sequence[ConfigResult], design_results: Sequence[ConfigResult]
+        self, ctx: PipelineContext, stage1: Sequence[ConfigResult], design_results: Sequence[ConfigResult]
     ) -> RetrainOutput | None:
         """Ask, retrain and tell ``retrains`` configurations; None when ``retrains`` is 0."""
         if not self.retrains:
@@ -140,7 +140,7 @@ class Retrain(Stage):
                 break
             entries = [{"label": strat.label(m), "config": mask_to_config(m).name} for m in masks]
             self.asked = [dict(e) for e, _ in done] + entries
-            ctx.checkpoint()  # before training: a resumed study asks nothing again
+            ctx.checkpoint()  # before training: a resumed pipeline asks nothing again
             retrain(entries)
         model = strat.model()
         return RetrainOutput([r for _, r in done], model, strat, self._section(ctx, strat, model, low, done))

@@ -16,7 +16,7 @@ from tactopt.analysis.result import (
     Stage1,
     Stage1Config,
 )
-from tactopt.analysis.stages.base import Stage, StudyContext
+from tactopt.analysis.stages.base import PipelineContext, Stage
 from tactopt.store import Store
 
 
@@ -28,7 +28,7 @@ class CoarsePruning(Stage):
     configs: tuple[str, ...]
     name = "stage1"
 
-    def run(self, ctx: StudyContext) -> tuple[list[ConfigResult], Stage1]:
+    def run(self, ctx: PipelineContext) -> tuple[list[ConfigResult], Stage1]:
         res = ctx.evaluate(self.configs, self.task)
         s_max = max(r.mean for r in res)
         rows = []

@@ -11,7 +11,7 @@ import numpy as np
 
 from tactopt.analysis.landscape import COARSE_CHANNELS
 from tactopt.analysis.result import VerificationRow
-from tactopt.analysis.stages.base import Stage, StudyContext
+from tactopt.analysis.stages.base import PipelineContext, Stage
 from tactopt.configs import mask_to_config
 
 
@@ -34,7 +34,7 @@ class Verification(Stage):
     transfer: tuple[tuple[str, str], ...] = ()  # (source, target): zero-shot when non-empty
     name = "verification"
 
-    def run(self, ctx: StudyContext, groups: dict[str, np.ndarray], out: VerificationOutput | None = None):
+    def run(self, ctx: PipelineContext, groups: dict[str, np.ndarray], out: VerificationOutput | None = None):
         if out is None:
             labels = list(self.baselines) + list(groups)
             configs = list(self.baselines) + [mask_to_config(m, ctx.hand).name for m in groups.values()]

@@ -1,4 +1,4 @@
-"""The study: `pipeline` (and the `_pipeline` that `demo` shares), `estimate`, `guide` and `report`."""
+"""The pipeline: `pipeline` (and the `_pipeline` that `demo` shares), `estimate`, `guide` and `report`."""
 
 from __future__ import annotations
 
@@ -22,6 +22,7 @@ from tactopt.cli.options import (
     JobsOpt,
     MaxEvalsOpt,
     MethodOpt,
+    PipelineHandOpt,
     ReadStoreOpt,
     RetrainsOpt,
     RunsBudgetOpt,
@@ -30,7 +31,6 @@ from tactopt.cli.options import (
     Stage1Opt,
     StoreOpt,
     StrategyOpt,
-    StudyHandOpt,
     TaskOpt,
     TransferEpisodesOpt,
     TransferOpt,
@@ -109,7 +109,7 @@ def pipeline(
     runs_budget: int | None = RunsBudgetOpt,
     cross_robot: str = CrossRobotOpt,
     retrains: int = RetrainsOpt,
-    hand: str | None = StudyHandOpt,
+    hand: str | None = PipelineHandOpt,
 ):
     """Run the whole selection pipeline, resumably.
 
@@ -159,23 +159,23 @@ def _pipeline(
     cost_file=None,
     cost_exponent=1.0,
     present=None,
-    **study,
+    **fields,
 ):
-    """`pipeline` and `demo`: the options parsed once, the study run, its result presented
+    """`pipeline` and `demo`: the options parsed once, the pipeline run, its result presented
     (by ``present(result, store)``; default the pipeline's full summary).
 
-    ``study`` holds the options of :func:`_pipeline_config`, ``runs`` how runs execute and
+    ``fields`` holds the options of :func:`_pipeline_config`, ``runs`` how runs execute and
     ``amortized`` the amortized evaluator's settings (the keys of ``RUN_DEFAULTS`` and
-    ``AMORTIZED_DEFAULTS`` in :mod:`tactopt.analysis.study`, which checks and assembles
+    ``AMORTIZED_DEFAULTS`` in :mod:`tactopt.analysis.pipeline`, which checks and assembles
     them). Everything is checked before the store is opened, so bad input writes nothing.
     """
-    from tactopt.analysis import study as lib
+    from tactopt.analysis import pipeline as lib
 
     kind = _evaluator_kind(evaluator)
     amortized = {**lib.AMORTIZED_DEFAULTS, **(amortized or {})}
-    hand = _hand(study.pop("hand", None))  # resolved once: a hand spec file is read once
+    hand = _hand(fields.pop("hand", None))  # resolved once: a hand spec file is read once
     config = _pipeline_config(
-        kind, cost_model=_cost_model(cost_file, cost_exponent, hand), hand=hand, **study
+        kind, cost_model=_cost_model(cost_file, cost_exponent, hand), hand=hand, **fields
     )
     rl = {**lib.RUN_DEFAULTS, **(runs or {}), "progress": True}
     with _as_options():
@@ -185,11 +185,11 @@ def _pipeline(
         # a source run must exist, be complete and conditioned: read before anything is written
         source = kind is EvaluatorKind.amortized and amortized["source"]
         st = _open_existing_store(store) if source else _open_store(store)
-        ev, config = lib.make_study_evaluator(config, st, rl, amortized)
+        ev, config = lib.prepare_pipeline(config, st, rl, amortized)
     _print_estimate_line(config, rl, amortized["episodes"])
     t0 = time.time()
     with _pipeline_progress(kind) as progress:
-        run = lib.run_study(st, config, ev, progress)
+        run = lib.Pipeline(st, config, ev, progress).run()
     (present or print_pipeline_summary)(run.result, store)
     out.print(f"wall time: {time.time() - t0:.0f} s")
     if report is not None:
@@ -202,19 +202,19 @@ def _pipeline(
 
 def _print_estimate_line(config, rl: dict, amortized_episodes: int) -> None:
     """`tactopt estimate` in one line on stderr; hours only with this machine's calibration cached."""
-    from tactopt.analysis.estimate import estimate_study, load_calibration, summary_line
+    from tactopt.analysis.estimate import estimate_pipeline, load_calibration, summary_line
 
     try:
-        est = estimate_study(
+        est = estimate_pipeline(
             config,
-            calibration=load_calibration(),  # never calibrates: the study does not wait for it
+            calibration=load_calibration(),  # never calibrates: the pipeline does not wait for it
             calibration_cached=True,
             executor=rl["executor"],
             jobs=rl["jobs"],
             amortized_episodes=amortized_episodes,
             transfer_episodes=rl["transfer_episodes"],
         )
-    except Exception:  # advice only: it never stops the study it describes
+    except Exception:  # advice only: it never stops the pipeline it describes
         logging.getLogger(__name__).warning("no estimate", exc_info=True)
         return
     err.print(summary_line(est), highlight=False, soft_wrap=True)
@@ -245,7 +245,7 @@ def estimate(
     runs_budget: int | None = RunsBudgetOpt,
     cross_robot: str = CrossRobotOpt,
     retrains: int = RetrainsOpt,
-    hand: str | None = StudyHandOpt,
+    hand: str | None = PipelineHandOpt,
     executor: str = ExecutorOpt,
     jobs: int | None = JobsOpt,
     workers: int | None = typer.Option(
@@ -257,14 +257,14 @@ def estimate(
     recalibrate: bool = typer.Option(False, "--recalibrate", help="Measure this machine again."),
     format: Format = typer.Option(Format.table, "--format", help="table or json."),
 ):
-    """A study's runs, hours and detectable effect.
+    """A pipeline's runs, hours and detectable effect.
 
     Before anything is trained: the training runs and env steps of `pipeline` with these
     options, stage by stage; hours on this machine from a few seconds' calibration
     (cached); and the smallest A92-A0 difference and per-channel effect its seeds and
     episodes can separate (95%, 80% power)."""
-    from tactopt.analysis.estimate import cached_calibration, check_store, estimate_study
-    from tactopt.analysis.study import check_evaluator_options
+    from tactopt.analysis.estimate import cached_calibration, check_store, estimate_pipeline
+    from tactopt.analysis.pipeline import check_evaluator_options
 
     kind = _evaluator_kind(evaluator)
     h = _hand(hand)
@@ -298,7 +298,7 @@ def estimate(
         st = _open_existing_store(store)
         check_store(st, config.task, f"--store {store!r}")
     cal, cached = cached_calibration(recalibrate)  # after every check: bad input writes nothing
-    est = estimate_study(
+    est = estimate_pipeline(
         config,
         store=st,
         store_name=f"--store {store!r}",
