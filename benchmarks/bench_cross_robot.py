@@ -1,20 +1,20 @@
-"""Fig. 7 from real runs (issue 29): a study's Shadow Hand ranking carried to Allegro and LEAP.
+"""Fig. 7 from real runs (issue 29): a pipeline's Shadow Hand ranking carried to Allegro and LEAP.
 
 Run from the repository root, in resumable parts::
 
-    # the study: stages 1-3 by the configuration-conditioned (amortized) evaluator on
+    # the pipeline: stages 1-3 by the configuration-conditioned (amortized) evaluator on
     # block-rotate-z, then the cross-robot stage trains A17, D1, D6 and A0 of both hands for
     # real at `quick` with seeds 0 and 1. Killed, it resumes where it stopped (rerun it).
     .venv/bin/python benchmarks/bench_cross_robot.py part
     # what the store holds now, into benchmarks/results/cross_robot.json
     .venv/bin/python benchmarks/bench_cross_robot.py summary
 
-``part`` runs exactly ``tactopt pipeline`` with :data:`STUDY`'s options (printed first), so the
+``part`` runs exactly ``tactopt pipeline`` with :data:`PIPELINE`'s options (printed first), so the
 runs are ordinary store runs the report reads (``tactopt report --store S`` draws Fig. 7 from
-them). Why this study: a real-RL stage 2 at `quick` is ~25 training runs a seed; the amortized
+them). Why this pipeline: a real-RL stage 2 at `quick` is ~25 training runs a seed; the amortized
 evaluator gives the ranking from two conditioned runs, and Fig. 7's runs are trained for real
 either way (the amortized evaluator hands them to its retraining fallback). The ranking it
-carries is the study's own, at `quick`, where the Shadow Hand study itself reports NO SIGNAL
+carries is the pipeline's own, at `quick`, where the Shadow Hand pipeline itself reports NO SIGNAL
 (README, "Where we stand"): D1 and D6 are the groups its coefficients give, not the paper's.
 
 ``summary`` writes per hand and label (A17, D1, D6, A0) the configuration, every seed's final
@@ -23,7 +23,7 @@ se, the success normalised to the hand's A17 as Fig. 7 does, and the paper's nor
 beside it (Sec. V-C: D1 94.35 % Allegro, 96.59 % LEAP; D6 82.94 % / 65.56 %; A0 82.31 % /
 88.03 %); the paired differences A17-D1, D1-D6, D6-A0 over the seeds with their t-test; and a
 statement of the ordering seen against the paper's A17 >= D1 > A0 > D6 and whether any step
-of it is separated at 95 %. Labels come from the study's result once it has finished (before
+of it is separated at 95 %. Labels come from the pipeline's result once it has finished (before
 that, runs are listed by configuration only).
 """
 
@@ -42,8 +42,8 @@ import _meta  # noqa: E402  (benchmarks/ is not a package)
 
 OUT = Path("benchmarks/results/cross_robot.json")
 STORE = Path("results/cross_robot.db")
-#: The study: `tactopt pipeline` options (the store is added by `part`).
-STUDY = (
+#: The pipeline: `tactopt pipeline` options (the store is added by `part`).
+PIPELINE = (
     "--evaluator amortized --budget quick --seeds 0,1 --task block-rotate-z "
     "--verify-tasks block-rotate-z --stage1 A21,A0 --cross-robot allegro,leap"
 ).split()
@@ -58,7 +58,7 @@ PAIRS = (("A17", "D1"), ("D1", "D6"), ("D6", "A0"), ("D1", "A0"))
 
 
 def part(a) -> None:
-    cmd = [sys.executable, "-m", "tactopt.cli", "pipeline", *STUDY, "--store", str(a.store)]
+    cmd = [sys.executable, "-m", "tactopt.cli", "pipeline", *PIPELINE, "--store", str(a.store)]
     print("$", " ".join(cmd), flush=True)
     t0 = time.time()
     rc = subprocess.call(cmd)
@@ -84,7 +84,7 @@ def _runs(st) -> dict:
 
 
 def _labels(st) -> tuple[dict, str | None]:
-    """hand -> label -> configuration from the study's finished result, and its id."""
+    """hand -> label -> configuration from the pipeline's finished result, and its id."""
     from tactopt.report.data import load_pipeline_result
 
     try:
@@ -144,7 +144,7 @@ def summary(a) -> None:
         lab = labels.get(hand)
         if not lab:
             h["labels"] = None
-            statements.append(f"{hand}: the study has not finished; runs by configuration only")
+            statements.append(f"{hand}: the pipeline has not finished; runs by configuration only")
             continue
         h["labels"] = lab
         got = {k: h["by_config"][c] for k, c in lab.items() if c in h["by_config"]}
@@ -180,7 +180,7 @@ def summary(a) -> None:
         "benchmark": __doc__.splitlines()[0],
         **_meta.header(),
         "store": str(a.store),
-        "study": "tactopt pipeline " + " ".join(STUDY),
+        "pipeline_command": "tactopt pipeline " + " ".join(PIPELINE),
         "pipeline_id": pid,
         "paper": {"normalised_pct": PAPER, "order": PAPER_ORDER, "budget_env_steps": "48M (Sec. IV)"},
         "hands": hands,
@@ -195,7 +195,7 @@ def summary(a) -> None:
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument(
-        "part", choices=("part", "summary"), help="part: run (or resume) the study; summary: the JSON"
+        "part", choices=("part", "summary"), help="part: run (or resume) the pipeline; summary: the JSON"
     )
     p.add_argument("--store", type=Path, default=STORE)
     p.add_argument("--out", type=Path, default=OUT)
