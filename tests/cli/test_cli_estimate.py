@@ -151,3 +151,23 @@ def test_the_pipeline_estimate_never_calibrates(capsys, tmp_path, monkeypatch):
     assert rc == 0
     assert "run `tactopt estimate` once to calibrate this machine" in err.splitlines()[0]
     assert not (tmp_path / "empty").exists()
+
+
+def test_pipeline_and_estimate_take_every_pipeline_option_the_same_way():
+    """`estimate` plans what `pipeline` would run: each of the pipeline's options is one
+    declaration (PIPELINE_OPTIONS) that both commands take, with the same flags, help and default."""
+    import typer.main
+
+    from tactopt.cli import app
+    from tactopt.cli.options import PIPELINE_OPTIONS
+
+    commands = typer.main.get_command(app).commands
+
+    def options(name: str) -> dict:
+        return {p.name: (tuple(p.opts), p.help, p.default) for p in commands[name].params}
+
+    pipeline, estimate = options("pipeline"), options("estimate")
+    for name in PIPELINE_OPTIONS:
+        assert name in pipeline and name in estimate, name
+        assert pipeline[name] == estimate[name], name
+    assert "--seeds" in pipeline["seeds"][0] and pipeline["seeds"][2] == "0,1,2"

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import enum
+import inspect
 import os
 from pathlib import Path
 
@@ -100,68 +101,137 @@ StoreOpt = typer.Option(
 )
 ReadStoreOpt = typer.Option(DEFAULT_STORE, "--store", metavar="PATH", help="SQLite results store to read.")
 
-# The options of a pipeline, one declaration each for `pipeline` and `estimate` (its plan), so the
-# two read the same values the same way and say the same in --help.
-TaskOpt = typer.Option(
-    "block", metavar="TASK", help=f"Task of stages 1-2, importance and cost gap ({TASK_HELP})."
-)
-BudgetOpt = typer.Option("quick", metavar="BUDGET", help=f"Training budget of each run: {BUDGET_HELP}.")
-EvaluatorOpt = typer.Option(
-    "rl",
-    metavar="NAME",
-    help="rl (real training), synthetic (known answer, labelled SYNTHETIC) or amortized.",
-)
-SeedsOpt = typer.Option("0,1,2", metavar="LIST", help="Comma-separated seeds, each once.")
-StrategyOpt = typer.Option(None, metavar="NAME", help=f"{STRATEGY_HELP}.")
-MaxEvalsOpt = typer.Option(
-    None, min=1, max=MAX_EVALS, metavar="N", help="Stage-2 evaluations at most (design included; default 24)."
-)
-BatchSizeOpt = typer.Option(
-    1, min=1, max=MAX_BATCH, metavar="N", help="Configurations per stage-2 round (q), for parallel workers."
-)
-VerifyTasksOpt = typer.Option(
-    None,
-    metavar="TASKS",
-    help="Tasks of the D-group checks and t-tests (default block,egg,pen; other hands: --task).",
-)
-TransferOpt = typer.Option(
-    "", metavar="PAIRS", help="Zero-shot transfer pairs SOURCE:TARGET, e.g. block:pentagonal-prism."
-)
-TransferEpisodesOpt = typer.Option(
-    1000, min=50, metavar="N", help="rl only: trials per transferred policy, a multiple of 50."
-)
-AmortizedEpisodesOpt = typer.Option(
-    100, min=50, metavar="N", help="amortized only: episodes per configuration, a multiple of 50."
-)
-MethodOpt = typer.Option(Method.default, "--method", help=METHOD_HELP)
-Stage1Opt = typer.Option(
-    None, metavar="CONFIGS", help="Stage-1 configurations, comma-separated; default A92,A62,A39,A29,A21,A0."
-)
-RunsBudgetOpt = typer.Option(
-    None,
-    "--runs-budget",
-    min=1,
-    max=MAX_RUNS_BUDGET,
-    metavar="N",
-    help="Stage 2's budget in training runs, instead of --max-evals.",
-)
-CrossRobotOpt = typer.Option(
-    "",
-    "--cross-robot",
-    metavar="HANDS",
-    help="Also train the ranking on these hands, e.g. allegro,leap (Sec. V-C; rl/amortized).",
-)
-RetrainsOpt = typer.Option(0, "--retrains", min=0, metavar="K", help=f"K {RETRAINS_HELP}.")
-PipelineHandOpt = typer.Option(
-    None,
-    "--hand",
-    metavar="HAND",
-    help="The robot (see `tactopt hands`; default shadow); stage 1 is its base and A0.",
-)
-ExecutorOpt = typer.Option("pool", metavar="NAME", help=f"rl only: {EXECUTOR_HELP}.")
-JobsOpt = typer.Option(
-    None, "--jobs", "-j", min=1, metavar="N", help="rl only: runs at once (default: cores)."
-)
+# The options of a pipeline, declared once: `pipeline` and `estimate` (its plan) take every one
+# (`with_pipeline_options`), so the two read the same values the same way and say the same in --help.
+PIPELINE_OPTIONS: dict[str, tuple[object, typer.models.OptionInfo]] = {
+    "task": (
+        str,
+        typer.Option(
+            "block", metavar="TASK", help=f"Task of stages 1-2, importance and cost gap ({TASK_HELP})."
+        ),
+    ),
+    "budget": (
+        str,
+        typer.Option("quick", metavar="BUDGET", help=f"Training budget of each run: {BUDGET_HELP}."),
+    ),
+    "evaluator": (
+        str,
+        typer.Option(
+            "rl",
+            metavar="NAME",
+            help="rl (real training), synthetic (known answer, labelled SYNTHETIC) or amortized.",
+        ),
+    ),
+    "seeds": (str, typer.Option("0,1,2", metavar="LIST", help="Comma-separated seeds, each once.")),
+    "strategy": (str | None, typer.Option(None, metavar="NAME", help=f"{STRATEGY_HELP}.")),
+    "max_evals": (
+        int | None,
+        typer.Option(
+            None,
+            min=1,
+            max=MAX_EVALS,
+            metavar="N",
+            help="Stage-2 evaluations at most (design included; default 24).",
+        ),
+    ),
+    "batch_size": (
+        int,
+        typer.Option(
+            1,
+            min=1,
+            max=MAX_BATCH,
+            metavar="N",
+            help="Configurations per stage-2 round (q), for parallel workers.",
+        ),
+    ),
+    "verify_tasks": (
+        str | None,
+        typer.Option(
+            None,
+            metavar="TASKS",
+            help="Tasks of the D-group checks and t-tests (default block,egg,pen; other hands: --task).",
+        ),
+    ),
+    "transfer": (
+        str,
+        typer.Option(
+            "", metavar="PAIRS", help="Zero-shot transfer pairs SOURCE:TARGET, e.g. block:pentagonal-prism."
+        ),
+    ),
+    "transfer_episodes": (
+        int,
+        typer.Option(
+            1000, min=50, metavar="N", help="rl only: trials per transferred policy, a multiple of 50."
+        ),
+    ),
+    "amortized_episodes": (
+        int,
+        typer.Option(
+            100, min=50, metavar="N", help="amortized only: episodes per configuration, a multiple of 50."
+        ),
+    ),
+    "method": (Method, typer.Option(Method.default, "--method", help=METHOD_HELP)),
+    "stage1": (
+        str | None,
+        typer.Option(
+            None,
+            metavar="CONFIGS",
+            help="Stage-1 configurations, comma-separated; default A92,A62,A39,A29,A21,A0.",
+        ),
+    ),
+    "runs_budget": (
+        int | None,
+        typer.Option(
+            None,
+            "--runs-budget",
+            min=1,
+            max=MAX_RUNS_BUDGET,
+            metavar="N",
+            help="Stage 2's budget in training runs, instead of --max-evals.",
+        ),
+    ),
+    "cross_robot": (
+        str,
+        typer.Option(
+            "",
+            "--cross-robot",
+            metavar="HANDS",
+            help="Also train the ranking on these hands, e.g. allegro,leap (Sec. V-C; rl/amortized).",
+        ),
+    ),
+    "retrains": (int, typer.Option(0, "--retrains", min=0, metavar="K", help=f"K {RETRAINS_HELP}.")),
+    "hand": (
+        str | None,
+        typer.Option(
+            None,
+            "--hand",
+            metavar="HAND",
+            help="The robot (see `tactopt hands`; default shadow); stage 1 is its base and A0.",
+        ),
+    ),
+    "executor": (str, typer.Option("pool", metavar="NAME", help=f"rl only: {EXECUTOR_HELP}.")),
+    "jobs": (
+        int | None,
+        typer.Option(
+            None, "--jobs", "-j", min=1, metavar="N", help="rl only: runs at once (default: cores)."
+        ),
+    ),
+}
+
+
+def with_pipeline_options(command):
+    """``command`` taking the pipeline's options (:data:`PIPELINE_OPTIONS`, listed first in
+    --help) in its ``**fields``: typer reads a command's options from its signature, so they
+    are written into it (what click's shared-option decorators do)."""
+    kw = inspect.Parameter.KEYWORD_ONLY
+    shared = [inspect.Parameter(n, kw, default=o, annotation=t) for n, (t, o) in PIPELINE_OPTIONS.items()]
+    own = [
+        p.replace(kind=kw)
+        for p in inspect.signature(command).parameters.values()
+        if p.kind is not p.VAR_KEYWORD
+    ]
+    command.__signature__ = inspect.Signature([*shared, *own])
+    return command
 
 
 def _version(value: bool) -> None:

@@ -10,31 +10,12 @@ from pathlib import Path
 import typer
 
 from tactopt.cli.options import (
-    AmortizedEpisodesOpt,
-    BatchSizeOpt,
-    BudgetOpt,
-    CrossRobotOpt,
     DeviceOpt,
     EvaluatorKind,
-    EvaluatorOpt,
-    ExecutorOpt,
     Format,
-    JobsOpt,
-    MaxEvalsOpt,
-    MethodOpt,
-    PipelineHandOpt,
     ReadStoreOpt,
-    RetrainsOpt,
-    RunsBudgetOpt,
     RunsPerGpuOpt,
-    SeedsOpt,
-    Stage1Opt,
     StoreOpt,
-    StrategyOpt,
-    TaskOpt,
-    TransferEpisodesOpt,
-    TransferOpt,
-    VerifyTasksOpt,
     _as_options,
     _check_output,
     _cost_model,
@@ -47,9 +28,9 @@ from tactopt.cli.options import (
     app,
     err,
     out,
+    with_pipeline_options,
 )
 from tactopt.errors import TactoptError
-from tactopt.method import Method
 from tactopt.report.text import (
     line_progress,
     print_estimate,
@@ -61,17 +42,8 @@ from tactopt.report.text import (
 
 
 @app.command(epilog="details (each option): docs/cli.md#pipeline")
+@with_pipeline_options
 def pipeline(
-    task: str = TaskOpt,
-    budget: str = BudgetOpt,
-    evaluator: str = EvaluatorOpt,
-    seeds: str = SeedsOpt,
-    strategy: str | None = StrategyOpt,
-    max_evals: int | None = MaxEvalsOpt,
-    batch_size: int = BatchSizeOpt,
-    verify_tasks: str | None = VerifyTasksOpt,
-    transfer: str = TransferOpt,
-    transfer_episodes: int = TransferEpisodesOpt,
     landscape: int = typer.Option(
         0, min=0, metavar="N", help="Synthetic evaluator only: the landscape's seed."
     ),
@@ -81,11 +53,9 @@ def pipeline(
         help="Per-channel costs (TOML/JSON: costs = {Thumb1 = 2.0, ...}, exponent = 1.5).",
     ),
     cost_exponent: float = typer.Option(1.0, metavar="X", help="Super-linear cost exponent (1 = linear)."),
-    executor: str = ExecutorOpt,
     address: str | None = typer.Option(
         None, metavar="ADDR", help="rl + ray only: 'auto' or HOST:PORT of a running cluster."
     ),
-    jobs: int | None = JobsOpt,
     device: str = DeviceOpt,
     runs_per_gpu: int = RunsPerGpuOpt,
     store: str = StoreOpt,
@@ -100,52 +70,32 @@ def pipeline(
         metavar="DIST",
         help="amortized only: keep-p, keep-p:LOW:HIGH, uniform or list:CFG;... (as train's).",
     ),
-    amortized_episodes: int = AmortizedEpisodesOpt,
     source: str | None = typer.Option(
         None, metavar="KEY", help="amortized only: a complete conditioned run to use instead of training one."
     ),
-    method: Method = MethodOpt,
-    stage1: str | None = Stage1Opt,
-    runs_budget: int | None = RunsBudgetOpt,
-    cross_robot: str = CrossRobotOpt,
-    retrains: int = RetrainsOpt,
-    hand: str | None = PipelineHandOpt,
+    **fields,
 ):
     """Run the whole selection pipeline, resumably.
 
     Stage 1 (A92..A0), stage 2 (designs + active learning), Lasso importance, D-groups,
     t-tests and the cost-gap guide; every evaluation goes to the store. Rerun to continue
     where it stopped."""
+    runs = {k: fields.pop(k) for k in ("executor", "jobs", "transfer_episodes")}
+    amortized = {
+        "base": base,
+        "mask_dist": mask_dist,
+        "episodes": fields.pop("amortized_episodes"),
+        "source": source,
+    }
     _pipeline(
-        task=task,
-        budget=budget,
-        evaluator=evaluator,
-        seeds=seeds,
-        strategy=strategy,
-        max_evals=max_evals,
-        batch_size=batch_size,
-        verify_tasks=verify_tasks,
-        transfer=transfer,
+        **fields,
         landscape=landscape,
         cost_file=cost_file,
         cost_exponent=cost_exponent,
-        runs=dict(
-            executor=executor,
-            address=address,
-            jobs=jobs,
-            device=device,
-            runs_per_gpu=runs_per_gpu,
-            transfer_episodes=transfer_episodes,
-        ),
+        runs={**runs, "address": address, "device": device, "runs_per_gpu": runs_per_gpu},
         store=store,
         report=report,
-        amortized={"base": base, "mask_dist": mask_dist, "episodes": amortized_episodes, "source": source},
-        stage1=stage1,
-        method=method,
-        runs_budget=runs_budget,
-        cross_robot=cross_robot,
-        retrains=retrains,
-        hand=hand,
+        amortized=amortized,
     )
 
 
@@ -228,26 +178,8 @@ def _pipeline_progress(kind: EvaluatorKind):
 
 
 @app.command(epilog="details: docs/cli.md#estimate")
+@with_pipeline_options
 def estimate(
-    task: str = TaskOpt,
-    budget: str = BudgetOpt,
-    evaluator: str = EvaluatorOpt,
-    seeds: str = SeedsOpt,
-    strategy: str | None = StrategyOpt,
-    max_evals: int | None = MaxEvalsOpt,
-    batch_size: int = BatchSizeOpt,
-    verify_tasks: str | None = VerifyTasksOpt,
-    transfer: str = TransferOpt,
-    transfer_episodes: int = TransferEpisodesOpt,
-    amortized_episodes: int = AmortizedEpisodesOpt,
-    method: Method = MethodOpt,
-    stage1: str | None = Stage1Opt,
-    runs_budget: int | None = RunsBudgetOpt,
-    cross_robot: str = CrossRobotOpt,
-    retrains: int = RetrainsOpt,
-    hand: str | None = PipelineHandOpt,
-    executor: str = ExecutorOpt,
-    jobs: int | None = JobsOpt,
     workers: int | None = typer.Option(
         None, "--workers", min=0, metavar="N", help="Also project onto N machines like this one (Ray)."
     ),
@@ -256,6 +188,7 @@ def estimate(
     ),
     recalibrate: bool = typer.Option(False, "--recalibrate", help="Measure this machine again."),
     format: Format = typer.Option(Format.table, "--format", help="table or json."),
+    **fields,
 ):
     """A pipeline's runs, hours and detectable effect.
 
@@ -266,27 +199,10 @@ def estimate(
     from tactopt.analysis.estimate import cached_calibration, check_store, estimate_pipeline
     from tactopt.analysis.pipeline import check_evaluator_options
 
-    kind = _evaluator_kind(evaluator)
-    h = _hand(hand)
-    config = _pipeline_config(
-        kind,
-        task=task,
-        budget=budget,
-        seeds=seeds,
-        strategy=strategy,
-        max_evals=max_evals,
-        batch_size=batch_size,
-        verify_tasks=verify_tasks,
-        landscape=0,
-        cost_model=None,
-        transfer=transfer,
-        method=method,
-        stage1=stage1,
-        runs_budget=runs_budget,
-        cross_robot=cross_robot,
-        retrains=retrains,
-        hand=h,
-    )
+    executor, jobs = fields.pop("executor"), fields.pop("jobs")
+    transfer_episodes, amortized_episodes = fields.pop("transfer_episodes"), fields.pop("amortized_episodes")
+    kind = _evaluator_kind(fields.pop("evaluator"))
+    config = _pipeline_config(kind, landscape=0, cost_model=None, hand=_hand(fields.pop("hand")), **fields)
     with _as_options():
         check_evaluator_options(
             config,
