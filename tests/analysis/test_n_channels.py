@@ -287,3 +287,24 @@ def test_multitask_importance_over_17_channels(tmp_path):
     assert resolve(res["group_configs"]["D1"], "allegro").channel_names == res["groups"]["D1"]
     with pytest.raises(ValueError, match="shape"):
         MultiTaskImportance().fit(np.zeros((2, N)), np.zeros(2), ["a", "b"])
+
+
+@pytest.mark.parametrize(
+    "function, kw",
+    [
+        ("suggest_from_csv", {"method": "paper"}),
+        ("importance_from_csv", {"four_finger": True}),
+        ("multitask_importance_from_csv", {"four_finger": True}),
+    ],
+)
+def test_the_csv_api_refuses_the_shadow_only_settings_for_another_hand(tmp_path, function, kw):
+    """The paper's loop and the four-finger map are the Shadow Hand's A21: the library refuses
+    them for another hand with an error naming the setting (the CLI used to be the only one to)."""
+    from tactopt.analysis import asktell
+    from tactopt.errors import FieldError
+
+    p = tmp_path / "r.csv"
+    p.write_text("config,success,task,seed\nA17,0.5,allegro-cube,0\nA0,0.2,allegro-cube,0\n")
+    with pytest.raises(FieldError, match="Shadow Hand's A21; not with hand 'allegro'") as e:
+        getattr(asktell, function)(p, hand="allegro", **kw)
+    assert e.value.field == next(iter(kw))

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from tactopt.analysis import paper as paper_method
+from tactopt.analysis.crossrobot import four_finger_importance
 from tactopt.analysis.csvio import read_runs_csv
 from tactopt.analysis.importance import (
     MULTI_TASK_MODES,
@@ -70,6 +71,21 @@ def _observations(table) -> tuple[np.ndarray, np.ndarray]:
     return table.masks[first[order]], means[order]
 
 
+def _shadow_only(field: str, hand, value=None) -> None:
+    """Refuse a setting that works on the Shadow Hand's A21 only (the paper's loop, the
+    four-finger map), given with another hand: a :class:`FieldError` naming ``field``."""
+    h = get_hand(hand)
+    if h.name != "shadow":
+        raise FieldError(field, f"works on the Shadow Hand's A21; not with hand {h.name!r}", value=value)
+
+
+def _with_four_finger(res: dict, four_finger: bool) -> dict:
+    """``res`` with its ranking mapped to a four-fingered hand (Sec. V-C) when asked."""
+    if four_finger:
+        res["four_finger"] = four_finger_importance([c["coef"] for c in res["channels"]])
+    return res
+
+
 def suggest_from_csv(
     path: str | Path,
     n: int = 1,
@@ -108,7 +124,8 @@ def suggest_from_csv(
         its ``seeds``). Not with ``max_evals`` or ``method="paper"``.
     hand : str or Hand, optional
         Whose configurations the CSV holds and the suggestions are (default the Shadow
-        Hand: A21 subsets); e.g. ``"allegro"``: ``A17`` subsets, 17-character masks.
+        Hand: A21 subsets); e.g. ``"allegro"``: ``A17`` subsets, 17-character masks. Not
+        with ``method="paper"``, which is the Shadow Hand's A21.
 
     Returns
     -------
@@ -119,6 +136,7 @@ def suggest_from_csv(
     """
     method = parse_method(method)
     if method is Method.paper:  # its loop is fixed: a setting that would change it is refused
+        _shadow_only("method", hand, value="'paper'")
         for name, value in (("strategy", strategy), ("max_evals", max_evals), ("runs_budget", runs_budget)):
             if value is not None:
                 raise FieldError(
@@ -187,6 +205,7 @@ def importance_from_csv(
     random_state: int = 0,
     method: str | Method = Method.default,
     hand: str | Hand | None = None,
+    four_finger: bool = False,
 ) -> dict:
     """Lasso importance (Eq. 4) and the D-groups from ``runs.csv``.
 
@@ -194,6 +213,8 @@ def importance_from_csv(
     is then ignored); the default partition is by bootstrap interval over seeds (ours), or,
     when a configuration has one row, by the least-squares posterior. ``hand``: whose
     configurations the rows are (default the Shadow Hand's A21 subsets; e.g. ``"allegro"``).
+    ``four_finger``: also the ranking mapped to a four-fingered hand (Allegro/LEAP rule,
+    Sec. V-C), as ``"four_finger"``; the Shadow Hand's rows only.
 
     Returns
     -------
@@ -211,6 +232,8 @@ def importance_from_csv(
     ValueError
         When the file holds no A21-subset rows, or several tasks and ``task`` is not given.
     """
+    if four_finger:
+        _shadow_only("four_finger", hand)
     h = get_hand(hand)
     names = h.channel_names
     table = read_runs_csv(path, task=task, hand=h)
@@ -255,23 +278,22 @@ def importance_from_csv(
         ci_level=imp.ci,
         importance_resample=imp.resample_,
     )
-    return _clean(
-        {
-            "method": method.value,
-            "channels": channels,
-            "signal": signal.to_dict(),
-            "groups": {k: [names[j] for j in np.flatnonzero(m)] for k, m in groups.items()},
-            "group_configs": {k: mask_to_config(m, h).name for k, m in groups.items()},
-            "ranking": [names[j] for j in imp.ranking_],
-            "intercept": imp.intercept_,
-            "n_configs": imp.n_configs_,
-            "n_observations": imp.n_observations_,
-            "classify": imp.partition_rule_,
-            "ci_level": imp.ci,
-            "resample": getattr(imp, "resample_", None),
-            "ignored_rows": list(table.ignored),
-        }
-    )
+    res = {
+        "method": method.value,
+        "channels": channels,
+        "signal": signal.to_dict(),
+        "groups": {k: [names[j] for j in np.flatnonzero(m)] for k, m in groups.items()},
+        "group_configs": {k: mask_to_config(m, h).name for k, m in groups.items()},
+        "ranking": [names[j] for j in imp.ranking_],
+        "intercept": imp.intercept_,
+        "n_configs": imp.n_configs_,
+        "n_observations": imp.n_observations_,
+        "classify": imp.partition_rule_,
+        "ci_level": imp.ci,
+        "resample": getattr(imp, "resample_", None),
+        "ignored_rows": list(table.ignored),
+    }
+    return _clean(_with_four_finger(res, four_finger))
 
 
 def multitask_importance_from_csv(
@@ -283,6 +305,7 @@ def multitask_importance_from_csv(
     classify: str | None = None,
     hand: str | Hand | None = None,
     method: str | Method = Method.default,
+    four_finger: bool = False,
 ) -> dict:
     """Multi-task importance (:class:`MultiTaskImportance`) from ``runs.csv`` with a ``task`` column.
 
@@ -292,7 +315,8 @@ def multitask_importance_from_csv(
     ``classify``: the three-way rule; by default as the single-task analysis chooses
     (:func:`~tactopt.analysis.asktell.importance_from_csv`): ``"posterior"`` when a
     (task, configuration) has one seed, where the bootstrap can only resample
-    configurations, else ``"interval"`` (the seed bootstrap).
+    configurations, else ``"interval"`` (the seed bootstrap). ``four_finger``: as
+    :func:`importance_from_csv`'s.
 
     Returns
     -------
@@ -313,6 +337,8 @@ def multitask_importance_from_csv(
     """
     if mode not in MULTI_TASK_MODES:
         raise InputError(f"unknown multi-task mode {mode!r}; choose one of {list(MULTI_TASK_MODES)}")
+    if four_finger:
+        _shadow_only("four_finger", hand)
     if parse_method(method) is Method.paper:
         alpha, classify = paper_method.ALPHA, paper_method.CLASSIFY
     h = get_hand(hand)
@@ -360,7 +386,7 @@ def multitask_importance_from_csv(
         groups = verification_groups(imp.coef_)
         out["groups"] = {k: [names[j] for j in np.flatnonzero(m)] for k, m in groups.items()}
         out["group_configs"] = {k: mask_to_config(m, h).name for k, m in groups.items()}
-    return out
+    return _with_four_finger(out, four_finger)
 
 
 __all__ = ["importance_from_csv", "multitask_importance_from_csv", "suggest_from_csv"]

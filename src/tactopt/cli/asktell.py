@@ -20,7 +20,7 @@ from tactopt.cli.options import (
     Format,
     UsageError,
     _as_options,
-    _csv_hand,
+    _pipeline_hand,
     app,
 )
 from tactopt.method import Method
@@ -61,7 +61,7 @@ def suggest(
     [0, ...])."""
     from tactopt.analysis.asktell import suggest_from_csv
 
-    hand_name = _csv_hand(hand, task, method=method is Method.paper)
+    hand_name = _pipeline_hand(hand, task)
     with _as_options():
         res = suggest_from_csv(
             runs_csv, n=n, strategy=strategy, max_evals=max_evals, task=task, method=method,
@@ -107,19 +107,15 @@ def importance(
 
     if not runs_csv.exists():  # a directory, binary file ... are named by read_runs_csv
         raise UsageError(f"runs file {str(runs_csv)!r} does not exist")
-    hand = _csv_hand(hand, task, four_finger=four_finger)
-    if multi_task is not None:
-        if task is not None:
-            raise UsageError("--task and --multi-task exclude each other (--multi-task uses every task)")
-        res = multitask_importance_from_csv(
-            runs_csv, mode=multi_task.value, n_bootstrap=n_bootstrap, hand=hand, method=method
-        )
-    else:
-        res = importance_from_csv(runs_csv, n_bootstrap=n_bootstrap, task=task, method=method, hand=hand)
-    if four_finger:
-        from tactopt.analysis.crossrobot import four_finger_importance
-
-        res["four_finger"] = four_finger_importance([c["coef"] for c in res["channels"]])
+    hand = _pipeline_hand(hand, task)
+    if multi_task is not None and task is not None:
+        raise UsageError("--task and --multi-task exclude each other (--multi-task uses every task)")
+    kw = dict(n_bootstrap=n_bootstrap, method=method, hand=hand, four_finger=four_finger)
+    with _as_options():
+        if multi_task is not None:
+            res = multitask_importance_from_csv(runs_csv, mode=multi_task.value, **kw)
+        else:
+            res = importance_from_csv(runs_csv, task=task, **kw)
     if fmt is Format.json:
         print_json(res)
     else:
@@ -156,7 +152,7 @@ def predict(
 
     if not runs_csv.exists():  # a directory, binary file ... are named by read_runs_csv
         raise UsageError(f"runs file {str(runs_csv)!r} does not exist")
-    hand = _csv_hand(hand, task)
+    hand = _pipeline_hand(hand, task)
     preds = predict_configs(runs_csv, configs, model=model.value, task=task, hand=hand)
     if fmt is Format.json:
         print(json.dumps([p.to_dict() for p in preds], indent=2))

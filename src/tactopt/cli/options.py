@@ -276,16 +276,6 @@ CsvHandOpt = typer.Option(
 )
 
 
-def _csv_hand(text: str | None, task: str | None, **shadow_only) -> str:
-    """``--hand`` of suggest/importance/predict (``--task`` checked); options over A21 only refused."""
-    name = _pipeline_hand(text, task)
-    for flag, given in shadow_only.items():
-        if given and name != "shadow":
-            opt = "--method paper" if flag == "method" else "--" + flag.replace("_", "-")
-            raise UsageError(f"{opt} works on the Shadow Hand's A21; not with --hand {name}")
-    return name
-
-
 def _pipeline_hand(text: str | None, task: str | None = None) -> str:
     """The registered name of ``--hand`` (default shadow); a ``--task`` of another hand is refused."""
     name = _hand(text).name
