@@ -123,8 +123,8 @@ def test_rl_evaluator_uses_runner_api(store, monkeypatch):
     """The rl backend calls tactopt.runner.make_spec/run_specs and reads results back."""
     calls = []
 
-    def make_spec(task, config, seed, budget):  # the request's Config, as the real one takes it
-        return RunSpec(task=task, config=config.name, seed=seed, budget=budget, evaluator="rl")
+    def make_spec(task, config, seed, budget):  # the request's Config and Budget, as the real one takes them
+        return RunSpec(task=task, config=config.name, seed=seed, budget=budget.name, evaluator="rl")
 
     def run_specs(
         specs, st, executor="pool", jobs=None, address=None, progress=True, device="auto", runs_per_gpu=1

@@ -13,6 +13,7 @@ import numpy as np
 from tactopt.configs import Config, mask_to_config, resolve
 from tactopt.envs.tasks import task_hand
 from tactopt.hands import Hand
+from tactopt.training.budget import Budget, get_budget
 
 #: Keys of the runs this process is computing now (a run it holds but is not computing was
 #: left by an evaluation stopped by a storage fault, and is taken over by the next claim).
@@ -25,7 +26,8 @@ class EvalRequest:
 
     ``config`` is a :class:`~tactopt.configs.Config` (a pipeline's stages pass the one they
     hold); a name or mask given instead is read here, once, as the configuration of the hand
-    of the task its policies are trained on, so no evaluator parses it again.
+    of the task its policies are trained on, so no evaluator parses it again. ``budget`` is
+    the training :class:`~tactopt.training.budget.Budget` (a preset's name is looked up here).
     With ``source_task``, the policies are trained on ``source_task`` and deployed on
     ``task`` without training (zero-shot transfer, Sec. V-B).
     """
@@ -33,10 +35,11 @@ class EvalRequest:
     config: Config
     task: str
     seeds: tuple[int, ...]
-    budget: str
+    budget: Budget
     source_task: str | None = None
 
     def __post_init__(self):
+        object.__setattr__(self, "budget", get_budget(self.budget))  # an unknown name: its error
         if not isinstance(self.config, Config):
             object.__setattr__(self, "config", as_config(self.config, task=self.source_task or self.task))
 
@@ -55,13 +58,17 @@ class SeedResult:
 
 @dataclass(frozen=True)
 class ConfigResult:
-    """All seeds of one configuration on one task (``config`` by its canonical name, as the
-    pipeline's results and the store hold it)."""
+    """All seeds of one configuration on one task (``config`` and ``budget`` by their names,
+    as the pipeline's results and the store hold them; a :class:`Budget` given is named)."""
 
     config: str
     task: str
     budget: str
     per_seed: tuple[SeedResult, ...] = field(default_factory=tuple)
+
+    def __post_init__(self):
+        if isinstance(self.budget, Budget):
+            object.__setattr__(self, "budget", self.budget.name)
 
     @property
     def successes(self) -> np.ndarray:

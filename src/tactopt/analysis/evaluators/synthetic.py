@@ -24,6 +24,7 @@ from tactopt.errors import EvaluationError, InputError, StorageError
 from tactopt.hands import Hand, get_hand
 from tactopt.store import RunSpec, RunState, Store, StoreError
 from tactopt.store.workers import default_worker
+from tactopt.training.budget import Budget
 
 log = logging.getLogger(__name__)
 
@@ -87,10 +88,11 @@ class SyntheticEvaluator:
         self.n_computed = 0
         self._meta_done = False
 
-    def spec(self, config: str, task: str, seed: int, budget: str, source_task: str | None = None) -> RunSpec:
+    def spec(self, config: str, task: str, seed: int, budget: str | Budget, source_task: str | None = None) -> RunSpec:
         """The run spec of one synthetic evaluation (labelled synthetic in evaluator and params).
 
         A transfer (``source_task`` set) is simulated on the target task's profile."""
+        budget = budget.name if isinstance(budget, Budget) else budget
         if budget not in SYNTHETIC_EPOCHS:
             raise InputError(
                 f"unknown budget {budget!r} for the synthetic evaluator; "

@@ -17,6 +17,7 @@ from tactopt.envs.tasks import task_hand
 from tactopt.errors import InputError
 from tactopt.hands import get_hand
 from tactopt.store import Store
+from tactopt.training.budget import Budget, get_budget
 
 ProgressFn = Callable[[str, dict], None]
 
@@ -38,12 +39,13 @@ def fidelity_of(ev: Evaluator, config: str | Config, source_task: str | None = N
 
 @dataclass
 class PipelineContext:
-    """What every stage needs: the store, the evaluator, the seeds and budget, progress."""
+    """What every stage needs: the store, the evaluator, the seeds and training budget (a
+    preset's name is looked up once, here), progress."""
 
     store: Store
     evaluator: Evaluator
     seeds: tuple[int, ...]
-    budget: str
+    budget: Budget
     pipeline_id: str
     progress: ProgressFn | None = None
     checkpoint: Callable[[], None] = lambda: None  # persists every stage's state_dict
@@ -51,6 +53,9 @@ class PipelineContext:
     #: the robot: configurations are resolved and masks taken over its base channels
     hand: str = "shadow"
     _configs: dict = field(default_factory=dict, repr=False)
+
+    def __post_init__(self):
+        self.budget = get_budget(self.budget)
 
     def config(self, name: str, hand: str | None = None) -> Config:
         """The :class:`Config` of a configuration named in a result (results store names), as

@@ -190,7 +190,7 @@ class Retrain(Stage):
         labels = ", ".join(e["label"] for e, _ in done)
         if used:
             reason = (
-                f"{k} retrains ({labels}) at budget {ctx.budget}, seeds {list(ctx.seeds)}: effects = "
+                f"{k} retrains ({labels}) at budget {ctx.budget.name}, seeds {list(ctx.seeds)}: effects = "
                 f"rho x amortized + a per-channel correction (rho {model.rho_:.2f})"
             )
         else:
