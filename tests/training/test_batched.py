@@ -237,7 +237,7 @@ def test_a_batched_study_refuses_runs_of_another_task_or_budget(tmp_path):
 
     st = open_store(tmp_path / "s.db")
     for other in (make_spec("block", "A0", 0, "smoke"), make_spec("block-rotate-z", "A0", 0, "demo")):
-        with pytest.raises(InputError, match="batched study trains runs of one"):
+        with pytest.raises(InputError, match="one batched job trains runs of one"):
             train_specs_batched([make_spec("block-rotate-z", "A21", 0, "smoke"), other], st, tmp_path / "x")
     assert st.runs() == []  # refused before anything was written
 

@@ -357,7 +357,7 @@ def train_specs_batched(
         ):
             if a != b:
                 raise InputError(
-                    f"a batched pipeline trains runs of one {what}: {s.key} ({s.config}) differs from"
+                    f"one batched job trains runs of one {what}: {s.key} ({s.config}) differs from"
                     f" {first.key} ({first.config}); batch them apart"
                 )
     dev = resolve_device(device)
