@@ -28,9 +28,10 @@ is the keyword-argument entry point over them::
     run.result                                   # tactopt.analysis.result.PipelineResult
 
 The pipeline keeps its stages' state (what the store cannot give back: the design asked so
-far and the strategy's ``state_dict``) in store meta ``("pipeline_state", <id>)``. The stored result is a :class:`tactopt.analysis.result.PipelineResult`
-(schema ``tactopt.pipeline/3``; the fields, their fidelity and the migration of
-older results are documented there).
+far and the strategy's ``state_dict``) in store meta ``("pipeline_state", <id>)``. The
+stored result is a :class:`tactopt.analysis.result.PipelineResult` (schema
+``tactopt.pipeline/3``; the fields, their fidelity and the migration of older results are
+documented there).
 """
 
 from __future__ import annotations
