@@ -7,8 +7,9 @@ back. The report (:mod:`tactopt.report.data`) reads exactly this type.
 Schema versions
 ---------------
 ``tactopt.pipeline/3`` (``schema_version = 3``, written now)
-    Version 2 with its ``multifidelity`` section named ``retrain``, as the stage that writes
-    it (:mod:`tactopt.analysis.stages.retrain`, id ``retrain``, class ``Retrain``).
+    Version 2 with its ``multifidelity`` section named ``retrain`` (:class:`RetrainResult`),
+    as the stage that writes it (:mod:`tactopt.analysis.stages.retrain`, id ``retrain``, class
+    ``Retrain``).
 ``tactopt.pipeline/2`` (read, migrated on read by :func:`migrate`: ``multifidelity`` becomes
 ``retrain``)
     Every section whose numbers come from an evaluator says their *fidelity*
@@ -17,7 +18,7 @@ Schema versions
     configuration, :mod:`tactopt.analysis.evaluators.amortized`) or ``synthetic`` (the known-answer
     landscape). A section mixing two says both, e.g. ``amortized+retrained`` (the amortized
     evaluator retrains configurations outside its base). ``cross_robot`` is new.
-    ``multifidelity`` (optional, :class:`MultiFidelity`): written only by a pipeline with
+    ``multifidelity`` (optional, now :class:`RetrainResult`): written only by a pipeline with
     ``retrains > 0``; a result without it reads as before.
 ``tactopt.pipeline/1`` (read, migrated on read by :func:`migrate`)
     The same fields without ``fidelity`` and ``cross_robot``. Fidelity is filled in from
@@ -302,8 +303,9 @@ class Prediction:
 
 
 @dataclass(frozen=True)
-class MultiFidelity:
-    """The retrain stage: retrained rows and the bias-corrected estimates (see analysis.retrain).
+class RetrainResult:
+    """The retrain stage's section: retrained rows and the bias-corrected estimates
+    (:mod:`tactopt.analysis.stages.retrain`).
 
     ``used``: whether the ranking shown is the bias-corrected one (``retrains >=
     min_retrains``); ``reason`` says why or why not.
@@ -368,7 +370,7 @@ class PipelineResult:
     paper_cost_gap: Mapping[str, Any] | None = _omit_none(default=None)  # method paper only
     runs_budget: int | None = _omit_none(default=None)  # stage 2's budget in training runs, if given
     # the retrain stage (``--retrains K``): absent without retrains, and in results written before it
-    retrain: MultiFidelity | None = _omit_none(default=None)
+    retrain: RetrainResult | None = _omit_none(default=None)
     # the robot of a pipeline of another hand than the Shadow (``--hand allegro``): its masks are
     # over that hand's base channels; absent for the Shadow Hand, and in results written before
     hand: str | None = _omit_none(default=None)
@@ -552,7 +554,7 @@ __all__ = [
     "ActiveLearning",
     "BIAS_CORRECTED",
     "BiasCorrectedChannel",
-    "MultiFidelity",
+    "RetrainResult",
     "Prediction",
     "RetrainRow",
     "ChannelImportance",

@@ -88,7 +88,9 @@ class SyntheticEvaluator:
         self.n_computed = 0
         self._meta_done = False
 
-    def spec(self, config: str, task: str, seed: int, budget: str | Budget, source_task: str | None = None) -> RunSpec:
+    def spec(
+        self, config: str, task: str, seed: int, budget: str | Budget, source_task: str | None = None
+    ) -> RunSpec:
         """The run spec of one synthetic evaluation (labelled synthetic in evaluator and params).
 
         A transfer (``source_task`` set) is simulated on the target task's profile."""

@@ -12,7 +12,7 @@ importance (issue 13 items 4 and 6):
    is an ordinary ``rl`` run, deduplicated by its key) and told to the strategy;
 4. the fitted :class:`~tactopt.analysis.multifidelity.BiasCorrectedLinearModel` gives the
    channel effects and predictions on the retrained scale, stored beside the amortized
-   Lasso's as :class:`~tactopt.analysis.result.MultiFidelity` (fidelity
+   Lasso's as :class:`~tactopt.analysis.result.RetrainResult` (fidelity
    ``amortized+retrained``; each retrained row ``retrained``).
 
 Resume: the configurations asked so far are the stage's ``state_dict``, saved before they
@@ -47,8 +47,8 @@ from tactopt.analysis.multifidelity import (
 from tactopt.analysis.result import (
     BiasCorrectedChannel,
     Fidelity,
-    MultiFidelity,
     Prediction,
+    RetrainResult,
     RetrainRow,
     combine_fidelity,
 )
@@ -77,7 +77,7 @@ class RetrainOutput:
     results: list[ConfigResult]
     model: BiasCorrectedLinearModel
     strategy: MultiFidelityStrategy
-    section: MultiFidelity
+    section: RetrainResult
 
 
 @dataclass
@@ -145,7 +145,7 @@ class Retrain(Stage):
         model = strat.model()
         return RetrainOutput([r for _, r in done], model, strat, self._section(ctx, strat, model, low, done))
 
-    def _section(self, ctx, strat, model, low, done) -> MultiFidelity:
+    def _section(self, ctx, strat, model, low, done) -> RetrainResult:
         k = len(done)
         sd = np.sqrt(np.clip(np.diag(model.coef_cov_)[1:], 0.0, None))
         order = np.argsort(-model.coef_, kind="stable")
@@ -198,7 +198,7 @@ class Retrain(Stage):
                 f"{k} retrain ({labels}) is below the {MIN_RETRAINS} (A21 and A0) that fix the scale and "
                 "offset between the fidelities; the ranking is the amortized Lasso's"
             )
-        return MultiFidelity(
+        return RetrainResult(
             strategy=strat.name,
             retrains=k,
             min_retrains=MIN_RETRAINS,
