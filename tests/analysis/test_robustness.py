@@ -184,3 +184,35 @@ def test_costs_are_marked_after_holm_over_the_whole_table():
     # a lone test keeps its unadjusted level, and a zero se decides by the cost itself
     assert R.separable_costs([C("edge", "stuck", 0.5, 0.022, 0.01)])[("edge", "stuck")]
     assert R.separable_costs([C("z", "absent", 0.5, 0.0, 0.0)]) == {("z", "absent"): False}
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"failure_p": 1.5}, "failure_p 1.5 is outside"),
+        ({"flicker_q": -0.1}, "flicker_q -0.1 is outside"),
+        ({"modes": "absent,melted"}, "unknown failure mode 'melted'"),
+    ],
+)
+def test_measure_checks_its_settings_before_any_episode(kw, match):
+    """The Python call refuses what `tactopt robustness` refuses, before it touches the policy
+    (None here: reading it would fail differently) or runs an episode."""
+    from tactopt.configs import resolve
+
+    args = {"modes": "absent", "failure_p": 0.05, "flicker_q": 0.1, **kw}
+    with pytest.raises(R.RobustnessError, match=match):
+        R.measure(None, resolve("A21[Thumb2]"), args.pop("modes"), episodes=2, patterns=2, seed=0, **args)
+
+
+def test_keep_stores_a_result_where_the_report_reads_it(tmp_path):
+    """In the store meta namespace the report's robustness section reads, under its key."""
+    from tactopt.store import open_store
+
+    result = {
+        "run": "k" * 20, "task": "block", "config": "A21", "conditioned": True, "out_of_distribution": False,
+        "episodes": 10, "seed": 0, "flicker_q": 0.1, "intact": {"success": 0.5, "se": 0.1}, "costs": [],
+        "expected": {"p": 0.05, "patterns": 4, "mean": 0.4},
+    }  # fmt: skip
+    st = open_store(tmp_path / "s.db")
+    key = R.keep(st, result)
+    assert key == R.result_key(result) and st.get_meta(R.NAMESPACE, key) == result

@@ -387,6 +387,14 @@ def result_dict(policy, config: str, costs: FailureCosts, exp: ExpectedSuccess) 
     }
 
 
+def keep(store, result: Mapping) -> str:
+    """Keep ``result`` (:func:`result_dict`) in ``store`` where the report's robustness section
+    reads it; its key (:func:`result_key`)."""
+    key = result_key(result)
+    store.put_meta(NAMESPACE, key, dict(result))
+    return key
+
+
 def result_key(d: Mapping) -> str:
     """The store key of a result: the run, the configuration and every setting that changes it."""
     e = d["expected"]
@@ -443,7 +451,11 @@ def measure(
 ) -> tuple[FailureCosts, ExpectedSuccess]:
     """`tactopt robustness` on the real env: each channel of ``config`` failing in each of
     ``modes`` (:func:`failure_costs`), then the expected success when each fails with
-    probability ``failure_p`` (:func:`expected_success`), all on the same episodes."""
+    probability ``failure_p`` (:func:`expected_success`), all on the same episodes. The
+    settings are checked first, as the command checks its options (a mode by name is read)."""
+    modes = parse_modes(modes)
+    check_probability(failure_p, "failure_p")
+    check_probability(flicker_q, "flicker_q")
     layout, channels = policy_layout(policy), config.channel_names
     runner = runner or env_runner(policy)
     costs = failure_costs(

@@ -293,7 +293,7 @@ def robustness(
         )
     result = R.result_dict(policy, chosen.name, costs, exp)
     if st is not None and not getattr(st, "readonly", False):
-        st.put_meta(R.NAMESPACE, R.result_key(result), result)  # the report's section reads it
+        R.keep(st, result)  # the report's section reads it
         err.print(f"kept in store {store} (the report's robustness section shows it)", highlight=False)
     if fmt is Format.json:
         print(json.dumps(result))
