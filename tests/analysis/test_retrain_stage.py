@@ -15,7 +15,7 @@ from tactopt.analysis.landscape import SyntheticLandscape
 from tactopt.analysis.multifidelity import MIN_RETRAINS
 from tactopt.analysis.pipeline import Pipeline, PipelineConfig, PipelineConfigError, run_pipeline
 from tactopt.analysis.result import PipelineResult
-from tactopt.analysis.stages.retrain import a21_mask
+from tactopt.analysis.stages.base import subset_mask
 from tactopt.store import open_store
 
 
@@ -32,7 +32,7 @@ class TwoFidelities:
         )
 
     def amortizable(self, config, source_task=None):
-        return source_task is None and a21_mask(config) is not None
+        return source_task is None and subset_mask(config) is not None
 
     def evaluate(self, requests):
         return self.low.evaluate(requests)

@@ -54,7 +54,7 @@ from tactopt.analysis.stages.cross_robot import (
 )
 from tactopt.analysis.stages.design import Design, DesignOutput
 from tactopt.analysis.stages.importance import ImportanceOutput, ImportanceStage
-from tactopt.analysis.stages.retrain import Retrain, RetrainOutput, a21_mask, n_amortized_configs
+from tactopt.analysis.stages.retrain import Retrain, RetrainOutput, n_amortized_configs
 from tactopt.analysis.stages.stage1 import CoarsePruning
 from tactopt.analysis.stages.stats import Statistics
 from tactopt.analysis.stages.verification import Transfer, Verification, VerificationOutput
@@ -78,7 +78,6 @@ __all__ = [
     "Transfer",
     "Verification",
     "VerificationOutput",
-    "a21_mask",
     "base_of",
     "cross_robot_comparisons",
     "cross_robot_runs",

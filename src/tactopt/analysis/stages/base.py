@@ -27,6 +27,15 @@ def base_of(hand: str) -> str:
     return get_hand(hand).base_config
 
 
+def subset_mask(config: str | Config, hand: str | None = None) -> np.ndarray | None:
+    """``config``'s 0/1 mask over its hand's base channels (A21's for the Shadow Hand), or None
+    when it is not a subset of them (A92, A62 ...)."""
+    try:
+        return config_to_mask(resolve(config, hand))
+    except (InputError, KeyError, ValueError):
+        return None
+
+
 def fidelity_of(ev: Evaluator, config: str | Config, source_task: str | None = None) -> str:
     """The fidelity of ``ev``'s numbers for one request (see :class:`Fidelity`)."""
     if getattr(ev, "synthetic", False):
@@ -73,10 +82,7 @@ class PipelineContext:
 
     def subset_mask(self, config: str) -> np.ndarray | None:
         """:meth:`mask`, or None for a configuration that is not a subset of the hand's base."""
-        try:
-            return self.mask(config)
-        except (InputError, KeyError, ValueError):
-            return None
+        return subset_mask(self.config(config))
 
     def n_channels(self, config: str) -> int:
         """How many channels ``config`` has (A92's 92 included)."""

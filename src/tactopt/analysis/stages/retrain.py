@@ -52,22 +52,14 @@ from tactopt.analysis.result import (
     RetrainRow,
     combine_fidelity,
 )
-from tactopt.analysis.stages.base import PipelineContext, Stage
-from tactopt.configs import A21_CHANNELS, ConfigError, config_to_mask, mask_to_config, mask_to_string, resolve
+from tactopt.analysis.stages.base import PipelineContext, Stage, subset_mask
+from tactopt.configs import A21_CHANNELS, mask_to_config, mask_to_string
 from tactopt.errors import InputError
 
 log = logging.getLogger(__name__)
 
 #: Normal quantile of the effects' intervals (95 %, two-sided).
 Z95 = 1.959963984540054
-
-
-def a21_mask(config: str) -> np.ndarray | None:
-    """The A21 mask of ``config``, or None when it is not a subset of A21 (A92, A62 ...)."""
-    try:
-        return config_to_mask(resolve(config))
-    except (ConfigError, InputError, KeyError, ValueError):
-        return None
 
 
 @dataclass
@@ -223,7 +215,7 @@ def n_amortized_configs(stage1_configs: Sequence[str], n_stage2: int) -> int:
     Stage 2's configurations are distinct among themselves, but its design may repeat stage
     1's A21 or A0, so only the larger of the two counts is certain.
     """
-    return max(sum(a21_mask(c) is not None for c in stage1_configs), int(n_stage2))
+    return max(sum(subset_mask(c) is not None for c in stage1_configs), int(n_stage2))
 
 
-__all__ = ["RetrainOutput", "Retrain", "a21_mask", "n_amortized_configs"]
+__all__ = ["RetrainOutput", "Retrain", "n_amortized_configs"]
