@@ -81,8 +81,13 @@ class PipelineContext:
         return config_to_mask(self.config(config))
 
     def subset_mask(self, config: str) -> np.ndarray | None:
-        """:meth:`mask`, or None for a configuration that is not a subset of the hand's base."""
-        return subset_mask(self.config(config))
+        """:meth:`mask`, or None for a configuration that is not a subset of the hand's base
+        (or, as before, one whose name does not read)."""
+        try:
+            c = self.config(config)
+        except (InputError, KeyError, ValueError):
+            return None
+        return subset_mask(c)
 
     def n_channels(self, config: str) -> int:
         """How many channels ``config`` has (A92's 92 included)."""
